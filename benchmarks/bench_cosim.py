@@ -24,7 +24,8 @@ from pathlib import Path
 
 from pythonfmu.builder import FmuBuilder
 
-from vehicle_demo import cosim
+from vehicle_demo import cosim, fmu_cache, master, participants
+from vehicle_demo.fmu import vehicle_config
 from vehicle_demo.scenario import builtin, load
 
 HERE = Path(__file__).resolve().parent
@@ -39,20 +40,18 @@ def timed(fn):
 def main() -> None:
     sc = load(builtin("default"))
     cache = Path("results") / "fmu_cache"
-    t_fmu, v_fmu = cosim.track_fmu_for(sc, cache), cosim.vehicle_fmu_for(sc, cache)
+    t_fmu, v_fmu = fmu_cache.track_fmu_for(sc, cache), fmu_cache.vehicle_fmu_for(sc, cache)
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         ft = FmuBuilder.build_FMU(HERE / "overhead_floor_track.py", dest=tmp / "FloorTrack.fmu")
         fv = FmuBuilder.build_FMU(HERE / "overhead_floor_vehicle.py", dest=tmp / "FloorVehicle.fmu")
         with zipfile.ZipFile(t_fmu) as zf:
             model = json.loads(zf.read("resources/curvetrack_model.json"))
-        with zipfile.ZipFile(v_fmu) as zf:
-            zf.extractall(tmp / "vehicle")
         t_co, res = timed(lambda: cosim.run_fmus(sc, t_fmu, v_fmu))
         t_floor, res_f = timed(lambda: cosim.run_fmus(sc, Path(ft), Path(fv)))
         t_mono, res_m = timed(
-            lambda: cosim.run(
-                sc, cosim.LocalTrack(model), cosim.LocalVehicle(tmp / "vehicle" / "resources")
+            lambda: master.run(
+                sc, participants.LocalTrack(model), participants.LocalVehicle(vehicle_config(sc))
             )
         )
     per = 1.0 / sc.duration

@@ -18,9 +18,11 @@ points; the sum only approximates the integral with the interval lengths.) For o
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
+from .csvfile import track_lines, write_csv
 from .params import Track
 from .periodic import DEFAULT_RTOL
 from .railhead import check_direction
@@ -119,6 +121,21 @@ class DecayRates:
     centres: np.ndarray
     rates: np.ndarray
     direction: str
+
+    def to_csv(self, path: str | Path, track: Track) -> Path:
+        """Write ``band_centre_Hz, decay_rate_dB_per_m`` with the track in ``#`` lines."""
+        comments = [
+            f"curvetrack EN 15461 {self.direction} decay rate, force at mid-span",
+            "curvetrack units: Hz, dB/m",
+            *track_lines(track),
+        ]
+        return write_csv(
+            path,
+            comments,
+            ["band_centre_Hz", "decay_rate_dB_per_m"],
+            np.column_stack([self.centres, self.rates]),
+            fmt="%.6e",
+        )
 
 
 def decay_rate(

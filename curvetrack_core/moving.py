@@ -19,10 +19,12 @@ from __future__ import annotations
 import math
 import warnings
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
 from .beam import PLANES, free_waves, plane_operator
+from .csvfile import track_lines, write_csv
 from .params import Track
 from .periodic import moving_load_point, moving_transfer
 from .railhead import check_direction, railhead_vectors
@@ -59,18 +61,39 @@ def check_load_frequency(f_load: object) -> float:
     return f
 
 
-def _check_load(speed, f_load, load, response, z0) -> tuple[float, float, float]:
-    """Validated speed (m/s), load frequency (Hz) and initial load position (m)."""
-    v = check_speed(speed)
-    fF = check_load_frequency(f_load)
-    check_direction(load, "load")
-    check_direction(response, "response")
-    return v, fF, float(check_positions(z0, name="z0")[0])
+@dataclass(frozen=True)
+class MovingLoad:
+    """A unit harmonic rail-head force ``e^{iω_F t}`` moving at ``speed`` and the response
+    direction observed: frequency ``f_load`` (Hz, >= 0), ``speed`` (m/s, > 0), ``load`` and
+    ``response`` (``"vertical"`` or ``"lateral"``), position at t = 0 ``z0`` (m).
+    Construction validates every field (ValueError naming it)."""
+
+    f_load: float
+    speed: float
+    load: str
+    response: str
+    z0: float = 0.0
+
+    def __post_init__(self) -> None:
+        set_ = object.__setattr__
+        set_(self, "speed", check_speed(self.speed))
+        set_(self, "f_load", check_load_frequency(self.f_load))
+        check_direction(self.load, "load")
+        check_direction(self.response, "response")
+        set_(self, "z0", float(check_positions(self.z0, name="z0")[0]))
+
+    def description(self, z_obs: float) -> list[str]:
+        """Header lines for files of this load's response at ``z_obs``."""
+        return [
+            f"moving load: unit {self.load} force cos(2 pi {self.f_load:g} t) at z = v t, "
+            f"v = {self.speed:g} m/s; {self.response} response at z_obs = {z_obs:g} m",
+            "Fourier convention U(w) = int u(t) exp(-i w t) dt; spectra per newton of load",
+        ]
 
 
-def _planes(track: Track, load: str, response: str):
-    fl = railhead_vectors(track, load)
-    fr = railhead_vectors(track, response)
+def _planes(track: Track, ml: MovingLoad):
+    fl = railhead_vectors(track, ml.load)
+    fr = railhead_vectors(track, ml.response)
     return [(p, fr[p], fl[p]) for p in PLANES if np.any(fl[p]) and np.any(fr[p])]
 
 
@@ -99,13 +122,13 @@ def doppler_resolution(track: Track, f_load: float, speed: float) -> tuple[float
     return float(width), float(band)
 
 
-def _spectrum(track, omega, kappa, load, response, z_obs, z0):
+def _spectrum(track: Track, ml: MovingLoad, omega, kappa, z_obs):
     """``v·û`` at ``z_obs`` for paired (ω, κ), m/N; shape (F, Z)."""
     out = np.zeros((omega.size, z_obs.size), dtype=complex)
-    for plane, fr, fl in _planes(track, load, response):
+    for plane, fr, fl in _planes(track, ml):
         op = plane_operator(track, plane)
         out += moving_transfer(op, omega, kappa, z_obs, left=fr, right=fl)[..., 0, 0]
-    return out * np.exp(1j * kappa * z0)[:, None]
+    return out * np.exp(1j * kappa * ml.z0)[:, None]
 
 
 def moving_response(
@@ -138,7 +161,8 @@ def moving_response(
     -------
     complex ndarray (len(freqs),): ``û(z_obs, ω)`` in m·s/N, ``û(ω) = ∫ u(t) e^{−iωt} dt``.
     """
-    v, fF, z0 = _check_load(speed, f_load, load, response, z0)
+    ml = MovingLoad(f_load, speed, load, response, z0)
+    v, fF = ml.speed, ml.f_load
     zo = check_positions(z_obs, name="z_obs")
     f = np.atleast_1d(np.asarray(freqs, dtype=float))
     if f.ndim != 1 or f.size == 0 or not np.all(np.isfinite(f)):
@@ -149,7 +173,7 @@ def moving_response(
         _warn_if_coarse(track, fF, v, f)
     omega = 2 * np.pi * f
     kappa = (omega - 2 * np.pi * fF) / v
-    return _spectrum(track, omega, kappa, load, response, zo[:1], z0)[:, 0] / v
+    return _spectrum(track, ml, omega, kappa, zo[:1])[:, 0] / v
 
 
 def _warn_if_coarse(track: Track, f_load: float, v: float, f: np.ndarray) -> None:
@@ -184,6 +208,7 @@ class MovingHistory:
     velocity_amplitude : (T,) envelope of the velocity, modulus of the complex response.
     max_velocity_amplitude : maximum of ``velocity_amplitude`` (m/(N·s)).
     freqs, spectrum : the frequency grid (Hz) and displacement spectrum (m·s/N) used.
+    load : the moving load; z_obs : the observation point (m).
     """
 
     t: np.ndarray
@@ -193,6 +218,43 @@ class MovingHistory:
     max_velocity_amplitude: float
     freqs: np.ndarray
     spectrum: np.ndarray
+    load: MovingLoad
+    z_obs: float
+
+    def to_csv(self, folder: str | Path, track: Track) -> tuple[Path, Path]:
+        """Write ``spectrum.csv`` (frequency, displacement spectrum, velocity spectrum
+        modulus) and ``history.csv`` (time, displacement, velocity, velocity amplitude)
+        into ``folder``; returns both paths."""
+        folder = Path(folder)
+        lines = ["curvetrack " + ln for ln in self.load.description(self.z_obs)]
+        lines += track_lines(track)
+        vel = np.abs(2j * np.pi * self.freqs * self.spectrum)
+        spec = write_csv(
+            folder / "spectrum.csv",
+            lines,
+            [
+                "frequency_Hz",
+                "re_m_s_per_N",
+                "im_m_s_per_N",
+                "abs_m_s_per_N",
+                "velocity_abs_m_per_N",
+            ],
+            np.column_stack(
+                [self.freqs, self.spectrum.real, self.spectrum.imag, np.abs(self.spectrum), vel]
+            ),
+        )
+        hist = write_csv(
+            folder / "history.csv",
+            lines,
+            [
+                "time_s",
+                "displacement_m_per_N",
+                "velocity_m_per_s_per_N",
+                "velocity_amplitude_m_per_s_per_N",
+            ],
+            np.column_stack([self.t, self.displacement, self.velocity, self.velocity_amplitude]),
+        )
+        return spec, hist
 
 
 def history_grid(
@@ -244,7 +306,8 @@ def moving_history(
     The sum is periodic in t with period ``2π/Δω``; times farther than 40 % of that period
     from the passage of ``z_obs`` raise ValueError naming the remedy (raise ``n_freq``).
     """
-    v, fF, z0 = _check_load(speed, f_load, load, response, z0)
+    ml = MovingLoad(f_load, speed, load, response, z0)
+    v, fF, z0 = ml.speed, ml.f_load, ml.z0
     zo = float(check_positions(z_obs, name="z_obs")[0])
     tt = np.atleast_1d(np.asarray(t, dtype=float))
     if tt.ndim != 1 or tt.size == 0 or not np.all(np.isfinite(tt)):
@@ -261,7 +324,7 @@ def moving_history(
             f"n_freq (now {n_freq}) or shorten t"
         )
     kappa = (omega - 2 * np.pi * fF) / v
-    spec = _spectrum(track, omega, kappa, load, response, np.array([zo]), z0)[:, 0] / v
+    spec = _spectrum(track, ml, omega, kappa, np.array([zo]))[:, 0] / v
     disp_c = np.zeros(tt.size, dtype=complex)
     vel_c = np.zeros(tt.size, dtype=complex)
     step = max(1, int(4e6 // omega.size))
@@ -278,6 +341,8 @@ def moving_history(
         max_velocity_amplitude=float(amp.max()),
         freqs=f,
         spectrum=spec,
+        load=ml,
+        z_obs=zo,
     )
 
 
@@ -319,7 +384,8 @@ def load_point_harmonics(
     shear kink under the load) is added in closed form to leading order. ``κ_max`` defaults
     to the larger of ``2π(n + 8)/L`` and 300 rad/m.
     """
-    v, fF, z0 = _check_load(speed, f_load, load, response, z0)
+    ml = MovingLoad(f_load, speed, load, response, z0)
+    v, fF, z0 = ml.speed, ml.f_load, ml.z0
     if isinstance(n_harmonics, bool) or int(n_harmonics) != n_harmonics or n_harmonics < 0:
         raise ValueError(f"n_harmonics must be an integer >= 0, got {n_harmonics!r}")
     if not 1e-10 <= rtol <= 1e-1:
@@ -328,7 +394,7 @@ def load_point_harmonics(
     kmax = max(2 * np.pi * (n + 8) / track.L, 300.0) if kappa_max is None else float(kappa_max)
     harmonics = np.arange(-n, n + 1)
     wF = 2 * np.pi * fF
-    planes = _planes(track, load, response)
+    planes = _planes(track, ml)
 
     def integrand(kappa: np.ndarray) -> np.ndarray:
         omega = wF + v * kappa

@@ -15,7 +15,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from .decay import decay_rate  # noqa: E402
+from .decay import DecayRates, decay_rate  # noqa: E402
 from .params import Track  # noqa: E402
 from .receptance import mobility  # noqa: E402
 
@@ -63,6 +63,18 @@ def plot_spectrum(
     for a in (a1, a2):
         a.grid(True, which="both", alpha=0.3)
     a1.legend(fontsize=8)
+    return _save(fig, path)
+
+
+def plot_decay(rates: DecayRates, path: str | Path, *, title: str = "") -> Path:
+    """Decay rate (dB/m, log scale) against third-octave band centre frequency (Hz)."""
+    fig, ax = plt.subplots(figsize=(7, 4))
+    ax.semilogx(rates.centres, rates.rates, "o-")
+    ax.set_xlabel("Band centre frequency (Hz)")
+    ax.set_ylabel("Decay rate (dB/m)")
+    ax.set_yscale("log")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.set_title(title or f"{rates.direction} decay rate", fontsize=10)
     return _save(fig, path)
 
 

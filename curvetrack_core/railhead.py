@@ -16,9 +16,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .channels import DIRECTIONS
 from .params import Track
-
-DIRECTIONS = ("vertical", "lateral")
 
 
 def check_direction(value: str, name: str) -> str:

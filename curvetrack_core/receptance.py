@@ -9,10 +9,12 @@ point receptance has ``Im H < 0``. Vertical is positive downward and lateral pos
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
 from .beam import PLANE_DOFS, PLANES, plane_operator
+from .csvfile import track_lines, write_csv
 from .params import Track
 from .periodic import DEFAULT_RTOL, transfer
 from .railhead import DIRECTIONS, check_direction, railhead_vectors
@@ -50,6 +52,17 @@ def _check_controls(n_harmonics: int | None, rtol: float) -> None:
         raise ValueError(f"n_harmonics must be None or an integer >= 1, got {n_harmonics!r}")
     if not (isinstance(rtol, (int, float)) and 1e-12 <= rtol <= 1e-1):
         raise ValueError(f"rtol must be between 1e-12 and 0.1, got {rtol!r}")
+
+
+def _load_case(freqs, z, load_z, load, n_harmonics, rtol):
+    """Validated frequencies (Hz), response positions and load position (m), load
+    direction; every argument is checked before any work."""
+    f = check_freqs(freqs)
+    zz = check_positions(z, name="z")
+    lz = float(check_positions(load_z, name="load_z")[0])
+    check_direction(load, "load")
+    _check_controls(n_harmonics, rtol)
+    return f, zz, lz, load
 
 
 def plane_transfers(
@@ -106,12 +119,8 @@ def receptance(
     -------
     complex ndarray of shape (len(freqs), len(z)); ``e^{+iωt}`` convention.
     """
-    f = check_freqs(freqs)
-    zz = check_positions(z, name="z")
-    lz = float(check_positions(load_z, name="load_z")[0])
-    check_direction(load, "load")
+    f, zz, lz, load = _load_case(freqs, z, load_z, load, n_harmonics, rtol)
     check_direction(response, "response")
-    _check_controls(n_harmonics, rtol)
     fl = railhead_vectors(track, load)
     fr = railhead_vectors(track, response)
     planes = tuple(p for p in PLANES if np.any(fl[p]) and np.any(fr[p]))
@@ -130,6 +139,44 @@ def receptance(
         )[p]
         H += U[..., 0, 0]
     return H
+
+
+def write_receptance_csv(
+    path: str | Path,
+    track: Track,
+    freqs: np.ndarray,
+    H: np.ndarray,
+    *,
+    load: str,
+    load_z: float,
+    response: str,
+    z: float,
+) -> Path:
+    """Write one receptance spectrum ``H`` (m/N) at ``freqs`` (Hz) as CSV: frequency,
+    real and imaginary part and modulus, with the load case and the track in ``#`` lines."""
+    comments = [
+        f"curvetrack receptance: {response} response at z = {z:g} m to a unit {load} force "
+        f"at z = {load_z:g} m",
+        "curvetrack units: m/N; time convention exp(+i omega t); vertical positive downward, "
+        "lateral positive outward",
+        *track_lines(track),
+    ]
+    return write_csv(
+        path,
+        comments,
+        ["frequency_Hz", "re_m_per_N", "im_m_per_N", "abs_m_per_N"],
+        np.column_stack([freqs, H.real, H.imag, np.abs(H)]),
+    )
+
+
+def resonance_peaks(freqs: np.ndarray, values: np.ndarray, rel_prominence: float) -> np.ndarray:
+    """Frequencies (Hz) of the peaks of ``|values|`` whose prominence is at least
+    ``rel_prominence`` times the largest value."""
+    from scipy.signal import find_peaks
+
+    mag = np.abs(values)
+    idx, _ = find_peaks(mag, prominence=rel_prominence * mag.max())
+    return np.asarray(freqs)[idx]
 
 
 def mobility(track: Track, freqs: object, **kwargs: object) -> np.ndarray:
@@ -214,11 +261,7 @@ def centroid_response(
     rtol: float = DEFAULT_RTOL,
 ) -> CentroidResponse:
     """Response of the six centroid DOFs to a unit rail-head force (see `receptance`)."""
-    f = check_freqs(freqs)
-    zz = check_positions(z, name="z")
-    lz = float(check_positions(load_z, name="load_z")[0])
-    check_direction(load, "load")
-    _check_controls(n_harmonics, rtol)
+    f, zz, lz, load = _load_case(freqs, z, load_z, load, n_harmonics, rtol)
     fl = railhead_vectors(track, load)
     values = {}
     for plane in PLANES:
@@ -248,5 +291,7 @@ __all__ = [
     "mobility",
     "receptance",
     "receptance_matrix",
+    "resonance_peaks",
     "static_receptance_matrix",
+    "write_receptance_csv",
 ]

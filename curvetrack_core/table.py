@@ -34,6 +34,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .channels import channel_names
+from .csvfile import csv_text, track_lines, write_atomic
 from .params import Track
 from .receptance import check_freqs, check_positions, receptance_matrix, static_receptance_matrix
 
@@ -60,11 +62,6 @@ def default_freqs(
         raise ValueError(f"table range must satisfy 0 < fmin < fmax Hz, got {fmin}, {fmax}")
     n = int(np.ceil(points_per_decade * np.log10(fmax / fmin))) + 1
     return np.geomspace(fmin, fmax, n)
-
-
-def channel_names(n: int) -> list[str]:
-    """``["vertical_1", "lateral_1", ..., "vertical_n", "lateral_n"]``."""
-    return [f"{d}_{i + 1}" for i in range(n) for d in ("vertical", "lateral")]
 
 
 @dataclass(frozen=True)
@@ -173,11 +170,10 @@ class ReceptanceTable:
             raise ValueError(f"receptance table {path}: channel list does not match the contacts")
         return table
 
-    def to_csv(self, path: str | Path) -> Path:
-        """Export as CSV: ``frequency_Hz`` then the real and imaginary part (m/N) of every
-        matrix entry ``H_<response>__<load>``, with the track and contacts in ``#`` lines.
-        The first data row is the static compliance at 0 Hz."""
-        path = Path(path)
+    def to_csv_text(self) -> str:
+        """The table as CSV text: ``frequency_Hz`` then the real and imaginary part (m/N)
+        of every matrix entry ``H_<response>__<load>``, with the track and contacts in
+        ``#`` lines. The first data row is the static compliance at 0 Hz."""
         names = self.channels
         cols = ["frequency_Hz"]
         for r in names:
@@ -191,14 +187,16 @@ class ReceptanceTable:
         rows[1:, 0] = self.freqs
         rows[1:, 1::2] = self.H.real.reshape(self.freqs.size, -1)
         rows[1:, 2::2] = self.H.imag.reshape(self.freqs.size, -1)
-        with path.open("w", encoding="utf-8") as fh:
-            fh.write("# curvetrack receptance table; rows: responses, columns: unit forces\n")
-            fh.write("# contacts_m: " + ", ".join(f"{z:g}" for z in self.contacts) + "\n")
-            for line in self.track.to_toml().splitlines()[1:]:
-                fh.write("# track: " + line + "\n")
-            fh.write(",".join(cols) + "\n")
-            np.savetxt(fh, rows, delimiter=",", fmt="%.12e")
-        return path
+        comments = [
+            "curvetrack receptance table; rows: responses, columns: unit forces",
+            "contacts_m: " + ", ".join(f"{z:g}" for z in self.contacts),
+            *track_lines(self.track),
+        ]
+        return csv_text(comments, cols, rows, fmt="%.12e")
+
+    def to_csv(self, path: str | Path) -> Path:
+        """Write `to_csv_text` to ``path``; returns the path."""
+        return write_atomic(path, self.to_csv_text())
 
 
 def _refine_at_peaks(

@@ -11,10 +11,10 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-from fmpy import extract, read_model_description
-from fmpy.fmi2 import FMU2Slave
 
-from curvetrack_core.table import channel_names
+from curvetrack_core.channels import channel_names
+
+from .fmi import FmuInstance
 
 
 def harmonic_response(
@@ -22,37 +22,32 @@ def harmonic_response(
 ) -> np.ndarray:
     """Steady-state displacement amplitudes (m/N, complex, e^{+iωt}) of all channels for a
     unit force ``cos(2π f0 t)`` on ``channel``; the FMU starts in equilibrium."""
-    md = read_model_description(fmu)
-    vr = {v.name: v.valueReference for v in md.modelVariables}
-    n_ch = sum(1 for v in md.modelVariables if v.name.startswith("force_"))
-    names = channel_names(n_ch // 2)
-    ins = [vr[f"force_{c}"] for c in names]
-    outs = [vr[f"disp_{c}"] for c in names]
-    s = FMU2Slave(
-        guid=md.guid,
-        unzipDirectory=unzip or extract(fmu),
-        modelIdentifier=md.coSimulation.modelIdentifier,
-        instanceName="harmonic",
-    )
-    s.instantiate()
-    s.setupExperiment(startTime=0.0)
-    s.enterInitializationMode()
-    u0 = [0.0] * n_ch
-    u0[channel] = 1.0
-    s.setReal(ins, u0)
-    s.exitInitializationMode()
-    n = int(round(T / h))
-    t = np.arange(n) * h
-    force = np.cos(2 * np.pi * f0 * t)
-    y = np.empty((n, n_ch))
-    u = [0.0] * n_ch
-    for k in range(n):
-        u[channel] = force[k]
-        s.setReal(ins, u)
-        y[k] = s.getReal(outs)
-        s.doStep(k * h, h)
-    s.terminate()
-    s.freeInstance()
+    inst = FmuInstance(fmu, "harmonic", unzip_dir=unzip, logging=False)
+    try:
+        vr = inst.vr
+        n_ch = sum(1 for v in inst.md.modelVariables if v.name.startswith("force_"))
+        names = channel_names(n_ch // 2)
+        ins = [vr[f"force_{c}"] for c in names]
+        outs = [vr[f"disp_{c}"] for c in names]
+        s = inst.slave
+        s.setupExperiment(startTime=0.0)
+        s.enterInitializationMode()
+        u0 = [0.0] * n_ch
+        u0[channel] = 1.0
+        s.setReal(ins, u0)
+        s.exitInitializationMode()
+        n = int(round(T / h))
+        t = np.arange(n) * h
+        force = np.cos(2 * np.pi * f0 * t)
+        y = np.empty((n, n_ch))
+        u = [0.0] * n_ch
+        for k in range(n):
+            u[channel] = force[k]
+            s.setReal(ins, u)
+            y[k] = s.getReal(outs)
+            s.doStep(k * h, h)
+    finally:
+        inst.close()
     sel = t > T - 0.1
     A = np.column_stack([np.cos(2 * np.pi * f0 * t[sel]), np.sin(2 * np.pi * f0 * t[sel])])
     c = np.linalg.lstsq(A, y[sel], rcond=None)[0]
@@ -64,13 +59,25 @@ def check_fmu(
 ) -> dict:
     """Compare the FMU's harmonic response with ``table`` (a ReceptanceTable) for loads on
     the channels of contact 1; write a plot; return the worst errors per band."""
+    import shutil
+    import tempfile
+
+    from fmpy import extract
+
+    fmu = str(fmu)
+    unzip = extract(fmu, tempfile.mkdtemp(prefix="curvetrack_fmu_"))
+    try:
+        return _check(fmu, table, out_png, h, freqs, unzip)
+    finally:
+        shutil.rmtree(unzip, ignore_errors=True)
+
+
+def _check(fmu: str, table, out_png, h: float, freqs, unzip: str) -> dict:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fmu = str(fmu)
-    unzip = extract(fmu)
     targets = np.geomspace(20, 4000, 24) if freqs is None else np.asarray(freqs, dtype=float)
     idx = np.unique([np.argmin(np.abs(table.freqs - f)) for f in targets])
     f = table.freqs[idx]

@@ -7,28 +7,31 @@ the FMU resources:
   see `curvetrack_core.rational`) plus ``build``: contacts, radius, spacing, order and the
   track parameters; checksummed;
 * ``receptance_table.csv`` — the table the model was fitted to (`ReceptanceTable.to_csv`);
-* ``curvetrack_stepper.py`` (`fmu_src.stepper`) and the slave module
-  ``curvetrack_curvedtrack_slave.py``.
+* the runtime package ``curvetrack_track_runtime`` (`fmu_src.stepper` and
+  `curvetrack_core.channels`) and the slave module ``curvetrack_curvedtrack_slave.py``.
 """
 
 from __future__ import annotations
 
 import json
 import math
-import shutil
-import tempfile
 from pathlib import Path
 
+import curvetrack_core.channels
 from curvetrack_core.params import Track
 from curvetrack_core.rational import RationalModel, fit_table
-from curvetrack_core.table import ReceptanceTable, build_table
+from curvetrack_core.table import ReceptanceTable, build_table, table_from_csv
+
+from .packaging import build_pythonfmu
+
+CHANNELS_SOURCE = Path(curvetrack_core.channels.__file__)
 
 HERE = Path(__file__).resolve().parent
 SLAVE = HERE / "curvetrack_curvedtrack_slave.py"
-STEPPER = HERE / "stepper.py"
-#: Name of the stepper module inside the FMU: prefixed, so that it cannot collide with a
-#: module of another FMU loaded into the same Python process.
-STEPPER_RESOURCE = "curvetrack_stepper.py"
+#: The FMU's runtime package (see `fmu_src.packaging`) and its modules.
+RUNTIME_PACKAGE = "curvetrack_track_runtime"
+RUNTIME_MODULES = {"stepper.py": HERE / "stepper.py", "channels.py": CHANNELS_SOURCE}
+MODEL_FILE = "curvetrack_model.json"
 MODEL_IDENTIFIER = "CurvedTrack"
 
 #: Default contacts: two wheels 2.5 m apart, the first at mid-span of a 0.6 m spacing.
@@ -66,36 +69,31 @@ def build_fmu(
     A given ``table`` is used as it is (its contacts and track win); if it carries a fit
     (``table.fit``) that model is used, otherwise one is fitted. Returns the FMU path.
     """
-    from pythonfmu.builder import FmuBuilder
-
-    out = Path(out)
-    if out.suffix != ".fmu":
-        raise ValueError(f"output file must end in .fmu, got {out}")
     if table is None:
         table = build_table(track, default_contacts(track) if contacts is None else contacts)
     model = RationalModel.from_dict(table.fit) if table.fit else fit_table(table)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory(prefix="curvetrack_fmu_") as tmp:
-        tmp = Path(tmp)
-        script = tmp / SLAVE.name
-        shutil.copy2(SLAVE, script)
-        shutil.copy2(STEPPER, tmp / STEPPER_RESOURCE)
-        (tmp / "curvetrack_model.json").write_text(
-            json.dumps(model_resource(table, model)), encoding="utf-8"
-        )
-        table.to_csv(tmp / "receptance_table.csv")
-        files = [
-            tmp / STEPPER_RESOURCE,
-            tmp / "curvetrack_model.json",
-            tmp / "receptance_table.csv",
-        ]
-        built = FmuBuilder.build_FMU(
-            script,
-            dest=out,
-            project_files=files,
-            canGetAndSetFMUstate=True,
-            canSerializeFMUstate=True,
-            canHandleVariableCommunicationStepSize=True,
-            needsExecutionTool=True,
-        )
-    return Path(built)
+    return build_pythonfmu(
+        SLAVE,
+        out,
+        package=RUNTIME_PACKAGE,
+        modules=RUNTIME_MODULES,
+        data={
+            MODEL_FILE: json.dumps(model_resource(table, model)),
+            "receptance_table.csv": table.to_csv_text(),
+        },
+        canGetAndSetFMUstate=True,
+        canSerializeFMUstate=True,
+        canHandleVariableCommunicationStepSize=True,
+        needsExecutionTool=True,
+    )
+
+
+def table_from_fmu(fmu: str | Path) -> ReceptanceTable:
+    """The receptance table stored (as CSV, with the build description) in a CurvedTrack
+    FMU built by `build_fmu`."""
+    import zipfile
+
+    with zipfile.ZipFile(fmu) as zf:
+        text = zf.read("resources/receptance_table.csv").decode()
+        build = json.loads(zf.read(f"resources/{MODEL_FILE}"))["build"]
+    return table_from_csv(text, Track.from_mapping(build["track"]), build["contacts_m"])

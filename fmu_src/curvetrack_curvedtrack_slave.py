@@ -2,7 +2,8 @@
 
 Runs inside the FMU with only Python, numpy and the pythonfmu runtime; it never imports
 curvetrack_core. Its resources hold ``curvetrack_model.json`` (the fitted rational model,
-schema ``curvetrack-rational/1``, with the build parameters) and ``curvetrack_stepper.py``.
+schema ``curvetrack-rational/1``, with the build parameters) and the runtime package
+``curvetrack_track_runtime`` (``stepper`` and ``channels``).
 
 Signs: vertical force and displacement positive downward, lateral positive outward (away
 from the curve centre); forces are those of the wheels on the rail. Master protocol: at
@@ -24,12 +25,12 @@ from pythonfmu.enums import Fmi2Status
 MODEL_FILE = "curvetrack_model.json"
 
 
-def _import_stepper(resources: Path):
+def _import_runtime(resources: Path):
     if str(resources) not in sys.path:
         sys.path.insert(0, str(resources))
-    import curvetrack_stepper  # noqa: PLC0415 - lives in the FMU resources
+    from curvetrack_track_runtime import channels, stepper  # noqa: PLC0415 - FMU resources
 
-    return curvetrack_stepper
+    return channels, stepper
 
 
 class CurvedTrack(Fmi2Slave):
@@ -53,7 +54,7 @@ class CurvedTrack(Fmi2Slave):
             text = path.read_text(encoding="utf-8")
         except OSError as exc:
             raise RuntimeError(f"CurvedTrack: cannot read resource {path}: {exc}") from None
-        stepper = _import_stepper(res)
+        channels, stepper = _import_runtime(res)
         try:
             model = stepper.load_model(text)
             self._stepper = stepper.Stepper(model)
@@ -125,7 +126,7 @@ class CurvedTrack(Fmi2Slave):
                 f"Lateral rail-head velocity at contact {i + 1} [m/s], positive outward",
                 **out_kw,
             )
-        chans = [f"{d}_{i + 1}" for i in range(n) for d in ("vertical", "lateral")]
+        chans = channels.channel_names(n)
         for a in chans:
             for b in chans:
                 real(
@@ -190,7 +191,6 @@ class CurvedTrack(Fmi2Slave):
         self._vr_index = np.full(len(self.vars), len(self._real_names), dtype=int)
         for vr, k in self._index.items():
             self._vr_index[vr] = k
-        self._compliance_h = None
         self._initializing = True
 
     # ------------------------------------------------------------------ variables
@@ -200,15 +200,14 @@ class CurvedTrack(Fmi2Slave):
             if self._initializing:
                 # Outputs read during initialisation already show the starting state.
                 st.reset(self._u.copy() if self.start_in_equilibrium else None)
-                self._compliance_h = None
             m = self._n_in
             v = self._values
             v[:m] = self._u
-            st._u = self._u
-            v[m : 3 * m] = st._base + st._F @ self._u
-            if self._compliance_h != st._h:
-                v[3 * m : 3 * m + m * m] = st.compliance().ravel()
-                self._compliance_h = st._h
+            st.set_input(self._u)
+            y, vel = st.outputs()
+            v[m : 2 * m] = y
+            v[2 * m : 3 * m] = vel
+            v[3 * m : 3 * m + m * m] = st.compliance().ravel()
             self._out = True
 
     def get_real(self, vrs):
@@ -265,9 +264,8 @@ class CurvedTrack(Fmi2Slave):
                 Fmi2Status.error,
             )
             return False
-        st = self._stepper
-        st._u = self._u.copy()  # the stepper keeps this interval's force; inputs change later
-        st.step(step_size)
+        self._stepper.set_input(self._u)  # the force at the start of this interval
+        self._stepper.step(step_size)
         self._out = None
         return True
 

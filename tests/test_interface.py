@@ -8,8 +8,8 @@ import sys
 import numpy as np
 import pytest
 
+from curvetrack.cli import main
 from curvetrack_core import centroid_response, mobility, receptance
-from curvetrack_core.cli import main
 
 
 @pytest.mark.parametrize(
@@ -108,7 +108,7 @@ def test_cli_decay_and_track_file(tmp_path, gb60):
 def test_cli_bad_input_one_line_message(argv, message, tmp_path):
     """Bad input exits with status 2 and one line on stderr naming the problem."""
     proc = subprocess.run(
-        [sys.executable, "-m", "curvetrack_core.cli", *argv, "-o", str(tmp_path / "x.csv")],
+        [sys.executable, "-m", "curvetrack", *argv, "-o", str(tmp_path / "x.csv")],
         capture_output=True,
         text=True,
     )
@@ -147,7 +147,7 @@ def test_cli_moving_bad_speed(speed, tmp_path):
         [
             sys.executable,
             "-m",
-            "curvetrack_core.cli",
+            "curvetrack",
             "moving",
             "--speed",
             speed,

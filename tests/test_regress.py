@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from vehicle_demo import cosim, regress
+from vehicle_demo import fmu_cache, regress
 from vehicle_demo.scenario import builtin, load
 
 REFS = Path(regress.__file__).resolve().parent / "references"
@@ -21,7 +21,7 @@ def cache(tmp_path_factory, track_fmu):
     shipped scenarios), so only the vehicle FMUs are built here."""
     root = tmp_path_factory.mktemp("fmu_cache")
     sc = load(builtin("sinusoid"))
-    shutil.copy2(track_fmu, cosim.track_fmu_path(sc, root))
+    shutil.copy2(track_fmu, fmu_cache.track_fmu_path(sc, root))
     return root
 
 
@@ -49,7 +49,7 @@ def test_stiffer_fastener_fails_the_check(cache, tmp_path):
         [
             sys.executable,
             "-m",
-            "curvetrack_core.cli",
+            "curvetrack",
             "regress",
             "check",
             "--scenario",

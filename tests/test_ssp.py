@@ -8,7 +8,7 @@ import zipfile
 import numpy as np
 import pytest
 
-from vehicle_demo import cosim, ssp
+from vehicle_demo import cosim, fmu_cache, ssp
 from vehicle_demo.scenario import builtin, from_mapping, load
 
 REC = [
@@ -31,7 +31,7 @@ def system(tmp_path_factory, track_fmu):
     )
     cache = root / "cache"
     cache.mkdir()
-    shutil.copy2(track_fmu, cosim.track_fmu_path(sc, cache))
+    shutil.copy2(track_fmu, fmu_cache.track_fmu_path(sc, cache))
     return sc, ssp.export_ssp(sc, root / "system.ssp", cache=cache)
 
 
@@ -65,7 +65,7 @@ def test_two_masters_agree(system):
 
 
 def test_explicit_coupling_converges_to_the_implicit_master(system, track_fmu, tmp_path):
-    """The explicit (SSP) coupling lags the implicit contact solve of `cosim.run` by one
+    """The explicit (SSP) coupling lags the implicit contact solve of `master.run` by one
     step, a first-order error: on the dipped joint the rms difference is about 19 % of the
     rms dynamic force at 2e-5 s and halves with the step (the implicit result itself moves
     by < 0.01 % between these steps). Asserted: < 25 % at 2e-5 s and a ratio of 1.6–2.6

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from vehicle_demo import cosim
+from vehicle_demo import cosim, fmu_cache, results
 from vehicle_demo.fmu import build_vehicle_fmu
 from vehicle_demo.scenario import builtin, from_mapping, load, load_transfer
 
@@ -37,7 +37,7 @@ def test_straight_symmetric_gives_equal_rail_forces(tmp_path):
     )
     assert sc.lateral_load == 0.0
     cache = tmp_path / "cache"
-    tracks = cosim.track_fmus_for(sc, cache)
+    tracks = fmu_cache.track_fmus_for(sc, cache)
     res = cosim.run_fmus(sc, tracks, build_vehicle_fmu(sc, tmp_path / "v.fmu"))
     F = res["force"]
     amp = np.max(np.abs(F[:, 0] - sc.vehicle.static_wheel_load))
@@ -59,6 +59,6 @@ def test_cant_deficiency_raises_outer_load(track_fmu, tmp_path):
     assert np.all(np.abs(F[:, [0, 2]] - (W + dQ)) < 0.005 * dQ)
     assert np.all(np.abs(F[:, [4, 6]] - (W - dQ)) < 0.005 * dQ)
     assert np.all(np.abs(F[:, [1, 3]] - sc.lateral_load) < 1e-3 * sc.lateral_load)
-    cosim.write_results(sc, res, tmp_path / "out")
+    results.write_results(sc, res, tmp_path / "out")
     header = (tmp_path / "out" / "forces.csv").read_text().splitlines()[1]
     assert "force_outer_vertical_1_N" in header and "force_inner_lateral_2_N" in header

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from curvetrack_core.receptance import receptance_matrix, static_receptance_matrix
-from vehicle_demo import cosim
-from vehicle_demo.fmu import build_vehicle_fmu
+from vehicle_demo import cosim, master, participants, results
+from vehicle_demo.fmu import build_vehicle_fmu, vehicle_config
 from vehicle_demo.roughness import (
     ISO3095_LIMIT_DB,
     RandomProfile,
@@ -105,9 +105,9 @@ def test_monolithic_reference(track_fmu, vehicle_fmus, tmp_path):
     fmu_res = cosim.run_fmus(sc, track_fmu, vfmu)
     with zipfile.ZipFile(track_fmu) as zf:
         model = json.loads(zf.read("resources/curvetrack_model.json"))
-    with zipfile.ZipFile(vfmu) as zf:
-        zf.extractall(tmp_path / "v")
-    local = cosim.run(sc, cosim.LocalTrack(model), cosim.LocalVehicle(tmp_path / "v" / "resources"))
+    local = master.run(
+        sc, participants.LocalTrack(model), participants.LocalVehicle(vehicle_config(sc))
+    )
     W = sc.vehicle.static_wheel_load
     peak = np.max(np.abs(fmu_res["force"][:, [0, 2]] - W))
     rms = np.sqrt(np.mean((fmu_res["force"] - local["force"]) ** 2))
@@ -190,11 +190,11 @@ def test_missing_fmu_and_fmu_failure_keep_results(track_fmu, vehicle_fmus, tmp_p
     short = from_mapping(dict(load(builtin("default")).source, duration=0.02))
     long = from_mapping(dict(short.source, duration=0.2))
     vfmu = vehicle_fmus(short)  # its roughness profile ends after about 0.07 s
-    with pytest.raises(cosim.CosimError, match="outside the synthesised roughness") as info:
+    with pytest.raises(master.CosimError, match="outside the synthesised roughness") as info:
         cosim.run_fmus(long, track_fmu, vfmu)
     partial = info.value.partial
     assert partial is not None and 1000 < len(partial["time_s"]) < 10000
-    cosim.write_results(long, partial, tmp_path / "partial")
+    results.write_results(long, partial, tmp_path / "partial")
     assert (tmp_path / "partial" / "forces.csv").exists()
 
 
@@ -218,7 +218,7 @@ def test_cli_demo_rejects_bad_scenario(tmp_path):
     bad = tmp_path / "bad.toml"
     bad.write_text('name = "x"\nspeed = -3\n')
     proc = subprocess.run(
-        [sys.executable, "-m", "curvetrack_core.cli", "demo", "--scenario", str(bad)],
+        [sys.executable, "-m", "curvetrack", "demo", "--scenario", str(bad)],
         capture_output=True,
         text=True,
     )

@@ -29,28 +29,22 @@ from pathlib import Path
 
 import numpy as np
 
-from . import cosim
+from curvetrack_core.channels import rail_channel_names, wheel_names
+
+from .cosim import run_fmus
+from .fmu_cache import DEFAULT_CACHE, track_fmus_for, vehicle_fmu_for
 from .scenario import Scenario, load
 
 OUTPUT_INTERVAL = 1e-4  # s
 ABS_TOL = 0.5  # N
 REL_TOL = 1e-5
-FORCES = ["force_vertical_1", "force_lateral_1", "force_vertical_2", "force_lateral_2"]
-INPUTS = ["roughness_1", "roughness_2"]
 
 
 def channels(sc: Scenario) -> tuple[list[str], list[str]]:
     """Force and excitation column names of a scenario's reference (two rails: the names
     carry the rail, ``force_outer_vertical_1``, ``roughness_inner_2``, ...)."""
-    if sc.rails == 1:
-        return FORCES, INPUTS
-    forces = [
-        f"force_{r}_{d}_{i}"
-        for r in ("outer", "inner")
-        for i in (1, 2)
-        for d in ("vertical", "lateral")
-    ]
-    return forces, [f"roughness_{r}_{i}" for r in ("outer", "inner") for i in (1, 2)]
+    forces = [f"force_{c}" for c in rail_channel_names(sc.rails)]
+    return forces, [f"roughness_{w}" for w in wheel_names(sc.rails)]
 
 
 def _decimation(sc: Scenario) -> int:
@@ -71,7 +65,7 @@ def excitation(sc: Scenario, t: np.ndarray) -> np.ndarray:
 
 
 def _simulate(sc: Scenario, cache: Path) -> dict:
-    return cosim.run_fmus(sc, cosim.track_fmus_for(sc, cache), cosim.vehicle_fmu_for(sc, cache))
+    return run_fmus(sc, track_fmus_for(sc, cache), vehicle_fmu_for(sc, cache))
 
 
 def _write_csv(path: Path, names: list[str], t: np.ndarray, data: np.ndarray) -> None:
@@ -115,7 +109,7 @@ def record(scenario_path: str | Path, into: str | Path, *, cache: Path | None = 
     """Run the scenario and write its reference folder; returns the folder."""
     scenario_path = Path(scenario_path)
     sc = load(scenario_path)
-    cache = Path("results") / "fmu_cache" if cache is None else Path(cache)
+    cache = DEFAULT_CACHE if cache is None else Path(cache)
     into = Path(into)
     into.mkdir(parents=True, exist_ok=True)
     res = _simulate(sc, cache)
@@ -203,7 +197,7 @@ def check(
     for extra in ("track.toml", "vehicle.json"):
         if not (ref_dir / extra).exists():
             raise ValueError(f"reference file {ref_dir / extra} is missing")
-    cache = Path("results") / "fmu_cache" if cache is None else Path(cache)
+    cache = DEFAULT_CACHE if cache is None else Path(cache)
     res = _simulate(sc, cache)
     d = _decimation(sc)
     t = res["time_s"][::d]
@@ -233,21 +227,38 @@ def check(
 
 
 def _overlay(t, ref, new, names: list[str], path: Path, name: str) -> Path:
+    """Per channel: the two force histories (left) and the deviation ``F − F_ref`` inside
+    its tolerance band (right), so a failing channel stands out at a glance."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig, axes = plt.subplots(len(names), 1, figsize=(10, 2.2 * len(names)), sharex=True)
-    for j, ax in enumerate(axes):
+    n = len(names)
+    fig, axes = plt.subplots(n, 2, figsize=(13, 2.2 * n), sharex=True, squeeze=False)
+    for j in range(n):
+        ax, dx = axes[j]
         ax.plot(t, ref[:, j] / 1e3, "k-", lw=1.2, label="reference")
         ax.plot(t, new[:, j] / 1e3, "r--", lw=0.8, label="new run")
         ax.set_ylabel(f"{names[j]} (kN)", fontsize=8)
-        ax.grid(True, alpha=0.3)
-    axes[0].legend(fontsize=8)
-    axes[0].set_title(f"Regression check, scenario {name}", fontsize=10)
-    axes[-1].set_xlabel("time (s)")
+        dev = new[:, j] - ref[:, j]
+        band = ABS_TOL + REL_TOL * np.abs(ref[:, j])
+        bad = np.abs(dev) > band
+        dx.fill_between(t, -band, band, color="tab:green", alpha=0.25, lw=0, label="band")
+        dx.plot(t, dev, "b-", lw=0.7, label="F − F_ref")
+        if bad.any():
+            dx.plot(t[bad], dev[bad], "r.", ms=2, label="outside the band")
+        verdict = "FAIL" if bad.any() else "pass"
+        dx.set_title(f"{names[j]}: max |dev| {np.max(np.abs(dev)):.3g} N, {verdict}", fontsize=8)
+        dx.set_ylabel("deviation (N)", fontsize=8)
+        for a in (ax, dx):
+            a.grid(True, alpha=0.3)
+    axes[0, 0].legend(fontsize=8)
+    axes[0, 1].legend(fontsize=8)
+    axes[0, 0].set_title(f"Regression check, scenario {name}", fontsize=10)
+    axes[-1, 0].set_xlabel("time (s)")
+    axes[-1, 1].set_xlabel("time (s)")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

@@ -12,7 +12,7 @@ vehicle's inputs.
 are connected to from the previous step, then both step, then the outputs are read. This
 is the coupling an SSP-driven master such as libcosim's fixed-step algorithm applies; it is
 stable here because the loop gain per step (Hertz stiffness × one-step rail compliance) is
-about 0.04. It differs from `cosim.run`, which solves the contact loop implicitly at every
+about 0.04. It differs from `master.run`, which solves the contact loop implicitly at every
 point: the explicit scheme lags by one step, a first-order error (on the dipped joint at
 2e-5 s, 19 % rms of the dynamic force, halving with the step; tests/test_ssp.py).
 """
@@ -26,9 +26,11 @@ from pathlib import Path
 
 import numpy as np
 
+from curvetrack_core.channels import channel_names
 from curvetrack_core.receptance import static_receptance_matrix
+from fmu_src.fmi import FmuInstance
 
-from . import cosim
+from .fmu_cache import DEFAULT_CACHE, track_fmu_for, vehicle_fmu_for
 from .scenario import Scenario
 
 NS = {
@@ -36,7 +38,7 @@ NS = {
     "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
     "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
 }
-CH = ["vertical_1", "lateral_1", "vertical_2", "lateral_2"]
+CH = channel_names(2)
 CONNECTIONS = [("track", f"disp_{c}", "vehicle", f"rail_disp_{c}") for c in CH] + [
     ("vehicle", f"force_{c}", "track", f"force_{c}") for c in CH
 ]
@@ -111,8 +113,8 @@ def export_ssp(sc: Scenario, out: str | Path, *, cache: Path | None = None) -> P
         raise ValueError(f"output file must end in .ssp, got {out}")
     if sc.rails != 1:
         raise ValueError("the SSP export covers the one-rail system (rails = 1)")
-    cache = Path("results") / "fmu_cache" if cache is None else Path(cache)
-    fmus = {"track": cosim.track_fmu_for(sc, cache), "vehicle": cosim.vehicle_fmu_for(sc, cache)}
+    cache = DEFAULT_CACHE if cache is None else Path(cache)
+    fmus = {"track": track_fmu_for(sc, cache), "vehicle": vehicle_fmu_for(sc, cache)}
     sources = {"track": "resources/CurvedTrack.fmu", "vehicle": "resources/TwoAxleVehicle.fmu"}
     out.parent.mkdir(parents=True, exist_ok=True)
     with zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as zf:
@@ -158,36 +160,26 @@ def run_ssp(
     ``record``: (component, variable) pairs to return, sampled after every step; the result
     has ``time_s`` (the time after each step) and one array per recorded pair.
     """
-    from fmpy import extract, read_model_description
-    from fmpy.fmi2 import FMU2Slave
-
     comps, conns, starts = read_ssd(ssp)
     with tempfile.TemporaryDirectory() as tmp:
         with zipfile.ZipFile(ssp) as zf:
             zf.extractall(tmp)
-        slaves, vr = {}, {}
-        for name, src in comps.items():
-            path = Path(tmp) / src
-            md = read_model_description(str(path))
-            vr[name] = {v.name: v.valueReference for v in md.modelVariables}
-            s = FMU2Slave(
-                guid=md.guid,
-                unzipDirectory=extract(str(path)),
-                modelIdentifier=md.coSimulation.modelIdentifier,
-                instanceName=name,
-            )
-            s.instantiate()
-            s.setupExperiment(startTime=0.0)
-            s.enterInitializationMode()
-            if starts[name]:
-                s.setReal([vr[name][k] for k in starts[name]], list(starts[name].values()))
-            s.exitInitializationMode()
-            slaves[name] = s
-        n = int(round(stop_time / step))
-        out = {"time_s": (np.arange(n) + 1) * step}
-        for key in record:
-            out[key] = np.zeros(n)
+        fmus: dict[str, FmuInstance] = {}
         try:
+            for name, src in comps.items():
+                fmus[name] = FmuInstance(Path(tmp) / src, name)
+                s = fmus[name].slave
+                s.setupExperiment(startTime=0.0)
+                s.enterInitializationMode()
+                if starts[name]:
+                    s.setReal([fmus[name].vr[k] for k in starts[name]], list(starts[name].values()))
+                s.exitInitializationMode()
+            slaves = {name: f.slave for name, f in fmus.items()}
+            vr = {name: f.vr for name, f in fmus.items()}
+            n = int(round(stop_time / step))
+            out = {"time_s": (np.arange(n) + 1) * step}
+            for key in record:
+                out[key] = np.zeros(n)
             for k in range(n):
                 values = {(a, ac): slaves[a].getReal([vr[a][ac]])[0] for a, ac, _, _ in conns}
                 for a, ac, b, bc in conns:
@@ -198,9 +190,8 @@ def run_ssp(
                     c, v = key
                     out[key][k] = slaves[c].getReal([vr[c][v]])[0]
         finally:
-            for s in slaves.values():
-                s.terminate()
-                s.freeInstance()
+            for f in fmus.values():
+                f.close()
     return out
 
 

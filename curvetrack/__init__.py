@@ -1,0 +1,2 @@
+"""curvetrack: the command line over the chain ``curvetrack_core`` → ``fmu_src`` →
+``vehicle_demo``. Run ``curvetrack --help`` (or ``python -m curvetrack``)."""

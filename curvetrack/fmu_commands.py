@@ -1,0 +1,123 @@
+"""The receptance table and the CurvedTrack FMU: ``table``, ``build-fmu``, ``check-fmu``."""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+from curvetrack_core.rational import RationalModel, fit_table
+from curvetrack_core.table import ReceptanceTable, build_table
+
+from .options import (
+    CliError,
+    add_contacts_option,
+    add_out_option,
+    add_track_options,
+    contacts_from_args,
+    track_from_args,
+)
+
+
+def fit_summary(model: RationalModel) -> str:
+    """One line on a fitted model: order, band and worst errors."""
+    i = model.info
+    return (
+        f"rational model: {model.order} poles ({i['complex_pairs']} complex pairs, "
+        f"{i['real_poles']} real), fitted {i['f_fit_min_Hz']:g}-{i['f_max_Hz']:g} Hz; "
+        f"max error point {100 * i['point_max']:.2f} %, cross/transfer "
+        f"{100 * i['cross_max']:.2f} %, static {100 * i['static_error']:.3f} %; "
+        f"passive: {i['passive']}"
+    )
+
+
+def cmd_table(args: argparse.Namespace) -> int:
+    track = track_from_args(args)
+    table = build_table(track, contacts_from_args(args.contacts, track))
+    model = fit_table(table)
+    table = table.with_fit(model.to_dict())
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    table.save(out)
+    print(f"wrote {out} ({table.freqs.size} frequencies, {table.contacts.size} contacts)")
+    print(fit_summary(model))
+    if args.csv:
+        print(f"wrote {table.to_csv(out.with_suffix('.csv'))}")
+    return 0
+
+
+def cmd_build_fmu(args: argparse.Namespace) -> int:
+    from fmu_src.build import build_fmu
+
+    t0 = time.perf_counter()
+    if args.table is not None:
+        if args.track is not None or args.overrides or args.contacts is not None:
+            raise CliError(
+                "--table fixes the track and contacts; do not combine it with "
+                "--track, --set or --contacts"
+            )
+        table = ReceptanceTable.load(args.table)
+        track = table.track
+    else:
+        track = track_from_args(args)
+        table = build_table(track, contacts_from_args(args.contacts, track))
+    model = RationalModel.from_dict(table.fit) if table.fit else fit_table(table)
+    path = build_fmu(track, args.out, table=table.with_fit(model.to_dict()))
+    print(f"wrote {path} in {time.perf_counter() - t0:.1f} s")
+    print(fit_summary(model))
+    return 0
+
+
+def cmd_check_fmu(args: argparse.Namespace) -> int:
+    from fmu_src.accuracy import check_fmu
+    from fmu_src.build import table_from_fmu
+
+    fmu = Path(args.fmu)
+    if not fmu.exists():
+        raise CliError(f"FMU {fmu} does not exist")
+    table = ReceptanceTable.load(args.table) if args.table is not None else table_from_fmu(fmu)
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    worst = check_fmu(fmu, table, out, h=args.step)
+    print(f"wrote {out}")
+    for ch, w in worst.items():
+        print(
+            f"  force on {ch}: point amplitude/phase error up to 2 kHz "
+            f"{w['amp_pct_to_2kHz']:.2f} % / {w['deg_to_2kHz']:.2f} deg, up to 4 kHz "
+            f"{w['amp_pct_to_4kHz']:.2f} % / {w['deg_to_4kHz']:.2f} deg"
+        )
+    return 0
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add the table and FMU commands to the top-level parser's subcommands."""
+    tb = sub.add_parser("table", help="receptance table between contact points, with its fit")
+    add_track_options(tb)
+    add_contacts_option(tb)
+    add_out_option(tb, "results/receptance_table.npz", ".npz file")
+    tb.add_argument("--csv", action="store_true", help="also export the table as CSV")
+    tb.set_defaults(func=cmd_table)
+
+    bf = sub.add_parser("build-fmu", help="build the CurvedTrack FMI 2.0 co-simulation FMU")
+    add_track_options(bf)
+    add_contacts_option(bf)
+    bf.add_argument(
+        "--table",
+        type=Path,
+        default=None,
+        help="use this receptance table (.npz from 'curvetrack table')",
+    )
+    add_out_option(bf, "CurvedTrack.fmu", "FMU file to write")
+    bf.set_defaults(func=cmd_build_fmu)
+
+    cf = sub.add_parser("check-fmu", help="harmonic accuracy of a CurvedTrack FMU vs its table")
+    cf.add_argument("fmu", help="the .fmu file")
+    cf.add_argument(
+        "--table",
+        type=Path,
+        default=None,
+        help="table (.npz) to compare with (default: the table inside the FMU)",
+    )
+    cf.add_argument("--step", type=float, default=2e-5, help="communication step, s")
+    add_out_option(cf, "results/fmu_accuracy.png", "plot file")
+    cf.set_defaults(func=cmd_check_fmu)

@@ -1,0 +1,156 @@
+"""Options and argument parsing shared by the command groups.
+
+Every parsing helper raises `CliError` (or ValueError from the library) with a one-line
+message naming the option and the allowed values; `cli.main` prints it and exits with
+status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+from pathlib import Path
+
+import numpy as np
+
+from curvetrack_core.params import Track, parse_override
+from curvetrack_core.presets import PRESETS, preset
+from curvetrack_core.receptance import check_freqs
+from fmu_src.build import default_contacts
+from vehicle_demo.fmu_cache import DEFAULT_CACHE
+from vehicle_demo.scenario import builtin
+
+
+class CliError(Exception):
+    """An input problem reported to the user as one line."""
+
+
+def add_track_options(p: argparse.ArgumentParser) -> None:
+    g = p.add_argument_group("track")
+    g.add_argument(
+        "--preset",
+        default="metro_gb60",
+        help=f"parameter preset ({', '.join(sorted(PRESETS))}); default metro_gb60",
+    )
+    g.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="K=V",
+        help="override a Track field, e.g. --set R=20 (repeatable)",
+    )
+    g.add_argument("--track", type=Path, help="TOML file of Track fields (replaces --preset)")
+
+
+def track_from_args(args: argparse.Namespace) -> Track:
+    """Track from ``--track`` or ``--preset``, with ``--set`` overrides applied."""
+    overrides = dict(parse_override(s) for s in args.overrides)
+    if args.track is not None:
+        base = Track.load(args.track)
+        return base.replace(**overrides) if overrides else base
+    return preset(args.preset, **overrides)
+
+
+def add_contacts_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--contacts",
+        default=None,
+        help="contact positions, m from a fastener, comma-separated "
+        "(default: mid-span and 2.5 m further)",
+    )
+
+
+def contacts_from_args(text: str | None, track: Track) -> list[float]:
+    """Contact positions (m) from ``--contacts``, or `fmu_src.build.default_contacts`."""
+    if text is None:
+        return default_contacts(track)
+    try:
+        values = [float(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise CliError(f"--contacts {text!r} must be comma-separated positions in m") from None
+    if not values:
+        raise CliError("--contacts needs at least one position")
+    return values
+
+
+def add_direction_options(p: argparse.ArgumentParser, *names: str) -> None:
+    """``--load`` / ``--response`` / ``--direction`` choosing vertical (A) or lateral (B)."""
+    from curvetrack_core.channels import DIRECTIONS
+
+    for name in names:
+        p.add_argument(f"--{name}", choices=DIRECTIONS, default="vertical")
+
+
+def add_out_option(p: argparse.ArgumentParser, default: str, what: str) -> None:
+    p.add_argument("-o", "--out", default=default, help=f"{what} (default {default})")
+
+
+def add_plot_option(p: argparse.ArgumentParser, what: str = "also write a PNG beside the CSV"):
+    p.add_argument("--plot", action="store_true", help=what)
+
+
+def add_cache_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--cache", default=str(DEFAULT_CACHE), help="folder for built FMUs")
+
+
+def add_scenario_option(p: argparse.ArgumentParser, *, required: bool = True) -> None:
+    p.add_argument(
+        "--scenario",
+        required=required,
+        default=None,
+        help="scenario TOML file, or a built-in name (default, dipped_joint, sinusoid)",
+    )
+
+
+def position(text: str, track: Track) -> float:
+    """A position in metres, or ``mid-span`` / ``fastener``."""
+    if text == "mid-span":
+        return track.L / 2
+    if text == "fastener":
+        return 0.0
+    try:
+        value = float(text)
+    except ValueError:
+        raise CliError(
+            f"position {text!r} must be a number (m), 'mid-span' or 'fastener'"
+        ) from None
+    if not math.isfinite(value):
+        raise CliError(f"position {text!r} must be finite")
+    return value
+
+
+def freq_grid(args: argparse.Namespace) -> np.ndarray:
+    """``--n`` log-spaced frequencies from ``--fmin`` to ``--fmax`` (Hz)."""
+    if args.n < 1:
+        raise CliError(f"--n must be >= 1, got {args.n}")
+    if not (args.fmin > 0 and args.fmax >= args.fmin):
+        raise CliError(
+            f"frequency range must satisfy 0 < fmin <= fmax Hz, got {args.fmin}..{args.fmax}"
+        )
+    return check_freqs(np.geomspace(args.fmin, args.fmax, args.n))
+
+
+def parse_speed(text: str) -> float:
+    """Speed in m/s from ``27.8``, ``27.8m/s`` or ``100km/h``."""
+    t = text.strip().lower().replace(" ", "")
+    scale = 1.0
+    for suffix, factor in (("km/h", 1 / 3.6), ("kmh", 1 / 3.6), ("m/s", 1.0)):
+        if t.endswith(suffix):
+            t, scale = t[: -len(suffix)], factor
+            break
+    try:
+        value = float(t) * scale
+    except ValueError:
+        raise CliError(f"speed {text!r} must be a number in m/s or end in km/h") from None
+    if not (math.isfinite(value) and value > 0):
+        raise CliError(f"speed {text!r} must be finite and > 0")
+    return value
+
+
+def scenario_path(text: str) -> Path:
+    """A scenario file, or the path of the built-in scenario of that name."""
+    path = Path(text)
+    if not path.exists() and not path.suffix:
+        return builtin(text)
+    return path

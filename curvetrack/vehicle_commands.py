@@ -1,0 +1,115 @@
+"""The vehicle co-simulation: ``demo``, ``regress record|check``, ``export-ssp``."""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+from vehicle_demo import regress
+from vehicle_demo.cosim import run_scenario
+from vehicle_demo.master import CosimError
+from vehicle_demo.scenario import builtin, from_mapping, load
+from vehicle_demo.ssp import export_ssp
+
+from .options import CliError, add_cache_option, add_scenario_option, scenario_path
+
+
+def cmd_demo(args: argparse.Namespace) -> int:
+    path = scenario_path(args.scenario) if args.scenario else builtin("default")
+    sc = load(path)
+    if args.rails is not None and args.rails != sc.rails:
+        sc = from_mapping(dict(sc.source, rails=args.rails), source=str(path))
+    out = Path(args.out) if args.out else Path("results") / sc.name
+    print(
+        f"curvetrack demo: scenario {sc.name} ({path}), {sc.duration:g} s at "
+        f"{3.6 * sc.speed:.0f} km/h, step {sc.step:g} s, R = {sc.track.R:g} m"
+    )
+    print(
+        f"  building/loading the CurvedTrack and TwoAxleVehicle FMUs (cached in {args.cache}) ..."
+    )
+    t0 = time.perf_counter()
+    try:
+        s = run_scenario(sc, out, cache=Path(args.cache), progress=True)
+    except CosimError as exc:
+        raise CliError(f"co-simulation stopped: {exc} (results so far in {out}/)") from None
+    print(
+        f"  co-simulation done in {time.perf_counter() - t0:.1f} s; outputs in {out}/: "
+        "forces.csv, summary.json, forces.png"
+    )
+    print(
+        f"  static wheel load {s['static_wheel_load_N'] / 1e3:.2f} kN, quasi-static lateral "
+        f"load {s['quasi_static_lateral_load_N'] / 1e3:.2f} kN"
+    )
+    for i, w in s["wheels"].items():
+        print(
+            f"  wheel {i}: vertical max {w['vertical_max_N'] / 1e3:.2f} kN, min "
+            f"{w['vertical_min_N'] / 1e3:.2f} kN, dynamic rms {w['vertical_dynamic_rms_N']:.0f}"
+            f" N, dynamic factor {w['dynamic_factor']:.3f}; lateral max "
+            f"{w['lateral_max_N'] / 1e3:.2f} kN"
+        )
+    return 0
+
+
+def cmd_regress(args: argparse.Namespace) -> int:
+    path = scenario_path(args.scenario)
+    try:
+        if args.action == "record":
+            out = regress.record(path, args.into, cache=Path(args.cache))
+            print(f"wrote reference for {path.stem} into {out}/")
+            return 0
+        res = regress.check(path, args.reference, cache=Path(args.cache), plot_dir=args.plot_dir)
+    except CosimError as exc:
+        raise CliError(f"co-simulation stopped: {exc}") from None
+    print(res.table())
+    print(f"excitation max deviation: {res.excitation_max_deviation:.3g} m")
+    if res.plot:
+        print(f"overlay plot: {res.plot}")
+    print("PASS" if res.passed else "FAIL: forces outside the tolerance band")
+    return 0 if res.passed else 1
+
+
+def cmd_export_ssp(args: argparse.Namespace) -> int:
+    sc = load(scenario_path(args.scenario))
+    out = export_ssp(sc, args.out, cache=Path(args.cache))
+    print(
+        f"wrote {out} (scenario {sc.name}: CurvedTrack and TwoAxleVehicle, 8 connections, "
+        f"start values for static equilibrium; run {sc.duration:g} s at step {sc.step:g} s)"
+    )
+    return 0
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add the vehicle commands to the top-level parser's subcommands."""
+    dm = sub.add_parser("demo", help="co-simulate the vehicle and the track FMU (a scenario)")
+    add_scenario_option(dm, required=False)
+    dm.add_argument("--out", default=None, help="output folder (default results/<name>)")
+    add_cache_option(dm)
+    dm.add_argument(
+        "--rails",
+        type=int,
+        choices=(1, 2),
+        default=None,
+        help="1: outer rail only; 2: both rails with rolling wheelsets "
+        "(overrides the scenario's rails field)",
+    )
+    dm.set_defaults(func=cmd_demo)
+
+    rg = sub.add_parser("regress", help="record or check wheel-rail force references")
+    rsub = rg.add_subparsers(dest="action", required=True)
+    rr = rsub.add_parser("record", help="run a scenario and write its reference folder")
+    add_scenario_option(rr)
+    rr.add_argument("--into", required=True, help="reference folder to write")
+    rc = rsub.add_parser("check", help="re-run a scenario and compare with a reference")
+    add_scenario_option(rc)
+    rc.add_argument("--reference", required=True, help="reference folder")
+    rc.add_argument("--plot-dir", default="results/regress", help="folder for the overlay plot")
+    for p in (rr, rc):
+        add_cache_option(p)
+        p.set_defaults(func=cmd_regress)
+
+    es = sub.add_parser("export-ssp", help="write the vehicle-track system as an SSP 1.0 file")
+    add_scenario_option(es)
+    es.add_argument("-o", "--out", default="system.ssp", help="SSP file to write")
+    add_cache_option(es)
+    es.set_defaults(func=cmd_export_ssp)

@@ -1,0 +1,140 @@
+"""Opening FMUs for co-simulation through fmpy: one helper for every caller.
+
+`FmuInstance` extracts an FMU into a private temporary folder, instantiates it as an
+FMI 2.0 co-simulation slave (fmpy's `FMU2Slave`) with the process-wide callbacks of
+`process_callbacks`, keeps the messages it logs, and on `close` frees the instance and
+deletes the folder. `close` may be called any number of times.
+"""
+
+from __future__ import annotations
+
+import shutil
+import tempfile
+from pathlib import Path
+
+#: Messages logged by FMU instances, by instance name (the last 100 of each).
+_MESSAGES: dict[str, list[str]] = {}
+_CALLBACKS: list = []  # the one callback structure of this process, created on first use
+
+
+def process_callbacks(echo: bool = True):
+    """The FMI callbacks shared by every instance of this process.
+
+    pythonfmu FMUs share one library in a process and keep the logger of the *first*
+    instance, so the logger must outlive every instance: a per-instance callback, freed
+    with its instance, would leave later instances logging through a dangling pointer. The
+    logger records each message under its instance name and, with ``echo``, prints it as
+    fmpy's default logger does (``echo`` only counts on the first call).
+    """
+    if not _CALLBACKS:
+        from ctypes import byref
+
+        from fmpy import calloc, free
+        from fmpy.fmi2 import (
+            fmi2CallbackAllocateMemoryTYPE,
+            fmi2CallbackFreeMemoryTYPE,
+            fmi2CallbackFunctions,
+            fmi2CallbackLoggerTYPE,
+        )
+
+        def logger(env, instance, status, category, message):
+            name = instance.decode(errors="replace") if instance else ""
+            text = message.decode(errors="replace")
+            log = _MESSAGES.setdefault(name, [])
+            log.append(text)
+            del log[:-100]
+            if echo:
+                print(f"[{name}] {text}")
+
+        cb = fmi2CallbackFunctions()
+        cb.logger = fmi2CallbackLoggerTYPE(logger)
+        cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        try:
+            from fmpy.logging import addLoggerProxy
+
+            addLoggerProxy(byref(cb))  # formats the logger's variadic message
+        except ImportError:  # pragma: no cover - older fmpy
+            pass
+        _CALLBACKS.append(cb)
+    return _CALLBACKS[0]
+
+
+class FmuInstance:
+    """An FMI 2.0 co-simulation instance of the FMU at ``fmu``.
+
+    Attributes: ``md`` (fmpy's model description), ``vr`` (variable name → value
+    reference), ``slave`` (the `FMU2Slave`, instantiated), ``unzip_dir``.
+    ``unzip_dir`` may name a folder the FMU is already extracted to (it is then neither
+    written nor deleted); otherwise a private one is made and removed by `close`.
+    """
+
+    def __init__(
+        self,
+        fmu: str | Path,
+        name: str,
+        *,
+        unzip_dir: str | Path | None = None,
+        logging: bool = True,
+    ) -> None:
+        from fmpy import extract, read_model_description
+        from fmpy.fmi2 import FMU2Slave
+
+        fmu = Path(fmu)
+        if not fmu.is_file():
+            raise ValueError(f"FMU {fmu} does not exist")
+        self.name = name
+        self.md = read_model_description(str(fmu))
+        if self.md.coSimulation is None:
+            raise ValueError(f"FMU {fmu} does not support co-simulation")
+        self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
+        self._owned = unzip_dir is None
+        if self._owned:
+            unzip_dir = extract(str(fmu), tempfile.mkdtemp(prefix="curvetrack_fmu_"))
+        self.unzip_dir = Path(unzip_dir)
+        _MESSAGES[name] = []
+        self.slave = None
+        try:
+            slave = FMU2Slave(
+                guid=self.md.guid,
+                unzipDirectory=str(self.unzip_dir),
+                modelIdentifier=self.md.coSimulation.modelIdentifier,
+                instanceName=name,
+            )
+            slave.instantiate(callbacks=process_callbacks(), loggingOn=logging)
+        except BaseException:
+            self._remove_folder()
+            raise
+        self.slave = slave
+
+    @property
+    def messages(self) -> list[str]:
+        """Messages this instance logged (the last 100)."""
+        return _MESSAGES.get(self.name, [])
+
+    def last_message(self) -> str:
+        return self.messages[-1] if self.messages else "(no message logged)"
+
+    def _remove_folder(self) -> None:
+        if self._owned:
+            shutil.rmtree(self.unzip_dir, ignore_errors=True)
+            self._owned = False
+
+    def close(self) -> None:
+        """Terminate and free the instance and delete its folder; idempotent."""
+        slave, self.slave = self.slave, None
+        try:
+            if slave is not None:
+                try:
+                    slave.terminate()
+                except Exception:  # noqa: BLE001 - an instance in error may refuse terminate
+                    pass
+                slave.freeInstance()
+        finally:
+            self._remove_folder()
+
+    def __enter__(self) -> FmuInstance:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()

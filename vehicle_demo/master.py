@@ -1,0 +1,161 @@
+"""Co-simulation master: the implicit contact loop between a vehicle and a track.
+
+Algorithm (fixed communication step h)
+--------------------------------------
+Initialisation (static equilibrium, no start-up transient): the track FMU starts in
+equilibrium under the static wheel loads and the quasi-static lateral loads
+(``start_in_equilibrium``); its rail displacements are given to the vehicle FMU, which
+places its wheels and car body in static equilibrium on them (Hertz compression under the
+wheel load, suspension springs under the car-body share).
+
+At every communication point t_k the algebraic loop force ↔ rail displacement is solved
+implicitly. The track is linear at a point: ``y = b + C u`` with C its one-step compliance
+output, so one read of its outputs gives ``b``. The vehicle gives the contact forces
+``F(y)`` and their derivatives; Newton's method on ``u = F(b + C u)`` with the Jacobian
+``I − diag(∂F/∂y) C``, started from the linear extrapolation of the last two points'
+forces, stops when the Newton correction is below the tolerance (default 1e-3 N, about
+2e-8 of the wheel load; the remaining error is of the order of its square). Both FMUs are
+given the converged values, then take the step.
+
+`run` works on two *participants* (`participants.TrackParticipant` and
+`participants.VehicleParticipant`), so the identical algorithm runs on the FMUs or in one
+process without FMUs (the monolithic reference).
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from .participants import TrackGroup, TrackParticipant, VehicleParticipant
+from .scenario import Scenario
+
+
+class CosimError(RuntimeError):
+    """A participant failed during the run; ``partial`` holds the results so far."""
+
+    def __init__(self, message: str, partial: dict | None = None):
+        super().__init__(message)
+        self.partial = partial
+
+
+@dataclass
+class Progress:
+    total: int
+    enabled: bool
+    t0: float = 0.0
+    last: float = 0.0
+
+    def __post_init__(self):
+        self.t0 = self.last = time.perf_counter()
+
+    def update(self, k: int):
+        now = time.perf_counter()
+        if not self.enabled or now - self.last < 0.5 or now - self.t0 < 2.0:
+            return
+        self.last = now
+        frac = k / self.total
+        eta = (now - self.t0) / max(frac, 1e-9) * (1 - frac)
+        bar = "#" * int(30 * frac)
+        sys.stderr.write(f"\r  [{bar:<30}] {100 * frac:5.1f} %  eta {eta:5.1f} s")
+        sys.stderr.flush()
+
+    def close(self):
+        if self.enabled and time.perf_counter() - self.t0 >= 2.0:
+            sys.stderr.write("\n")
+
+
+def run(
+    sc: Scenario,
+    track: TrackParticipant | list[TrackParticipant],
+    vehicle: VehicleParticipant,
+    *,
+    progress: bool = False,
+) -> dict:
+    """Run the co-simulation of ``sc`` on the participants; returns the histories.
+
+    ``track`` is one track participant or, with two rails, a list ``[outer, inner]``.
+    Keys: ``time_s`` (N,), ``force`` (N, m) contact forces on the rail (N) in the vehicle's
+    channel order (4 per rail, outer rail first), ``rail_disp`` (N, m) and ``wheel_disp``
+    (N, m/2) (m), ``iterations`` (N,). On a participant failure a `CosimError` carries the
+    histories up to the failing step.
+    """
+    h = sc.step
+    n = int(round(sc.duration / h)) + 1
+    u = np.array(sc.initial_forces())
+    m = u.size
+    if isinstance(track, (list, tuple)):
+        track = TrackGroup(list(track))
+    out = {
+        "time_s": np.arange(n) * h,
+        "force": np.zeros((n, m)),
+        "rail_disp": np.zeros((n, m)),
+        "wheel_disp": np.zeros((n, m // 2)),
+        "iterations": np.zeros(n, dtype=int),
+    }
+    track.init(u)
+    y = track.displacement(u)
+    vehicle.init(y)
+    C = None
+    bar = Progress(n, progress)
+    k = 0
+    tol = sc.tolerance
+    u_prev = u.copy()
+    try:
+        for k in range(n):
+            t = k * h
+            if C is None or k == 1:
+                C = track.compliance()  # constant for a fixed step after the first step
+            y = track.current_displacement()  # for the forces of the last point
+            b = y - C @ u
+            # Predictor: linear extrapolation of the forces of the last two points.
+            guess = 2 * u - u_prev if k > 1 else u.copy()
+            u_prev = u
+            u = guess
+            Jinv = None
+            for it in range(1, sc.max_iterations + 1):
+                y = b + C @ u
+                F, dF, wheel = vehicle.evaluate(y)
+                if Jinv is None or it > 2:
+                    # Newton with the Jacobian I − diag(∂F/∂y) C (fresh each step; refreshed
+                    # again if the iteration is slow).
+                    Jinv = np.linalg.inv(np.eye(m) - dF[:, None] * C)
+                du = Jinv @ (F - u)
+                u = u + du
+                n_iter = it
+                if abs(du).max() <= tol:
+                    break
+            else:
+                raise CosimError(
+                    f"contact loop did not converge at t = {t:.6g} s "
+                    f"(last correction {np.max(np.abs(du)):.3g} N)"
+                )
+            y = b + C @ u
+            vehicle.set_rail(y)  # the vehicle steps from the converged rail state
+            track.set_forces(u)  # the track is linear at the point: y = b + C u
+            out["force"][k] = u
+            out["rail_disp"][k] = y
+            out["wheel_disp"][k] = wheel
+            out["iterations"][k] = n_iter
+            if k < n - 1:
+                vehicle.step(t, h)
+                track.step(t, h)
+            bar.update(k)
+    except CosimError as exc:
+        exc.partial = _truncate(out, k)
+        raise
+    except Exception as exc:  # an FMU returned an error status, or a local step failed
+        msgs = [m for m in (track.last_message(), vehicle.last_message()) if m]
+        raise CosimError(
+            f"{exc} at t = {k * h:.6g} s: {'; '.join(msgs) or 'no FMU message'}", _truncate(out, k)
+        ) from exc
+    finally:
+        bar.close()
+    return out
+
+
+def _truncate(out: dict, k: int) -> dict:
+    return {key: val[:k] for key, val in out.items()}

@@ -1,0 +1,142 @@
+"""Time stepping of the vehicle between communication points (numpy-free, pure Python).
+
+This module runs inside the vehicle FMU (the slave is a thin FMI layer over
+`VehicleSimulator`) and in the monolithic reference (`participants.LocalVehicle`), so both
+step the vehicle with the same code.
+
+Within a step of size h the rail displacement under each wheel is extrapolated linearly
+with the rail velocity estimated from the last two communication points, and the vehicle
+is integrated with the classical Runge–Kutta method in ``substeps`` substeps.
+"""
+
+from __future__ import annotations
+
+import math
+
+from .roughness import profile_from_dict
+from .two_rail import TwoRailModel
+from .vehicle import VehicleModel, VehicleParams
+
+
+class VehicleSimulator:
+    """The vehicle of a configuration dict (`vehicle_demo.fmu.vehicle_config`).
+
+    Protocol: `set_rail` (m, channel order of `curvetrack_core.channels`), `start` (static
+    equilibrium on the current rail displacements at t = 0), then per communication point
+    `set_rail`, `outputs`, `step`.
+    """
+
+    def __init__(self, cfg: dict) -> None:
+        params = VehicleParams(**cfg["vehicle"])
+        self.speed = float(cfg["speed"])
+        self.rails = int(cfg.get("rails", 1))
+        lateral = float(cfg["lateral_load"])
+        if self.rails == 1:
+            self.model = VehicleModel(params, self.speed, lateral)
+        elif self.rails == 2:
+            self.model = TwoRailModel(
+                params, self.speed, lateral, float(cfg["rail_distance"]), h_cg=float(cfg["h_cg"])
+            )
+        else:
+            raise ValueError(f"rails must be 1 or 2, got {self.rails}")
+        self.params = params
+        self.lateral_load = lateral
+        self.profile = profile_from_dict(cfg["roughness"], float(cfg["track_length"]))
+        self.substeps = int(cfg.get("substeps", 1))
+        self.n = self.model.n_channels
+        self._offsets = self.model.wheel_offsets
+        self.u = [0.0] * self.n
+        self._u_prev = [0.0] * self.n
+        self._h_prev = 0.0
+        self.t = 0.0
+        self.x: list[float] | None = None
+
+    def roughness(self, t: float) -> list[float]:
+        """Roughness under each wheel at time ``t`` (m, positive downward)."""
+        if self.profile is None:
+            return [0.0] * len(self._offsets)
+        x = self.speed * t
+        return [self.profile.height(x - o) for o in self._offsets]
+
+    def set_rail(self, rail) -> None:
+        """Rail displacements at the contacts at the current point (m)."""
+        self.u = [float(v) for v in rail]
+
+    def start(self) -> None:
+        """Static equilibrium on the current rail displacements, at t = 0."""
+        self.x = self.model.state_equilibrium(self.u, self.roughness(0.0))
+        self._u_prev = list(self.u)
+        self._h_prev = 0.0
+        self.t = 0.0
+
+    def outputs(self) -> list[float]:
+        """Contact forces (N), their derivatives with respect to the rail displacements
+        (N/m), the wheel displacements (m) and the roughness under each wheel (m)."""
+        r = self.roughness(self.t)
+        F, dF, wheel = self.model.contact(self.x, self.u, r)
+        return F + dF + wheel + r
+
+    def step(self, t: float, h: float) -> None:
+        """Advance from ``t`` by ``h`` (s); raises ValueError if the step fails (the state
+        is then unchanged)."""
+        if not (h > 0 and math.isfinite(h)):
+            raise ValueError(f"step size {h} s rejected; it must be finite and > 0")
+        vr = (
+            [(a - b) / self._h_prev for a, b in zip(self.u, self._u_prev, strict=True)]
+            if self._h_prev > 0
+            else [0.0] * self.n
+        )
+        u0 = list(self.u)
+        m = self.model
+
+        def f(x, tau):
+            u = [a + b * tau for a, b in zip(u0, vr, strict=True)]
+            return m.rate(x, u, self.roughness(t + tau))
+
+        x = _rk4(f, self.x, self.substeps, h / self.substeps)
+        if not all(math.isfinite(v) for v in x):
+            raise ValueError("the vehicle state became non-finite")
+        self.x = x
+        self._u_prev = u0
+        self._h_prev = h
+        self.t = t + h
+
+    def get_state(self) -> dict:
+        """Complete state, JSON-compatible."""
+        m = self.model
+        return {
+            "x": self.x,
+            "u": self.u,
+            "u_prev": self._u_prev,
+            "h_prev": self._h_prev,
+            "t": self.t,
+            "y0": m.y0,
+            "y_off": getattr(m, "y_off", None),
+        }
+
+    def set_state(self, state: dict) -> None:
+        """Restore a state from `get_state` exactly."""
+        self.x = list(state["x"]) if state["x"] is not None else None
+        self.u = list(state["u"])
+        self._u_prev = list(state["u_prev"])
+        self._h_prev = float(state["h_prev"])
+        self.t = float(state["t"])
+        self.model.y0 = list(state["y0"])
+        if state.get("y_off") is not None:
+            self.model.y_off = list(state["y_off"])
+
+
+def _rk4(f, x, n: int, dt: float) -> list[float]:
+    """n classical Runge–Kutta steps of size dt from time offset 0."""
+    tau = 0.0
+    for _ in range(n):
+        k1 = f(x, tau)
+        k2 = f([a + 0.5 * dt * b for a, b in zip(x, k1, strict=True)], tau + 0.5 * dt)
+        k3 = f([a + 0.5 * dt * b for a, b in zip(x, k2, strict=True)], tau + 0.5 * dt)
+        k4 = f([a + dt * b for a, b in zip(x, k3, strict=True)], tau + dt)
+        x = [
+            a + dt / 6 * (b + 2 * c + 2 * d + e)
+            for a, b, c, d, e in zip(x, k1, k2, k3, k4, strict=True)
+        ]
+        tau += dt
+    return x
