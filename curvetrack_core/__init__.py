@@ -1,29 +1,68 @@
 """curvetrack_core: dynamics of curved railway track by periodic structure theory.
 
-The chain, one module per stage: `params` (Track) → `beam` (curved Timoshenko operator and
-free waves) → `periodic` (Floquet solver) → `receptance` / `decay` (rail-head responses).
-`direct` is an independent finite-element reference used for validation.
+The chain, one module per stage:
+
+* `params` (`Track`, TOML) and `presets` — the track parameters;
+* `beam` — the curved Timoshenko operator of each plane and its free waves;
+* `periodic` — the Floquet solver: exact lattice sums, fastener reactions, κ quadrature;
+* `railhead`, `receptance`, `decay`, `moving` — rail-head receptance and mobility,
+  EN 15461 decay rates, moving harmonic loads;
+* `table` — the receptance matrix between wheel–rail contacts, on disk;
+* `rational` — its causal, stable, passive pole–residue fit (the time-domain model's input);
+* `channels` (channel names), `csvfile` (CSV output), `plots` (the paper's figures);
+  `direct` — an independent finite-element reference used for validation.
 
 SI units throughout; time convention ``e^{+iωt}``; vertical positive downward and lateral
 positive outward (away from the centre of curvature) at the rail head.
 """
 
 from .decay import DecayRates, decay_rate, third_octave_centres
+from .moving import (
+    LoadPointHarmonics,
+    MovingHistory,
+    MovingLoad,
+    history_grid,
+    load_point_harmonics,
+    moving_history,
+    moving_response,
+)
 from .params import Track
 from .presets import ang_dai, kostovasilis, metro_gb60, preset
-from .receptance import CentroidResponse, centroid_response, mobility, receptance
+from .rational import RationalModel, fit_table
+from .receptance import (
+    CentroidResponse,
+    centroid_response,
+    mobility,
+    receptance,
+    receptance_matrix,
+    static_receptance_matrix,
+)
+from .table import ReceptanceTable, build_table
 
 __all__ = [
     "CentroidResponse",
     "DecayRates",
+    "LoadPointHarmonics",
+    "MovingHistory",
+    "MovingLoad",
+    "RationalModel",
+    "ReceptanceTable",
     "Track",
     "ang_dai",
+    "build_table",
     "centroid_response",
     "decay_rate",
+    "fit_table",
+    "history_grid",
     "kostovasilis",
+    "load_point_harmonics",
     "metro_gb60",
     "mobility",
+    "moving_history",
+    "moving_response",
     "preset",
     "receptance",
+    "receptance_matrix",
+    "static_receptance_matrix",
     "third_octave_centres",
 ]

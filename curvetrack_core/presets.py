@@ -61,34 +61,22 @@ def kostovasilis(**overrides: object) -> Track:
     ``h1``: those are taken from Table 3 (`metro_gb60`), with all fastener dampers zero as
     in the source's undamped supports.
     """
-    values: dict[str, object] = dict(
+    table1 = dict(
         E=2.1e11,
         G=7.956e10,
         A=7.672e-3,
         Ix=3.038e-5,
         Iy=0.5123e-5,
-        Id=0.215e-5,
         I0=3.551e-5,
-        kappa_vertical=0.4507,
-        kappa_lateral=0.5329,
         eta=0.1,
-        rho=7850.0,
         kv=20e6,
         cv=0.0,
-        kh=25e6,
         ch=0.0,
-        kz=25e6,
         cz=0.0,
-        kr=337.5e3,
         cr=0.0,
-        L=0.6,
         R=20.0,
-        h1=0.08,
-        b=0.0,
-        support="discrete",
     )
-    values.update(overrides)
-    return Track(**values)  # type: ignore[arg-type]
+    return metro_gb60(**(table1 | overrides))
 
 
 def ang_dai(**overrides: object) -> Track:
@@ -102,7 +90,7 @@ def ang_dai(**overrides: object) -> Track:
     and ``h1`` of Table 3 and ``η = 0.01`` are used.
     """
     L = 0.6
-    values: dict[str, object] = dict(
+    table2 = dict(
         E=2.0e11,
         G=8.33e10,
         A=7.69e-3,
@@ -110,9 +98,6 @@ def ang_dai(**overrides: object) -> Track:
         Iy=0.513e-5,
         Id=0.423e-5,
         I0=3.055e-5 + 0.513e-5,
-        kappa_vertical=0.4507,
-        kappa_lateral=0.5329,
-        eta=0.01,
         rho=7800.0,
         kv=10e6 * L,
         cv=2.45e3 * L,
@@ -124,12 +109,9 @@ def ang_dai(**overrides: object) -> Track:
         cr=4.84 * L,
         L=L,
         R=1000.0,
-        h1=0.08,
-        b=0.0,
         support="continuous",
     )
-    values.update(overrides)
-    return Track(**values)  # type: ignore[arg-type]
+    return metro_gb60(**(table2 | overrides))
 
 
 PRESETS: dict[str, Callable[..., Track]] = {
