@@ -16,14 +16,13 @@ FMUs are built (or taken from results/fmu_cache) before timing.
 
 from __future__ import annotations
 
-import json
 import tempfile
 import time
-import zipfile
 from pathlib import Path
 
 from pythonfmu.builder import FmuBuilder
 
+from fmu_src.build import read_fmu_model
 from vehicle_demo import cosim, fmu_cache, master, participants
 from vehicle_demo.fmu import vehicle_config
 from vehicle_demo.scenario import builtin, load
@@ -45,8 +44,7 @@ def main() -> None:
         tmp = Path(tmp)
         ft = FmuBuilder.build_FMU(HERE / "overhead_floor_track.py", dest=tmp / "FloorTrack.fmu")
         fv = FmuBuilder.build_FMU(HERE / "overhead_floor_vehicle.py", dest=tmp / "FloorVehicle.fmu")
-        with zipfile.ZipFile(t_fmu) as zf:
-            model = json.loads(zf.read("resources/curvetrack_model.json"))
+        model = read_fmu_model(t_fmu)
         t_co, res = timed(lambda: cosim.run_fmus(sc, t_fmu, v_fmu))
         t_floor, res_f = timed(lambda: cosim.run_fmus(sc, Path(ft), Path(fv)))
         t_mono, res_m = timed(

@@ -15,10 +15,8 @@ Each per-step time is the best of ``--repeat`` runs of ``--steps`` steps.
 from __future__ import annotations
 
 import argparse
-import json
 import tempfile
 import time
-import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -29,7 +27,7 @@ from pythonfmu.builder import FmuBuilder
 from curvetrack_core import metro_gb60
 from curvetrack_core.rational import fit_table
 from curvetrack_core.table import build_table
-from fmu_src.build import build_fmu, default_contacts
+from fmu_src.build import build_fmu, default_contacts, read_fmu_model
 from fmu_src.stepper import Stepper
 
 HERE = Path(__file__).resolve().parent
@@ -102,9 +100,7 @@ def main() -> None:
         floor = FmuBuilder.build_FMU(HERE / "overhead_floor_slave.py", dest=tmp / "Floor.fmu")
         t_fmu = per_step(fmu, "CurvedTrack", args.steps, args.repeat)
         t_floor = per_step(Path(floor), "OverheadFloor", args.steps, args.repeat)
-        with zipfile.ZipFile(fmu) as zf:
-            res = json.loads(zf.read("resources/curvetrack_model.json"))
-        t_py = plain_python(res, args.steps, args.repeat)
+        t_py = plain_python(read_fmu_model(fmu), args.steps, args.repeat)
     print(f"[2] per step (set 4 forces, get 4 displacements, doStep), order {model.order}:")
     print(
         f"    CurvedTrack FMU      {1e6 * t_fmu:6.1f} µs  (target <= 20 µs: "

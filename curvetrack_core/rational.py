@@ -238,9 +238,13 @@ def _weights(H: np.ndarray) -> np.ndarray:
 
 
 def _solve_residues(s, Hw, w, poles, real_poles, static, static_weight):
-    """Least-squares coefficients per entry (E, nb) with H(0) imposed by heavy weighting."""
-    Phi = _basis(s, poles, real_poles)
-    Phi0 = _basis(np.zeros(1), poles, real_poles).real
+    """Least-squares coefficients per entry (E, nb) with H(0) imposed by heavy weighting.
+
+    The constant (direct term D) is held at zero: the rail-head receptance tends to zero
+    at high frequency (as ω^{-3/2} for a beam), so any constant is a fitting artefact, and
+    a negative one would make the one-step compliance negative for small steps."""
+    Phi = _basis(s, poles, real_poles)[:, :-1]
+    Phi0 = _basis(np.zeros(1), poles, real_poles).real[:, :-1]
     coefs = []
     for e in range(Hw.shape[1]):
         A = _stack(w[:, e, None] * Phi)
@@ -248,7 +252,7 @@ def _solve_residues(s, Hw, w, poles, real_poles, static, static_weight):
         A = np.vstack([A, static_weight[e] * Phi0])
         b = np.concatenate([b, [static_weight[e] * static[e]]])
         coefs.append(np.linalg.lstsq(A, b, rcond=None)[0])
-    return np.array(coefs)
+    return np.pad(np.array(coefs), ((0, 0), (0, 1)))  # D = 0
 
 
 def _assemble(coefs, poles, real_poles, m, channels, info) -> RationalModel:
@@ -281,8 +285,9 @@ def _enforce_passivity(coefs, s, w, poles, real_poles, m, f_max, static_weight, 
     """Residue perturbation until ``Re(iω H)`` is PSD on the grid and at infinity."""
     entries = _entries(m)
     omega = passivity_grid(f_max)
-    Phi = _basis(s, poles, real_poles)
-    Phi0 = _basis(np.zeros(1), poles, real_poles).real
+    # The direct term stays zero (`_solve_residues`): perturb the residues only.
+    Phi = _basis(s, poles, real_poles)[:, :-1]
+    Phi0 = _basis(np.zeros(1), poles, real_poles).real[:, :-1]
     nb = Phi.shape[1]
     # Weighted data norm per entry, as an upper-triangular factor (nb × nb).
     Rfac = [np.linalg.qr(_stack(w[:, e, None] * Phi), mode="r") for e in range(len(entries))]
@@ -313,7 +318,7 @@ def _enforce_passivity(coefs, s, w, poles, real_poles, m, f_max, static_weight, 
                 g_inf
                 if i == omega.size
                 else np.real(
-                    1j * omega[i] * _basis(np.array([1j * omega[i]]), poles, real_poles)[0]
+                    1j * omega[i] * _basis(np.array([1j * omega[i]]), poles, real_poles)[0, :-1]
                 )
             )
             for k in range(m):
@@ -339,7 +344,7 @@ def _enforce_passivity(coefs, s, w, poles, real_poles, m, f_max, static_weight, 
         A = np.vstack([blk, mu * B, S])
         b = np.concatenate([np.zeros(blk.shape[0]), mu * bvec, np.zeros(len(entries))])
         dx = np.linalg.lstsq(A, b, rcond=None)[0]
-        coefs = coefs + dx.reshape(len(entries), nb)
+        coefs = coefs + np.pad(dx.reshape(len(entries), nb), ((0, 0), (0, 1)))
     return coefs, False
 
 

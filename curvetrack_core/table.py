@@ -221,21 +221,6 @@ def _refine_at_peaks(
     return f_all[order], np.concatenate([H, H_new])[order]
 
 
-def table_from_csv(text: str, track: Track, contacts: object) -> ReceptanceTable:
-    """Inverse of `ReceptanceTable.to_csv` (the text of such a file), for a table whose
-    ``.npz`` is not at hand, e.g. the copy stored in an FMU's resources."""
-    body = "\n".join(ln for ln in text.splitlines() if not ln.startswith("#"))
-    data = np.loadtxt(io.StringIO(body), delimiter=",", skiprows=1, ndmin=2)
-    c = check_positions(contacts, name="contacts")
-    m = 2 * c.size
-    if data.shape[1] != 1 + 2 * m * m:
-        raise ValueError(f"table CSV has {data.shape[1]} columns, expected {1 + 2 * m * m}")
-    H = (data[1:, 1::2] + 1j * data[1:, 2::2]).reshape(-1, m, m)
-    return ReceptanceTable(
-        freqs=data[1:, 0], H=H, static=data[0, 1::2].reshape(m, m), track=track, contacts=c
-    )
-
-
 def build_table(track: Track, contacts: object, freqs: object = None) -> ReceptanceTable:
     """Receptance table between the contact points ``contacts`` (m from a fastener).
 

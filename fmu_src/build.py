@@ -1,27 +1,29 @@
-"""Build the CurvedTrack FMU (FMI 2.0 co-simulation) with pythonfmu.
+"""Build the CurvedTrack FMU (FMI 2.0): pythonfmu runtime, or native C (`native_build`).
 
 The chain: track → `curvetrack_core.table.build_table` → `curvetrack_core.rational` fit →
 the FMU resources:
 
-* ``curvetrack_model.json`` — the rational model (schema ``curvetrack-rational/1``,
-  see `curvetrack_core.rational`) plus ``build``: contacts, radius, spacing, order and the
-  track parameters; checksummed;
-* ``receptance_table.csv`` — the table the model was fitted to (`ReceptanceTable.to_csv`);
-* the runtime package ``curvetrack_track_runtime`` (`fmu_src.stepper` and
-  `curvetrack_core.channels`) and the slave module ``curvetrack_curvedtrack_slave.py``.
+* ``curvetrack_model.txt`` — the model file (`fmu_src.model_file`): the fitted model and
+  the build (contacts, radius, spacing, order, track parameters), checksummed;
+* pythonfmu runtime: the runtime package ``curvetrack_track_runtime`` (`fmu_src.stepper`,
+  `fmu_src.model_file`, `curvetrack_core.channels`) and the slave module
+  ``curvetrack_curvedtrack_slave.py``; native runtime: see `fmu_src.native_build`.
+
+The receptance table itself is not stored (``curvetrack table --csv`` exports it);
+`table_from_fmu` recomputes it from the recorded build.
 """
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 
 import curvetrack_core.channels
 from curvetrack_core.params import Track
 from curvetrack_core.rational import RationalModel, fit_table
-from curvetrack_core.table import ReceptanceTable, build_table, table_from_csv
+from curvetrack_core.table import ReceptanceTable, build_table
 
+from .model_file import model_text, read_model
 from .packaging import build_pythonfmu
 
 CHANNELS_SOURCE = Path(curvetrack_core.channels.__file__)
@@ -30,9 +32,14 @@ HERE = Path(__file__).resolve().parent
 SLAVE = HERE / "curvetrack_curvedtrack_slave.py"
 #: The FMU's runtime package (see `fmu_src.packaging`) and its modules.
 RUNTIME_PACKAGE = "curvetrack_track_runtime"
-RUNTIME_MODULES = {"stepper.py": HERE / "stepper.py", "channels.py": CHANNELS_SOURCE}
-MODEL_FILE = "curvetrack_model.json"
+RUNTIME_MODULES = {
+    "stepper.py": HERE / "stepper.py",
+    "model_file.py": HERE / "model_file.py",
+    "channels.py": CHANNELS_SOURCE,
+}
+MODEL_FILE = "curvetrack_model.txt"
 MODEL_IDENTIFIER = "CurvedTrack"
+RUNTIMES = ("pythonfmu", "native")
 
 #: Default contacts: two wheels 2.5 m apart, the first at mid-span of a 0.6 m spacing.
 DEFAULT_WHEELBASE = 2.5
@@ -43,18 +50,26 @@ def default_contacts(track: Track) -> list[float]:
     return [track.L / 2, track.L / 2 + DEFAULT_WHEELBASE]
 
 
-def model_resource(table: ReceptanceTable, model: RationalModel) -> dict:
-    """The JSON dict stored in the FMU: the model plus the build description."""
+def build_description(table: ReceptanceTable, model: RationalModel) -> dict:
+    """What the FMU's model file records about the build (`model_file.model_text`)."""
     t = table.track
-    build = {
+    R = t.R if math.isfinite(t.R) else 1e300
+    return {
         "contacts_m": [float(z) for z in table.contacts],
-        "R_m": t.R if math.isfinite(t.R) else 1e300,
+        "R_m": R,
         "L_m": t.L,
         "order": model.order,
-        "track": t.as_dict() | {"R": t.R if math.isfinite(t.R) else 1e300},
-        "table_sha256": table.checksum(),
+        "track": t.as_dict() | {"R": R},
     }
-    return model.to_dict(extra={"build": build})
+
+
+def fitted(track: Track, contacts: list[float] | None, table: ReceptanceTable | None):
+    """The table (built for ``track`` at ``contacts`` unless given) and its fitted model
+    (the table's own fit when it carries one)."""
+    if table is None:
+        table = build_table(track, default_contacts(track) if contacts is None else contacts)
+    model = RationalModel.from_dict(table.fit) if table.fit else fit_table(table)
+    return table, model
 
 
 def build_fmu(
@@ -63,24 +78,30 @@ def build_fmu(
     *,
     contacts: list[float] | None = None,
     table: ReceptanceTable | None = None,
+    runtime: str = "pythonfmu",
 ) -> Path:
     """Build ``out`` (an ``.fmu`` path) for ``track`` at ``contacts`` (m from a fastener).
 
     A given ``table`` is used as it is (its contacts and track win); if it carries a fit
-    (``table.fit``) that model is used, otherwise one is fitted. Returns the FMU path.
+    (``table.fit``) that model is used, otherwise one is fitted. ``runtime``:
+    ``"pythonfmu"`` (co-simulation, needs Python with numpy on the target) or ``"native"``
+    (C sources plus a compiled binary, co-simulation and model exchange;
+    `fmu_src.native_build`). Returns the FMU path.
     """
-    if table is None:
-        table = build_table(track, default_contacts(track) if contacts is None else contacts)
-    model = RationalModel.from_dict(table.fit) if table.fit else fit_table(table)
+    if runtime not in RUNTIMES:
+        raise ValueError(f"runtime must be one of {RUNTIMES}, got {runtime!r}")
+    table, model = fitted(track, contacts, table)
+    text = model_text(model.to_dict(), build_description(table, model))
+    if runtime == "native":
+        from .native_build import build_native_fmu
+
+        return build_native_fmu(text, out)
     return build_pythonfmu(
         SLAVE,
         out,
         package=RUNTIME_PACKAGE,
         modules=RUNTIME_MODULES,
-        data={
-            MODEL_FILE: json.dumps(model_resource(table, model)),
-            "receptance_table.csv": table.to_csv_text(),
-        },
+        data={MODEL_FILE: text},
         canGetAndSetFMUstate=True,
         canSerializeFMUstate=True,
         canHandleVariableCommunicationStepSize=True,
@@ -88,12 +109,26 @@ def build_fmu(
     )
 
 
-def table_from_fmu(fmu: str | Path) -> ReceptanceTable:
-    """The receptance table stored (as CSV, with the build description) in a CurvedTrack
-    FMU built by `build_fmu`."""
+def read_fmu_model(fmu: str | Path) -> dict:
+    """The verified model file of a CurvedTrack FMU (`model_file.read_model`)."""
     import zipfile
 
     with zipfile.ZipFile(fmu) as zf:
-        text = zf.read("resources/receptance_table.csv").decode()
-        build = json.loads(zf.read(f"resources/{MODEL_FILE}"))["build"]
-    return table_from_csv(text, Track.from_mapping(build["track"]), build["contacts_m"])
+        try:
+            text = zf.read(f"resources/{MODEL_FILE}").decode("ascii")
+        except KeyError:
+            raise ValueError(f"{fmu} is not a CurvedTrack FMU (no {MODEL_FILE})") from None
+    return read_model(text)
+
+
+def table_from_fmu(fmu: str | Path) -> ReceptanceTable:
+    """The receptance table a CurvedTrack FMU was fitted to, recomputed from the track and
+    contacts recorded in its model file (`build_table` is deterministic)."""
+    model = read_fmu_model(fmu)
+    fields = {}
+    for k, v in model["track"].items():
+        try:
+            fields[k] = float(v)
+        except ValueError:
+            fields[k] = v
+    return build_table(Track.from_mapping(fields), model["contacts_m"])

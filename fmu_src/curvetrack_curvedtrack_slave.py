@@ -1,9 +1,9 @@
 """FMI 2.0 co-simulation slave ``CurvedTrack`` (built with pythonfmu).
 
 Runs inside the FMU with only Python, numpy and the pythonfmu runtime; it never imports
-curvetrack_core. Its resources hold ``curvetrack_model.json`` (the fitted rational model,
-schema ``curvetrack-rational/1``, with the build parameters) and the runtime package
-``curvetrack_track_runtime`` (``stepper`` and ``channels``).
+curvetrack_core. Its resources hold ``curvetrack_model.txt`` (the fitted model and the build,
+`fmu_src.model_file`) and the runtime package ``curvetrack_track_runtime`` (``stepper``,
+``model_file`` and ``channels``).
 
 Signs: vertical force and displacement positive downward, lateral positive outward (away
 from the curve centre); forces are those of the wheels on the rail. Master protocol: at
@@ -22,15 +22,19 @@ import numpy as np
 from pythonfmu import Boolean, Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Real
 from pythonfmu.enums import Fmi2Status
 
-MODEL_FILE = "curvetrack_model.json"
+MODEL_FILE = "curvetrack_model.txt"
 
 
 def _import_runtime(resources: Path):
     if str(resources) not in sys.path:
         sys.path.insert(0, str(resources))
-    from curvetrack_track_runtime import channels, stepper  # noqa: PLC0415 - FMU resources
+    from curvetrack_track_runtime import (  # noqa: PLC0415 - FMU resources
+        channels,
+        model_file,
+        stepper,
+    )
 
-    return channels, stepper
+    return channels, model_file, stepper
 
 
 class CurvedTrack(Fmi2Slave):
@@ -54,14 +58,13 @@ class CurvedTrack(Fmi2Slave):
             text = path.read_text(encoding="utf-8")
         except OSError as exc:
             raise RuntimeError(f"CurvedTrack: cannot read resource {path}: {exc}") from None
-        channels, stepper = _import_runtime(res)
+        channels, model_file, stepper = _import_runtime(res)
         try:
-            model = stepper.load_model(text)
-            self._stepper = stepper.Stepper(model)
+            build = model_file.read_model(text)
+            self._stepper = stepper.Stepper(build)
         except ValueError as exc:
             raise RuntimeError(f"CurvedTrack: resource {path} is invalid: {exc}") from None
-        build = model.get("build", {})
-        contacts = build.get("contacts_m", [])
+        contacts = build["contacts_m"]
         n = len(contacts)
         if 2 * n != self._stepper.m:
             raise RuntimeError(f"CurvedTrack: resource {path}: contacts do not match channels")
@@ -144,14 +147,14 @@ class CurvedTrack(Fmi2Slave):
             "radius_m",
             Fmi2Causality.parameter,
             "Radius of curvature of the track [m] (1e300 for a straight track)",
-            start=min(float(build.get("R_m", math.inf)), 1e300),
+            start=min(build["radius_m"], 1e300),
             **fixed,
         )
         real(
             "fastener_spacing_m",
             Fmi2Causality.parameter,
             "Fastener spacing [m]",
-            start=float(build.get("L_m", 0.0)),
+            start=build["fastener_spacing_m"],
             **fixed,
         )
         for i, z in enumerate(contacts):
@@ -166,7 +169,7 @@ class CurvedTrack(Fmi2Slave):
             "fit_order",
             Fmi2Causality.parameter,
             "Number of poles of the rational model [-]",
-            start=float(build.get("order", 0)),
+            start=float(build["fit_order"]),
             **fixed,
         )
         self.register_variable(

@@ -1,13 +1,13 @@
 """Exact discrete-time stepping of a pole–residue receptance model (numpy only).
 
 This module runs inside the CurvedTrack FMU, so it depends on nothing but numpy and the
-standard library. It reads the model dict written by `curvetrack_core.rational`
-(schema ``curvetrack-rational/1``):
+standard library. It steps the model of the FMU's model file (`fmu_src.model_file`, read by
+``model_file.read_model``):
 
-    H(s) = D + Σ_p [R_p/(s − p) + R̄_p/(s − p̄)] + Σ_q r_q/(s − q).
+    H(s) = D + Σ_k W_k/(s − p_k),   y = Re Σ_k W_k x_k + D u,   ẋ_k = p_k x_k + u(t),
 
-Each pole carries a state vector ``x`` with ``ẋ = p x + u(t)``; the displacement is
-``y = 2 Re Σ_p R_p x_p + Σ_q r_q x_q + D u``. Between communication points the force is
+a complex pole pair of the fit entering once with ``W = 2R`` and a real pole with its real
+residue. Between communication points the force is
 taken to vary linearly (first-order hold), for which the update is exact:
 
     x(t + h) = e^{ph} x(t) + α(h) u(t) + β(h) u(t + h),
@@ -15,37 +15,18 @@ taken to vary linearly (first-order hold), for which the update is exact:
 
 Protocol (see `Stepper`): the output at a communication point uses the input set at that
 point (direct feedthrough ``∂y/∂u = 2 Re Σ R_p β_p + Σ r_q β_q + D``, the one-step
-compliance), so there is no half-step lag. A new step size is discretised once and cached.
+compliance), so there is no half-step lag. A new step size is discretised once; the last
+few sizes are kept.
 """
 
 from __future__ import annotations
 
-import hashlib
-import json
 import math
 
 import numpy as np
 
-MODEL_SCHEMA = "curvetrack-rational/1"
-
-
-class ModelError(ValueError):
-    """The model description is missing, malformed or fails its checksum."""
-
-
-def load_model(text: str) -> dict:
-    """Parse and verify a model JSON text; raises ModelError naming the problem."""
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise ModelError(f"model file is not valid JSON: {exc}") from None
-    if not isinstance(data, dict) or data.get("schema") != MODEL_SCHEMA:
-        raise ModelError(f"model schema must be {MODEL_SCHEMA!r}")
-    body = {k: v for k, v in data.items() if k != "sha256"}
-    digest = hashlib.sha256(json.dumps(body, sort_keys=True).encode()).hexdigest()
-    if digest != data.get("sha256"):
-        raise ModelError("model checksum mismatch: the resource file is corrupted or edited")
-    return data
+#: Discretisations kept (step sizes and step-size pairs): a fixed-step master needs two.
+CACHE_SIZE = 8
 
 
 def _phi(z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -67,33 +48,23 @@ class Stepper:
     """
 
     def __init__(self, model: dict) -> None:
-        try:
-            m = len(model["channels"])
-            pc = np.asarray(model["poles"], dtype=float)
-            p = pc[..., 0] + 1j * pc[..., 1] if pc.size else np.zeros(0, complex)
-            rc = np.asarray(model["residues"], dtype=float)
-            R = rc[..., 0] + 1j * rc[..., 1] if rc.size else np.zeros((0, m, m), complex)
-            q = np.asarray(model["real_poles"], dtype=float).reshape(-1)
-            r = np.asarray(model["real_residues"], dtype=float).reshape(-1, m, m)
-            D = np.asarray(model["D"], dtype=float).reshape(m, m)
-        except (KeyError, TypeError, ValueError) as exc:
-            raise ModelError(f"model description is incomplete: {exc}") from None
-        if p.shape != (R.shape[0],) or R.shape[1:] != (m, m) or q.shape[0] != r.shape[0]:
-            raise ModelError("model arrays have inconsistent shapes")
-        if np.any(p.real >= 0) or np.any(q >= 0):
-            raise ModelError("model has poles with Re p >= 0 (unstable)")
-        if not all(np.all(np.isfinite(a)) for a in (p, R, q, r, D)):
-            raise ModelError("model contains NaN or infinite values")
+        p = np.asarray(model["poles"], dtype=complex).reshape(-1)
+        W = np.asarray(model["weights"], dtype=complex)
+        D = np.asarray(model["D"], dtype=float)
+        m = D.shape[0]
+        if D.shape != (m, m) or W.shape != (p.size, m, m):
+            raise ValueError("model arrays have inconsistent shapes")
+        if np.any(p.real >= 0):
+            raise ValueError("model has poles with Re p >= 0 (unstable)")
         self.m = m
-        # State x[k, j]: pole k (complex poles first, then real ones), force channel j.
-        self._p = np.concatenate([p, q.astype(complex)])
-        # y = Re(C · x.ravel()) with C[i, (k, j)] = 2 R_k[i, j] (complex) or r_k[i, j] (real).
-        C = np.concatenate([2 * R, r.astype(complex)], axis=0)  # (K, m, m)
-        self._C = np.ascontiguousarray(np.transpose(C, (1, 0, 2)).reshape(m, -1))
+        # State x[k, j]: pole k, force channel j.
+        self._p = p
+        # y = Re(C · x.ravel()) with C[i, (k, j)] = W_k[i, j].
+        self._C = np.ascontiguousarray(np.transpose(W, (1, 0, 2)).reshape(m, -1))
         self._Cp = np.ascontiguousarray(
-            np.transpose(C * self._p[:, None, None], (1, 0, 2)).reshape(m, -1)
+            np.transpose(W * p[:, None, None], (1, 0, 2)).reshape(m, -1)
         )
-        self._Csum = C.sum(axis=0).real  # Re Σ_k C_k: the u term of the velocity
+        self._Csum = W.sum(axis=0).real  # Re Σ_k W_k: the u term of the velocity
         self._CC = np.vstack([self._C, self._Cp])  # displacement and velocity in one product
         self._F0 = np.vstack([D, self._Csum])  # feedthrough before the first step
         self._D = D
@@ -118,8 +89,14 @@ class Stepper:
                 + self._D / h
             )
             c = (E, alpha, beta, np.vstack([G, Gv]), self._D / h)
-            self._cache[h] = c
+            self._remember(h, c)
         return c
+
+    def _remember(self, key, value) -> None:
+        """Cache a discretisation; variable-step masters keep constant memory."""
+        if len(self._cache) >= CACHE_SIZE:
+            del self._cache[next(iter(self._cache))]
+        self._cache[key] = value
 
     def _update_base(self) -> None:
         """Output terms that do not depend on the input at the current point:
@@ -177,7 +154,7 @@ class Stepper:
             gamma = alpha + (E * self._coefficients(self._h)[2] if self._h > 0 else 0.0)
             Dv = np.vstack([np.zeros((self.m, self.m)), Dh])
             c = (E, gamma, Dv, self._coefficients(h)[3])
-            self._cache[key] = c
+            self._remember(key, c)
         return c
 
     def step(self, h: float) -> None:

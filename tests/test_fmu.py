@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import shutil
 import subprocess
 import sys
@@ -327,18 +326,19 @@ def test_bad_resource_fails_at_instantiation(track_fmu, tmp_path, damage, capfd)
     unzip = tmp_path / "unzipped"
     with zipfile.ZipFile(track_fmu) as zf:
         zf.extractall(unzip)
-    res = unzip / "resources" / "curvetrack_model.json"
+    res = unzip / "resources" / "curvetrack_model.txt"
     if damage == "missing":
         res.unlink()
         expect = "cannot read resource"
     elif damage == "edited":
-        data = json.loads(res.read_text())
-        data["D"][0][0] *= 1.001
-        res.write_text(json.dumps(data))
+        text = res.read_text()
+        i = text.index("poles ")
+        j = text.index(".", i)  # the first digit after the first pole's decimal point
+        res.write_text(text[: j + 1] + ("1" if text[j + 1] != "1" else "2") + text[j + 2 :])
         expect = "checksum mismatch"
     else:
-        res.write_text("{ not json")
-        expect = "not valid JSON"
+        res.write_text("{ not a model file")
+        expect = "no crc32 line"
     md = read_model_description(track_fmu)
     slave = FMU2Slave(
         guid=md.guid,

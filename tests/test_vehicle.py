@@ -3,12 +3,12 @@
 from __future__ import annotations
 
 import json
-import zipfile
 
 import numpy as np
 import pytest
 
 from curvetrack_core.receptance import receptance_matrix, static_receptance_matrix
+from fmu_src.build import read_fmu_model
 from vehicle_demo import cosim, master, participants, results
 from vehicle_demo.fmu import build_vehicle_fmu, vehicle_config
 from vehicle_demo.roughness import (
@@ -103,8 +103,7 @@ def test_monolithic_reference(track_fmu, vehicle_fmus, tmp_path):
     sc = from_mapping(dict(sc.source, duration=0.2, roughness=dict(sc.roughness, position=1.5)))
     vfmu = vehicle_fmus(sc)
     fmu_res = cosim.run_fmus(sc, track_fmu, vfmu)
-    with zipfile.ZipFile(track_fmu) as zf:
-        model = json.loads(zf.read("resources/curvetrack_model.json"))
+    model = read_fmu_model(track_fmu)
     local = master.run(
         sc, participants.LocalTrack(model), participants.LocalVehicle(vehicle_config(sc))
     )

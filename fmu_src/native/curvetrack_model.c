@@ -1,0 +1,630 @@
+/* CurvedTrack native runtime: model file reader and the exact first-order-hold stepper.
+ * See curvetrack_model.h. C99, no dependencies beyond libc and libm. */
+#include "curvetrack_model.h"
+
+#include <errno.h>
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+/* ------------------------------------------------------------------ model file */
+
+static unsigned long crc32_of(const char *data, size_t n)
+{
+    /* CRC-32 (IEEE 802.3, reflected polynomial 0xEDB88320), as zlib.crc32. */
+    unsigned long crc = 0xFFFFFFFFUL;
+    size_t i;
+    int b;
+    for (i = 0; i < n; i++) {
+        crc ^= (unsigned char)data[i];
+        for (b = 0; b < 8; b++) {
+            crc = (crc >> 1) ^ (0xEDB88320UL & (0UL - (crc & 1UL)));
+        }
+    }
+    return (crc ^ 0xFFFFFFFFUL) & 0xFFFFFFFFUL;
+}
+
+typedef struct {
+    char *p;   /* current position */
+    char *end; /* end of the checked body */
+    int line;
+} reader;
+
+/* Next line as a NUL-terminated string, or NULL at the end. */
+static char *next_line(reader *r)
+{
+    char *start = r->p, *nl;
+    if (r->p >= r->end) {
+        return NULL;
+    }
+    nl = memchr(r->p, '\n', (size_t)(r->end - r->p));
+    if (nl == NULL) {
+        return NULL;
+    }
+    *nl = '\0';
+    r->p = nl + 1;
+    r->line++;
+    return start;
+}
+
+/* Parse exactly n numbers from a line; returns 0 or -1. */
+static int numbers(char *line, double *out, int n)
+{
+    int i;
+    char *q = line, *e;
+    for (i = 0; i < n; i++) {
+        errno = 0;
+        out[i] = strtod(q, &e);
+        if (e == q || errno == ERANGE || !isfinite(out[i])) {
+            return -1;
+        }
+        q = e;
+    }
+    while (*q == ' ') {
+        q++;
+    }
+    return *q == '\0' ? 0 : -1;
+}
+
+static int starts(const char *line, const char *key)
+{
+    size_t n = strlen(key);
+    return strncmp(line, key, n) == 0 && (line[n] == ' ' || line[n] == '\0');
+}
+
+#define FAIL(...)                                  \
+    do {                                           \
+        snprintf(err, errlen, __VA_ARGS__);        \
+        goto fail;                                 \
+    } while (0)
+
+int ct_model_load(const char *path, ct_model *md, char *err, size_t errlen)
+{
+    FILE *f;
+    long size;
+    char *buf = NULL, *crcline = NULL, *line, *q;
+    unsigned long crc;
+    reader r;
+    int k, i, j, have_weights = 0, have_D = 0;
+    double tmp[2 * CT_MAX_CHANNELS];
+
+    memset(md, 0, sizeof *md);
+    f = fopen(path, "rb");
+    if (f == NULL) {
+        snprintf(err, errlen, "cannot read resource %s: %s", path, strerror(errno));
+        return -1;
+    }
+    if (fseek(f, 0, SEEK_END) != 0 || (size = ftell(f)) < 0 || fseek(f, 0, SEEK_SET) != 0) {
+        fclose(f);
+        snprintf(err, errlen, "cannot read resource %s", path);
+        return -1;
+    }
+    buf = malloc((size_t)size + 1);
+    if (buf == NULL || fread(buf, 1, (size_t)size, f) != (size_t)size) {
+        fclose(f);
+        free(buf);
+        snprintf(err, errlen, "cannot read resource %s", path);
+        return -1;
+    }
+    fclose(f);
+    buf[size] = '\0';
+    if (memchr(buf, '\0', (size_t)size) != NULL) {
+        FAIL("resource %s is not a model file (binary data)", path);
+    }
+    /* The checksum line is the last line. */
+    for (q = buf; (q = strstr(q, "\ncrc32 ")) != NULL; q++) {
+        crcline = q + 1;
+    }
+    if (crcline == NULL) {
+        FAIL("resource %s is invalid: model file has no crc32 line (truncated?)", path);
+    }
+    crc = strtoul(crcline + 6, &q, 16);
+    if (q == crcline + 6) {
+        FAIL("resource %s is invalid: model file's crc32 line is malformed", path);
+    }
+    if (crc32_of(buf, (size_t)(crcline - buf)) != crc) {
+        FAIL("resource %s is invalid: model checksum mismatch: the resource file is corrupted "
+             "or edited", path);
+    }
+    md->crc = crc;
+    r.p = buf;
+    r.end = crcline;
+    r.line = 0;
+    line = next_line(&r);
+    if (line == NULL || strcmp(line, "curvetrack-model/1") != 0) {
+        FAIL("resource %s is invalid: model schema must be 'curvetrack-model/1'", path);
+    }
+    while ((line = next_line(&r)) != NULL) {
+        if (starts(line, "channels")) {
+            md->m = atoi(line + 9);
+            if (md->m < 2 || md->m > CT_MAX_CHANNELS || md->m % 2) {
+                FAIL("resource %s is invalid: channels must be even, 2..%d", path,
+                     CT_MAX_CHANNELS);
+            }
+        } else if (starts(line, "contacts")) {
+            char *e;
+            q = line + 8;
+            md->n_contacts = 0;
+            for (;;) {
+                double z = strtod(q, &e);
+                if (e == q) {
+                    break;
+                }
+                if (md->n_contacts >= CT_MAX_CHANNELS / 2 || !isfinite(z)) {
+                    FAIL("resource %s is invalid: bad contacts record", path);
+                }
+                md->contacts[md->n_contacts++] = z;
+                q = e;
+            }
+        } else if (starts(line, "radius_m")) {
+            md->radius = strtod(line + 9, NULL);
+        } else if (starts(line, "fastener_spacing_m")) {
+            md->spacing = strtod(line + 19, NULL);
+        } else if (starts(line, "fit_order")) {
+            md->fit_order = atoi(line + 10);
+        } else if (starts(line, "track")) {
+            continue; /* the build's track parameters: for the record only */
+        } else if (starts(line, "poles")) {
+            md->K = atoi(line + 6);
+            if (md->K < 1 || md->K > 100000 || md->m == 0) {
+                FAIL("resource %s is invalid: bad poles record (line %d)", path, r.line);
+            }
+            md->pr = malloc(sizeof(double) * (size_t)md->K);
+            md->pi = malloc(sizeof(double) * (size_t)md->K);
+            if (md->pr == NULL || md->pi == NULL) {
+                FAIL("out of memory reading %s", path);
+            }
+            for (k = 0; k < md->K; k++) {
+                line = next_line(&r);
+                if (line == NULL || numbers(line, tmp, 2) != 0) {
+                    FAIL("resource %s is invalid: bad pole at line %d", path, r.line);
+                }
+                if (!(tmp[0] < 0)) {
+                    FAIL("resource %s is invalid: model has poles with Re p >= 0 (unstable)",
+                         path);
+                }
+                md->pr[k] = tmp[0];
+                md->pi[k] = tmp[1];
+            }
+        } else if (starts(line, "weights")) {
+            size_t n;
+            if (md->K == 0) {
+                FAIL("resource %s is invalid: weights before poles", path);
+            }
+            n = (size_t)md->K * (size_t)md->m * (size_t)md->m;
+            md->wr = malloc(sizeof(double) * n);
+            md->wi = malloc(sizeof(double) * n);
+            if (md->wr == NULL || md->wi == NULL) {
+                FAIL("out of memory reading %s", path);
+            }
+            for (k = 0; k < md->K; k++) {
+                for (i = 0; i < md->m; i++) {
+                    line = next_line(&r);
+                    if (line == NULL || numbers(line, tmp, 2 * md->m) != 0) {
+                        FAIL("resource %s is invalid: bad weights at line %d", path, r.line);
+                    }
+                    for (j = 0; j < md->m; j++) {
+                        md->wr[((size_t)k * md->m + i) * md->m + j] = tmp[2 * j];
+                        md->wi[((size_t)k * md->m + i) * md->m + j] = tmp[2 * j + 1];
+                    }
+                }
+            }
+            have_weights = 1;
+        } else if (starts(line, "feedthrough")) {
+            if (md->m == 0) {
+                FAIL("resource %s is invalid: feedthrough before channels", path);
+            }
+            md->D = malloc(sizeof(double) * (size_t)(md->m * md->m));
+            if (md->D == NULL) {
+                FAIL("out of memory reading %s", path);
+            }
+            for (i = 0; i < md->m; i++) {
+                line = next_line(&r);
+                if (line == NULL || numbers(line, md->D + i * md->m, md->m) != 0) {
+                    FAIL("resource %s is invalid: bad feedthrough at line %d", path, r.line);
+                }
+            }
+            have_D = 1;
+        } else {
+            FAIL("resource %s is invalid: unknown record at line %d", path, r.line);
+        }
+    }
+    if (!have_weights || !have_D || 2 * md->n_contacts != md->m) {
+        FAIL("resource %s is invalid: model arrays are incomplete or inconsistent", path);
+    }
+    md->n_states = 0;
+    for (k = 0; k < md->K; k++) {
+        md->n_states += (md->pi[k] != 0.0 ? 2 : 1) * md->m;
+    }
+    free(buf);
+    return 0;
+fail:
+    free(buf);
+    ct_model_free(md);
+    return -1;
+}
+
+void ct_model_free(ct_model *md)
+{
+    free(md->pr);
+    free(md->pi);
+    free(md->wr);
+    free(md->wi);
+    free(md->D);
+    md->pr = md->pi = md->wr = md->wi = md->D = NULL;
+}
+
+/* ------------------------------------------------------------------ stepper */
+
+static double *zeros(size_t n)
+{
+    return calloc(n ? n : 1, sizeof(double));
+}
+
+int ct_stepper_init(ct_stepper *s, const ct_model *md)
+{
+    const int m = md->m, K = md->K;
+    const size_t Km = (size_t)K * m;
+    int k, i, j;
+
+    memset(s, 0, sizeof *s);
+    s->model = md;
+    s->xr = zeros(2 * Km);
+    s->xi = s->xr ? s->xr + Km : NULL;
+    s->u = zeros((size_t)m);
+    s->u_prev = zeros((size_t)m);
+    s->Ay = zeros((size_t)m * 2 * Km);
+    s->Av = zeros((size_t)m * 2 * Km);
+    s->F0 = zeros((size_t)2 * m * m);
+    s->Wsum = zeros((size_t)m * m);
+    s->bprev = zeros((size_t)2 * K);
+    if (!s->xr || !s->u || !s->u_prev || !s->Ay || !s->Av || !s->F0 || !s->Wsum || !s->bprev) {
+        ct_stepper_free(s);
+        return -1;
+    }
+    for (i = 0; i < m; i++) {
+        double *ay = s->Ay + (size_t)i * 2 * Km, *av = s->Av + (size_t)i * 2 * Km;
+        for (k = 0; k < K; k++) {
+            for (j = 0; j < m; j++) {
+                const size_t w = ((size_t)k * m + i) * m + j, x = (size_t)k * m + j;
+                const double wr = md->wr[w], wi = md->wi[w], pr = md->pr[k], pi = md->pi[k];
+                ay[x] = wr;
+                ay[Km + x] = -wi;
+                av[x] = wr * pr - wi * pi;
+                av[Km + x] = -(wr * pi + wi * pr);
+                s->Wsum[i * m + j] += wr;
+            }
+        }
+    }
+    for (i = 0; i < m * m; i++) {
+        s->F0[i] = md->D[i];
+        s->F0[m * m + i] = s->Wsum[i];
+    }
+    ct_stepper_reset(s, NULL);
+    return 0;
+}
+
+static void disc_free(ct_disc *d)
+{
+    free(d->Er);
+    free(d->F);
+    d->Er = d->F = NULL;
+}
+
+void ct_stepper_free(ct_stepper *s)
+{
+    int c;
+    free(s->xr);
+    free(s->u);
+    free(s->u_prev);
+    free(s->Ay);
+    free(s->Av);
+    free(s->F0);
+    free(s->Wsum);
+    free(s->bprev);
+    for (c = 0; c < s->n_cache; c++) {
+        disc_free(&s->cache[c]);
+    }
+    memset(s, 0, sizeof *s);
+}
+
+void ct_stepper_reset(ct_stepper *s, const double *u0)
+{
+    const ct_model *md = s->model;
+    const int m = md->m;
+    int k, j;
+    for (j = 0; j < m; j++) {
+        s->u[j] = u0 ? u0[j] : 0.0;
+        s->u_prev[j] = s->u[j];
+    }
+    /* Equilibrium under constant u: x = -u / p. */
+    for (k = 0; k < md->K; k++) {
+        const double pr = md->pr[k], pi = md->pi[k], a = pr * pr + pi * pi;
+        for (j = 0; j < m; j++) {
+            s->xr[k * m + j] = -s->u[j] * pr / a;
+            s->xi[k * m + j] = s->u[j] * pi / a;
+        }
+    }
+    s->h = 0.0;
+}
+
+void ct_stepper_set_input(ct_stepper *s, const double *u)
+{
+    memcpy(s->u, u, sizeof(double) * (size_t)s->model->m);
+}
+
+/* (e^z - 1)/z and (e^z - 1 - z)/z^2 for complex z = a + ib, as fmu_src/stepper.py. */
+static void phi12(double a, double b, double *p1r, double *p1i, double *p2r, double *p2i)
+{
+    if (hypot(a, b) < 1e-2) {
+        /* Series: 1 + z/2 + z^2/6 + z^3/24 and 1/2 + z/6 + z^2/24 + z^3/120. */
+        const double z2r = a * a - b * b, z2i = 2 * a * b;
+        const double z3r = z2r * a - z2i * b, z3i = z2r * b + z2i * a;
+        *p1r = 1 + a / 2 + z2r / 6 + z3r / 24;
+        *p1i = b / 2 + z2i / 6 + z3i / 24;
+        *p2r = 0.5 + a / 6 + z2r / 24 + z3r / 120;
+        *p2i = b / 6 + z2i / 24 + z3i / 120;
+    } else {
+        /* e^z - 1 without cancellation: expm1(a) cos b - 2 sin^2(b/2) + i e^a sin b. */
+        const double sh = sin(b / 2);
+        const double er = expm1(a) * cos(b) - 2 * sh * sh, ei = exp(a) * sin(b);
+        const double den = a * a + b * b;
+        const double q1r = (er * a + ei * b) / den, q1i = (ei * a - er * b) / den;
+        const double nr = er - a, ni = ei - b; /* e^z - 1 - z */
+        const double z2r = a * a - b * b, z2i = 2 * a * b, d2 = z2r * z2r + z2i * z2i;
+        *p1r = q1r;
+        *p1i = q1i;
+        *p2r = (nr * z2r + ni * z2i) / d2;
+        *p2i = (ni * z2r - nr * z2i) / d2;
+    }
+}
+
+static ct_disc *discretise(ct_stepper *s, double h)
+{
+    const ct_model *md = s->model;
+    const int m = md->m, K = md->K;
+    ct_disc *d;
+    int c, k, i, j;
+
+    for (c = 0; c < s->n_cache; c++) {
+        if (s->cache[c].h == h) {
+            return &s->cache[c];
+        }
+    }
+    if (s->n_cache < CT_CACHE) {
+        d = &s->cache[s->n_cache++];
+    } else {
+        d = &s->cache[s->next_slot];
+        s->next_slot = (s->next_slot + 1) % CT_CACHE;
+        disc_free(d);
+    }
+    d->h = h;
+    d->Er = malloc(sizeof(double) * 6 * (size_t)K);
+    d->F = zeros((size_t)2 * m * m);
+    if (d->Er == NULL || d->F == NULL) {
+        disc_free(d);
+        d->h = -1.0;
+        return NULL;
+    }
+    d->Ei = d->Er + K;
+    d->ar = d->Er + 2 * K;
+    d->ai = d->Er + 3 * K;
+    d->br = d->Er + 4 * K;
+    d->bi = d->Er + 5 * K;
+    for (k = 0; k < K; k++) {
+        const double a = md->pr[k] * h, b = md->pi[k] * h, ea = exp(a);
+        double p1r, p1i, p2r, p2i;
+        phi12(a, b, &p1r, &p1i, &p2r, &p2i);
+        d->Er[k] = ea * cos(b);
+        d->Ei[k] = ea * sin(b);
+        d->br[k] = h * p2r;
+        d->bi[k] = h * p2i;
+        d->ar[k] = h * p1r - d->br[k];
+        d->ai[k] = h * p1i - d->bi[k];
+    }
+    for (i = 0; i < m; i++) {
+        for (j = 0; j < m; j++) {
+            double g = 0.0, gv = 0.0;
+            for (k = 0; k < K; k++) {
+                const size_t w = ((size_t)k * m + i) * m + j;
+                const double wr = md->wr[w], wi = md->wi[w];
+                const double br = d->br[k], bi = d->bi[k];
+                /* Re W beta and Re W p beta. */
+                const double pbr = md->pr[k] * br - md->pi[k] * bi;
+                const double pbi = md->pr[k] * bi + md->pi[k] * br;
+                g += wr * br - wi * bi;
+                gv += wr * pbr - wi * pbi;
+            }
+            d->F[i * m + j] = g + md->D[i * m + j];
+            d->F[m * m + i * m + j] = gv + s->Wsum[i * m + j] + md->D[i * m + j] / h;
+        }
+    }
+    return d;
+}
+
+static const double *feedthrough(ct_stepper *s)
+{
+    ct_disc *d;
+    if (s->h <= 0.0) {
+        return s->F0;
+    }
+    d = discretise(s, s->h);
+    return d ? d->F : s->F0;
+}
+
+static double dot(const double *a, const double *b, size_t n)
+{
+    double acc = 0.0;
+    size_t i;
+    for (i = 0; i < n; i++) {
+        acc += a[i] * b[i];
+    }
+    return acc;
+}
+
+void ct_stepper_outputs(ct_stepper *s, double *y, double *v)
+{
+    const ct_model *md = s->model;
+    const int m = md->m;
+    const size_t n = 2 * (size_t)md->K * m;
+    const double *F = feedthrough(s);
+    int i, j;
+    for (i = 0; i < m; i++) {
+        if (y) {
+            double acc = dot(s->Ay + i * n, s->xr, n);
+            for (j = 0; j < m; j++) {
+                acc += F[i * m + j] * s->u[j];
+            }
+            y[i] = acc;
+        }
+        if (v) {
+            double acc = dot(s->Av + i * n, s->xr, n);
+            for (j = 0; j < m; j++) {
+                acc += F[m * m + i * m + j] * s->u[j];
+                if (s->h > 0.0) {
+                    acc -= md->D[i * m + j] / s->h * s->u_prev[j];
+                }
+            }
+            v[i] = acc;
+        }
+    }
+}
+
+void ct_stepper_compliance(ct_stepper *s, double *C)
+{
+    memcpy(C, feedthrough(s), sizeof(double) * (size_t)(s->model->m * s->model->m));
+}
+
+int ct_stepper_step(ct_stepper *s, double h)
+{
+    const ct_model *md = s->model;
+    const int m = md->m, K = md->K;
+    double bpr, bpi, gr, gi;
+    ct_disc *d, *dp = NULL;
+    int k, j;
+    double *bprev = NULL;
+
+    if (s->h > 0.0) {
+        dp = discretise(s, s->h);
+        if (dp == NULL) {
+            return -1;
+        }
+        bprev = s->bprev;
+        /* Copied: discretising h below may reuse the pending interval's cache slot. */
+        memcpy(bprev, dp->br, sizeof(double) * (size_t)K);
+        memcpy(bprev + K, dp->bi, sizeof(double) * (size_t)K);
+    }
+    d = discretise(s, h);
+    if (d == NULL) {
+        return -1;
+    }
+    for (k = 0; k < K; k++) {
+        const double er = d->Er[k], ei = d->Ei[k];
+        bpr = bprev ? bprev[k] : 0.0;
+        bpi = bprev ? bprev[K + k] : 0.0;
+        /* gamma = alpha(h) + E(h) beta(pending). */
+        gr = d->ar[k] + er * bpr - ei * bpi;
+        gi = d->ai[k] + er * bpi + ei * bpr;
+        for (j = 0; j < m; j++) {
+            const double xr = s->xr[k * m + j], xi = s->xi[k * m + j], u = s->u[j];
+            s->xr[k * m + j] = (er * xr - ei * xi) + gr * u;
+            s->xi[k * m + j] = (er * xi + ei * xr) + gi * u;
+        }
+    }
+    memcpy(s->u_prev, s->u, sizeof(double) * (size_t)m);
+    s->h = h;
+    return 0;
+}
+
+/* ------------------------------------------------------------------ model exchange */
+
+void ct_me_get_states(const ct_stepper *s, double *x)
+{
+    const ct_model *md = s->model;
+    int k, j, n = 0;
+    for (k = 0; k < md->K; k++) {
+        for (j = 0; j < md->m; j++) {
+            x[n++] = s->xr[k * md->m + j];
+            if (md->pi[k] != 0.0) {
+                x[n++] = s->xi[k * md->m + j];
+            }
+        }
+    }
+}
+
+void ct_me_set_states(ct_stepper *s, const double *x)
+{
+    const ct_model *md = s->model;
+    int k, j, n = 0;
+    for (k = 0; k < md->K; k++) {
+        for (j = 0; j < md->m; j++) {
+            s->xr[k * md->m + j] = x[n++];
+            s->xi[k * md->m + j] = md->pi[k] != 0.0 ? x[n++] : 0.0;
+        }
+    }
+}
+
+void ct_me_derivatives(const ct_stepper *s, double *dx)
+{
+    const ct_model *md = s->model;
+    int k, j, n = 0;
+    for (k = 0; k < md->K; k++) {
+        const double pr = md->pr[k], pi = md->pi[k];
+        for (j = 0; j < md->m; j++) {
+            const double xr = s->xr[k * md->m + j], xi = s->xi[k * md->m + j];
+            dx[n++] = pr * xr - pi * xi + s->u[j];
+            if (pi != 0.0) {
+                dx[n++] = pr * xi + pi * xr;
+            }
+        }
+    }
+}
+
+void ct_me_outputs(const ct_stepper *s, double *y, double *v)
+{
+    /* y = Re sum W x + D u;  v = Re sum W (p x + u) (the D du/dt term is not available in
+       model exchange; the fits of curvetrack have D = 0). */
+    const ct_model *md = s->model;
+    const int m = md->m;
+    const size_t n = 2 * (size_t)md->K * m;
+    int i, j;
+    for (i = 0; i < m; i++) {
+        double ay = dot(s->Ay + i * n, s->xr, n), av = dot(s->Av + i * n, s->xr, n);
+        for (j = 0; j < m; j++) {
+            ay += md->D[i * m + j] * s->u[j];
+            av += s->Wsum[i * m + j] * s->u[j];
+        }
+        if (y) {
+            y[i] = ay;
+        }
+        if (v) {
+            v[i] = av;
+        }
+    }
+}
+
+/* ------------------------------------------------------------------ state */
+
+size_t ct_stepper_state_size(const ct_stepper *s)
+{
+    return 2 * (size_t)s->model->K * s->model->m + 2 * (size_t)s->model->m + 1;
+}
+
+void ct_stepper_get_state(const ct_stepper *s, double *buf)
+{
+    const size_t n = 2 * (size_t)s->model->K * s->model->m, m = (size_t)s->model->m;
+    memcpy(buf, s->xr, sizeof(double) * n);
+    memcpy(buf + n, s->u, sizeof(double) * m);
+    memcpy(buf + n + m, s->u_prev, sizeof(double) * m);
+    buf[n + 2 * m] = s->h;
+}
+
+void ct_stepper_set_state(ct_stepper *s, const double *buf)
+{
+    const size_t n = 2 * (size_t)s->model->K * s->model->m, m = (size_t)s->model->m;
+    memcpy(s->xr, buf, sizeof(double) * n);
+    memcpy(s->u, buf + n, sizeof(double) * m);
+    memcpy(s->u_prev, buf + n + m, sizeof(double) * m);
+    s->h = buf[n + 2 * m];
+}

@@ -1,0 +1,330 @@
+"""The native CurvedTrack FMU: C99 sources plus a binary, co-simulation and model exchange.
+
+`build_native_fmu` writes an FMI 2.0 FMU holding
+
+* ``sources/`` — the C runtime (``native/``: ``curvetrack_model.c`` the equations,
+  ``fmi2_curvetrack.c`` the FMI plumbing) and the FMI 2.0 headers, listed in
+  ``<SourceFiles>`` so that an importing tool can compile it for its own platform;
+* ``binaries/<platform>/CurvedTrack.<so|dll|dylib>`` — compiled on the build machine with
+  the system C compiler (``$CC``, else ``cc``), ``-std=c99 -O2``; a C compiler is required;
+* ``resources/curvetrack_model.txt`` — the model file (`fmu_src.model_file`), the same file
+  the pythonfmu runtime reads; its CRC-32 is part of the GUID and checked at
+  instantiation.
+
+The system compiler is called directly rather than through CMake: the runtime is two
+files with no dependencies, so one compiler call is the whole build and needs nothing
+beyond a C compiler on PATH.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import tempfile
+import xml.etree.ElementTree as ET
+import zipfile
+from pathlib import Path
+
+from curvetrack_core.channels import channel_names
+
+from .model_file import read_model
+
+NATIVE = Path(__file__).resolve().parent / "native"
+SOURCES = ["curvetrack_model.c", "fmi2_curvetrack.c"]
+HEADERS = ["curvetrack_model.h"]
+FMI_HEADERS = ["fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h"]
+MODEL_IDENTIFIER = "CurvedTrack"
+#: Recommended communication step (s): the harmonic accuracy of the README holds at it.
+DEFAULT_STEP = 2e-5
+CFLAGS = ["-std=c99", "-O2", "-ffp-contract=off", "-fPIC", "-shared"]
+
+
+def fmi_headers_dir() -> Path:
+    """The FMI 2.0 headers shipped with fmpy."""
+    import fmpy
+
+    return Path(fmpy.__file__).resolve().parent / "c-code"
+
+
+def platform_dir() -> tuple[str, str]:
+    """FMI 2.0 platform folder and shared-library suffix of this machine."""
+    from fmpy import platform, sharedLibraryExtension
+
+    return platform, sharedLibraryExtension
+
+
+def compile_runtime(out: Path, *, extra_flags: list[str] | None = None) -> Path:
+    """Compile the C runtime into the shared library ``out``; raises RuntimeError with the
+    compiler's message when no compiler is found or compilation fails."""
+    cc = os.environ.get("CC", "cc")
+    if shutil.which(cc) is None:
+        raise RuntimeError(f"the native runtime needs a C compiler: {cc!r} is not on PATH (set CC)")
+    cmd = [cc, *CFLAGS, *(extra_flags or []), f"-I{fmi_headers_dir()}", f"-I{NATIVE}"]
+    cmd += [str(NATIVE / s) for s in SOURCES] + ["-o", str(out), "-lm"]
+    res = subprocess.run(cmd, capture_output=True, text=True)
+    if res.returncode != 0:
+        raise RuntimeError(f"compiling the native runtime failed:\n{res.stderr}")
+    return out
+
+
+def guid(crc: int) -> str:
+    """The FMU's GUID: derived from the model file's CRC-32 (checked at instantiation)."""
+    return f"{{curvetrack-model-{crc:08x}}}"
+
+
+def _units(root: ET.Element) -> None:
+    defs = ET.SubElement(root, "UnitDefinitions")
+    for name, base in (
+        ("N", {"kg": "1", "m": "1", "s": "-2"}),
+        ("m", {"m": "1"}),
+        ("m/s", {"m": "1", "s": "-1"}),
+        ("m/N", {"kg": "-1", "s": "2"}),
+        ("N.s", {"kg": "1", "m": "1", "s": "-1"}),
+        ("s", {"s": "1"}),
+    ):
+        ET.SubElement(ET.SubElement(defs, "Unit", name=name), "BaseUnit", base)
+
+
+def model_description(text: str) -> bytes:
+    """modelDescription.xml for the model file ``text`` (variables as in
+    ``native/fmi2_curvetrack.c``)."""
+    md = read_model(text)
+    crc = int(text.rstrip().rsplit(" ", 1)[1], 16)
+    m, n = md["channels"], len(md["contacts_m"])
+    chans = channel_names(n)
+    root = ET.Element(
+        "fmiModelDescription",
+        fmiVersion="2.0",
+        modelName="CurvedTrack",
+        guid=guid(crc),
+        description=(
+            "Curved railway track receptance at wheel-rail contact points (periodic-structure "
+            "model, causal passive rational fit), native C runtime. Inputs: wheel forces on "
+            "the rail [N]; outputs: rail-head displacements [m] and velocities [m/s]. Vertical "
+            "positive downward, lateral positive outward (away from the curve centre)."
+        ),
+        generationTool="curvetrack",
+        variableNamingConvention="flat",
+        numberOfEventIndicators="0",
+    )
+    src = [*SOURCES]
+    for kind, attrs in (
+        ("ModelExchange", {"completedIntegratorStepNotNeeded": "true"}),
+        ("CoSimulation", {"canHandleVariableCommunicationStepSize": "true"}),
+    ):
+        el = ET.SubElement(
+            root,
+            kind,
+            modelIdentifier=MODEL_IDENTIFIER,
+            canGetAndSetFMUstate="true",
+            canSerializeFMUstate="true",
+            canNotUseMemoryManagementFunctions="true",
+            **attrs,
+        )
+        files = ET.SubElement(el, "SourceFiles")
+        for s in src:
+            ET.SubElement(files, "File", name=s)
+    _units(root)
+    ET.SubElement(
+        root, "DefaultExperiment", startTime="0.0", stopTime="1.0", stepSize=repr(DEFAULT_STEP)
+    )
+    mv = ET.SubElement(root, "ModelVariables")
+    index: dict[str, int] = {}
+
+    def var(
+        name,
+        desc,
+        unit=None,
+        *,
+        vr,
+        causality,
+        variability,
+        initial=None,
+        start=None,
+        derivative=None,
+        kind="Real",
+    ):
+        attrs = dict(
+            name=name,
+            valueReference=str(vr),
+            description=desc,
+            causality=causality,
+            variability=variability,
+        )
+        if initial:
+            attrs["initial"] = initial
+        sv = ET.SubElement(mv, "ScalarVariable", attrs)
+        t = {}
+        if unit:
+            t["unit"] = unit
+        if start is not None:
+            t["start"] = start
+        if derivative is not None:
+            t["derivative"] = str(derivative)
+        ET.SubElement(sv, kind, t)
+        index[name] = len(index) + 1
+
+    def sign(c):
+        return (
+            "positive downward"
+            if c.startswith("vertical")
+            else ("positive outward (away from the curve centre)")
+        )
+
+    vr = 0
+    for c in chans:
+        var(
+            f"force_{c}",
+            f"Force of the wheel on the rail, {c} [N], {sign(c)}",
+            "N",
+            vr=vr,
+            causality="input",
+            variability="continuous",
+            start="0.0",
+        )
+        vr += 1
+    out = dict(causality="output", variability="continuous", initial="calculated")
+    for c in chans:
+        var(f"disp_{c}", f"Rail-head displacement {c} [m], {sign(c)}", "m", vr=vr, **out)
+        vr += 1
+    for c in chans:
+        var(f"vel_{c}", f"Rail-head velocity {c} [m/s], {sign(c)}", "m/s", vr=vr, **out)
+        vr += 1
+    for a in chans:
+        for b in chans:
+            var(
+                f"compliance_{a}__{b}",
+                f"One-step compliance d(disp_{a})/d(force_{b}) at the current communication "
+                "point [m/N] (co-simulation); the instantaneous feedthrough D in model "
+                "exchange",
+                "m/N",
+                vr=vr,
+                **out,
+            )
+            vr += 1
+    calc = dict(causality="calculatedParameter", variability="fixed", initial="calculated")
+    var(
+        "radius_m",
+        "Radius of curvature of the track [m] (1e300: straight); fixed by the build",
+        "m",
+        vr=vr,
+        **calc,
+    )
+    var("fastener_spacing_m", "Fastener spacing [m]; fixed by the build", "m", vr=vr + 1, **calc)
+    vr += 2
+    for i in range(n):
+        var(
+            f"contact_position_{i + 1}_m",
+            f"Position of contact {i + 1} along the rail from a fastener [m]; fixed by the build",
+            "m",
+            vr=vr,
+            **calc,
+        )
+        vr += 1
+    var("fit_order", "Number of poles of the rational model [-]", vr=vr, **calc)
+    vr += 1
+    states = []
+    p = md["poles"]
+    for k in range(p.size):
+        for c in chans:
+            parts = ("re", "im") if p[k].imag != 0 else ("",)
+            for part in parts:
+                states.append((f"mode_{k + 1}_{c}" + (f"_{part}" if part else ""), c))
+    first_state = vr
+    for name, c in states:
+        var(
+            name,
+            f"Modal state of pole {name.split('_')[1]} driven by force_{c} [N.s]",
+            "N.s",
+            vr=vr,
+            causality="local",
+            variability="continuous",
+            initial="calculated",
+        )
+        vr += 1
+    for name, _ in states:
+        var(
+            f"der({name})",
+            f"Time derivative of {name} [N]",
+            "N",
+            vr=vr,
+            causality="local",
+            variability="continuous",
+            initial="calculated",
+            derivative=index[name],
+        )
+        vr += 1
+    assert first_state == 3 * m + m * m + 3 + n
+    var(
+        "start_in_equilibrium",
+        "Start from static equilibrium under the initial forces "
+        "(true) or from rest with zero state (false)",
+        vr=0,
+        causality="parameter",
+        variability="fixed",
+        initial="exact",
+        start="true",
+        kind="Boolean",
+    )
+
+    ms = ET.SubElement(root, "ModelStructure")
+    outs = ET.SubElement(ms, "Outputs")
+    forces = [index[f"force_{c}"] for c in chans]
+    state_idx = [index[s] for s, _ in states]
+    feed = " ".join(str(i) for i in forces + state_idx)
+    for c in chans:
+        for pre in ("disp", "vel"):
+            ET.SubElement(outs, "Unknown", index=str(index[f"{pre}_{c}"]), dependencies=feed)
+    for a in chans:
+        for b in chans:
+            ET.SubElement(
+                outs, "Unknown", index=str(index[f"compliance_{a}__{b}"]), dependencies=""
+            )
+    ders = ET.SubElement(ms, "Derivatives")
+    for name, c in states:
+        deps = [index[name], index[f"force_{c}"]]
+        if name.endswith("_re"):
+            deps.append(index[name[:-3] + "_im"])
+        elif name.endswith("_im"):
+            deps = [index[name[:-3] + "_re"], index[name]]
+        ET.SubElement(
+            ders,
+            "Unknown",
+            index=str(index[f"der({name})"]),
+            dependencies=" ".join(map(str, sorted(deps))),
+        )
+    init = ET.SubElement(ms, "InitialUnknowns")
+    unknown = [
+        i
+        for name, i in index.items()
+        if not name.startswith("force_") and name != "start_in_equilibrium"
+    ]
+    for i in sorted(unknown):
+        ET.SubElement(init, "Unknown", index=str(i))
+    ET.indent(root)
+    return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
+
+
+def build_native_fmu(text: str, out: str | Path) -> Path:
+    """Write the native CurvedTrack FMU for the model file ``text`` to ``out`` (``.fmu``),
+    atomically (a temporary file beside ``out``, then a rename)."""
+    out = Path(out)
+    if out.suffix != ".fmu":
+        raise ValueError(f"output file must end in .fmu, got {out}")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    plat, ext = platform_dir()
+    xml = model_description(text)
+    with tempfile.TemporaryDirectory(prefix="curvetrack_native_") as tmp:
+        lib = compile_runtime(Path(tmp) / f"{MODEL_IDENTIFIER}{ext}")
+        staged = out.with_name(f".{out.name}.{os.getpid()}.part")
+        with zipfile.ZipFile(staged, "w", zipfile.ZIP_DEFLATED) as zf:
+            zf.writestr("modelDescription.xml", xml)
+            zf.write(lib, f"binaries/{plat}/{MODEL_IDENTIFIER}{ext}")
+            for name in SOURCES + HEADERS:
+                zf.write(NATIVE / name, f"sources/{name}")
+            for name in FMI_HEADERS:
+                zf.write(fmi_headers_dir() / name, f"sources/{name}")
+            zf.writestr("resources/curvetrack_model.txt", text)
+        os.replace(staged, out)
+    return out

@@ -1,0 +1,167 @@
+/* A plain C host for the native CurvedTrack FMU: nothing but libc, libm and libdl.
+ *
+ * usage: host <binary.so> <resources URI> <GUID> <steps> <every> [exercise]
+ * Steps the co-simulation at h = 2e-5 s with forces
+ *   vertical_i = 6e4 + 5e3 sin(0.01 k i),  lateral_i = 1e4 + 1e3 cos(0.013 k i)
+ * and prints "k disp_1 ... disp_m" every <every> steps (%.17g). With "exercise" it also
+ * refuses bad inputs, round-trips the FMU state and runs a second instance, checking that
+ * each refusal returns the documented status and changes nothing. Exit status 0 on success.
+ */
+#include <dlfcn.h>
+#include <math.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "fmi2Functions.h"
+
+static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status,
+                   fmi2String category, fmi2String message, ...)
+{
+    va_list ap;
+    (void)env;
+    (void)category;
+    va_start(ap, message);
+    fprintf(stderr, "[%s] status %d: ", name, (int)status);
+    vfprintf(stderr, message, ap);
+    fprintf(stderr, "\n");
+    va_end(ap);
+}
+
+#define LOAD(name)                                                       \
+    name##TYPE *name = (name##TYPE *)dlsym(lib, #name);                  \
+    if (name == NULL) {                                                  \
+        fprintf(stderr, "missing symbol %s\n", #name);                   \
+        return 2;                                                        \
+    }
+
+#define CHECK(cond)                                                      \
+    if (!(cond)) {                                                       \
+        fprintf(stderr, "check failed at line %d: %s\n", __LINE__, #cond); \
+        return 1;                                                        \
+    }
+
+int main(int argc, char **argv)
+{
+    void *lib;
+    fmi2CallbackFunctions cb;
+    fmi2Component c, c2;
+    fmi2ValueReference in[4] = {0, 1, 2, 3}, out[4] = {4, 5, 6, 7};
+    fmi2Real u[4], y[4], y2[4];
+    long k, steps, every;
+    int exercise;
+    const double h = 2e-5;
+
+    if (argc < 6) {
+        fprintf(stderr, "usage: host lib uri guid steps every [exercise]\n");
+        return 2;
+    }
+    steps = atol(argv[4]);
+    every = atol(argv[5]);
+    exercise = argc > 6 && strcmp(argv[6], "exercise") == 0;
+    lib = dlopen(argv[1], RTLD_NOW | RTLD_LOCAL);
+    if (lib == NULL) {
+        fprintf(stderr, "dlopen: %s\n", dlerror());
+        return 2;
+    }
+    {
+        LOAD(fmi2Instantiate)
+        LOAD(fmi2SetupExperiment)
+        LOAD(fmi2EnterInitializationMode)
+        LOAD(fmi2ExitInitializationMode)
+        LOAD(fmi2SetReal)
+        LOAD(fmi2GetReal)
+        LOAD(fmi2DoStep)
+        LOAD(fmi2Terminate)
+        LOAD(fmi2FreeInstance)
+        LOAD(fmi2GetFMUstate)
+        LOAD(fmi2SetFMUstate)
+        LOAD(fmi2FreeFMUstate)
+        LOAD(fmi2SerializedFMUstateSize)
+        LOAD(fmi2SerializeFMUstate)
+        LOAD(fmi2DeSerializeFMUstate)
+        LOAD(fmi2Reset)
+
+        memset(&cb, 0, sizeof cb);
+        cb.logger = logger;
+        cb.allocateMemory = calloc;
+        cb.freeMemory = free;
+        c = fmi2Instantiate("host", fmi2CoSimulation, argv[3], argv[2], &cb, fmi2False, fmi2False);
+        CHECK(c != NULL);
+        CHECK(fmi2SetupExperiment(c, fmi2False, 0.0, 0.0, fmi2False, 0.0) == fmi2OK);
+        CHECK(fmi2EnterInitializationMode(c) == fmi2OK);
+        u[0] = u[2] = 6e4;
+        u[1] = u[3] = 1e4 + 1e3;
+        CHECK(fmi2SetReal(c, in, 4, u) == fmi2OK);
+        CHECK(fmi2ExitInitializationMode(c) == fmi2OK);
+        for (k = 0; k < steps; k++) {
+            int i;
+            for (i = 0; i < 2; i++) {
+                u[2 * i] = 6e4 + 5e3 * sin(0.01 * (double)k * (i + 1));
+                u[2 * i + 1] = 1e4 + 1e3 * cos(0.013 * (double)k * (i + 1));
+            }
+            CHECK(fmi2SetReal(c, in, 4, u) == fmi2OK);
+            CHECK(fmi2GetReal(c, out, 4, y) == fmi2OK);
+            if (k % every == 0) {
+                printf("%ld %.17g %.17g %.17g %.17g\n", k, y[0], y[1], y[2], y[3]);
+            }
+            if (exercise && k == steps / 2) {
+                fmi2FMUstate s = NULL, s2 = NULL;
+                size_t size = 0;
+                fmi2Byte *bytes;
+                fmi2Real bad[2];
+                fmi2ValueReference vr2[2] = {0, 1};
+                fmi2ValueReference param = 24;
+                int r;
+                /* Refusals change nothing, any number of times. */
+                bad[0] = 1.0;
+                bad[1] = NAN;
+                for (r = 0; r < 100; r++) {
+                    CHECK(fmi2SetReal(c, vr2, 2, bad) == fmi2Error);
+                    CHECK(fmi2SetReal(c, &param, 1, bad) == fmi2Error);
+                    CHECK(fmi2DoStep(c, (double)k * h, 0.0, fmi2True) == fmi2Discard);
+                    CHECK(fmi2DoStep(c, (double)k * h, -1.0, fmi2True) == fmi2Discard);
+                    CHECK(fmi2DoStep(c, (double)k * h - 1.0, h, fmi2True) == fmi2Error);
+                }
+                CHECK(fmi2GetReal(c, out, 4, y2) == fmi2OK);
+                CHECK(memcmp(y, y2, sizeof y) == 0);
+                /* State: get, step away, restore, compare; serialise round trip. */
+                CHECK(fmi2GetFMUstate(c, &s) == fmi2OK);
+                CHECK(fmi2DoStep(c, (double)k * h, h, fmi2True) == fmi2OK);
+                CHECK(fmi2SetFMUstate(c, s) == fmi2OK);
+                CHECK(fmi2GetReal(c, out, 4, y2) == fmi2OK);
+                CHECK(memcmp(y, y2, sizeof y) == 0);
+                CHECK(fmi2SerializedFMUstateSize(c, s, &size) == fmi2OK);
+                bytes = malloc(size);
+                CHECK(bytes != NULL);
+                CHECK(fmi2SerializeFMUstate(c, s, bytes, size) == fmi2OK);
+                CHECK(fmi2DeSerializeFMUstate(c, bytes, size, &s2) == fmi2OK);
+                CHECK(fmi2DeSerializeFMUstate(c, bytes, size - 1, &s2) == fmi2Error);
+                CHECK(fmi2SetFMUstate(c, s2) == fmi2OK);
+                CHECK(fmi2GetReal(c, out, 4, y2) == fmi2OK);
+                CHECK(memcmp(y, y2, sizeof y) == 0);
+                free(bytes);
+                fmi2FreeFMUstate(c, &s);
+                fmi2FreeFMUstate(c, &s2);
+                /* A second instance beside the first. */
+                c2 = fmi2Instantiate("second", fmi2CoSimulation, argv[3], argv[2], &cb,
+                                     fmi2False, fmi2False);
+                CHECK(c2 != NULL);
+                CHECK(fmi2SetupExperiment(c2, fmi2False, 0.0, 0.0, fmi2False, 0.0) == fmi2OK);
+                CHECK(fmi2EnterInitializationMode(c2) == fmi2OK);
+                CHECK(fmi2ExitInitializationMode(c2) == fmi2OK);
+                CHECK(fmi2DoStep(c2, 0.0, 3e-5, fmi2True) == fmi2OK);
+                CHECK(fmi2Reset(c2) == fmi2OK);
+                fmi2FreeInstance(c2);
+                CHECK(fmi2Instantiate("bad", fmi2CoSimulation, "{wrong}", argv[2], &cb,
+                                      fmi2False, fmi2False) == NULL);
+            }
+            CHECK(fmi2DoStep(c, (double)k * h, h, fmi2True) == fmi2OK);
+        }
+        CHECK(fmi2Terminate(c) == fmi2OK);
+        fmi2FreeInstance(c);
+    }
+    dlclose(lib);
+    return 0;
+}

@@ -1,0 +1,270 @@
+"""The native (C) CurvedTrack FMU: compilation, a plain C host, sanitizers, fmpy in
+co-simulation and model exchange, equality with the pythonfmu runtime."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import zipfile
+
+import numpy as np
+import pytest
+
+from fmu_src import native_build
+from fmu_src.build import build_fmu, read_fmu_model
+
+HOST = os.path.join(os.path.dirname(__file__), "native", "host.c")
+CC = os.environ.get("CC", "cc")
+pytestmark = pytest.mark.skipif(shutil.which(CC) is None, reason="no C compiler")
+
+
+@pytest.fixture(scope="module")
+def native_fmu(gb60, gb60_table, tmp_path_factory):
+    table, _ = gb60_table
+    return build_fmu(
+        gb60, tmp_path_factory.mktemp("native") / "CurvedTrack.fmu", table=table, runtime="native"
+    )
+
+
+@pytest.fixture(scope="module")
+def unzipped(native_fmu, tmp_path_factory):
+    d = tmp_path_factory.mktemp("native_unzipped")
+    with zipfile.ZipFile(native_fmu) as zf:
+        zf.extractall(d)
+    return d
+
+
+def _guid(native_fmu):
+    from fmpy import read_model_description
+
+    return read_model_description(str(native_fmu)).guid
+
+
+def _compile_host(tmp_path, flags=()):
+    exe = tmp_path / "host"
+    cmd = [
+        CC,
+        "-std=c99",
+        "-Wall",
+        "-Wextra",
+        "-Werror",
+        *flags,
+        f"-I{native_build.fmi_headers_dir()}",
+        HOST,
+        "-o",
+        str(exe),
+        "-ldl",
+        "-lm",
+    ]
+    subprocess.run(cmd, check=True, capture_output=True, text=True)
+    return exe
+
+
+def _run_host(exe, lib, unzipped, guid, steps, every, *extra, env=None):
+    uri = (unzipped / "resources").as_uri()
+    res = subprocess.run(
+        [str(exe), str(lib), uri, guid, str(steps), str(every), *extra],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=300,
+    )
+    return res
+
+
+def test_sources_compile_warning_free(tmp_path):
+    """The runtime is C99 and compiles with -Wall -Wextra -pedantic -Werror."""
+    for src in native_build.SOURCES:
+        subprocess.run(
+            [
+                CC,
+                "-std=c99",
+                "-Wall",
+                "-Wextra",
+                "-pedantic",
+                "-Werror",
+                "-c",
+                f"-I{native_build.fmi_headers_dir()}",
+                f"-I{native_build.NATIVE}",
+                str(native_build.NATIVE / src),
+                "-o",
+                str(tmp_path / "x.o"),
+            ],
+            check=True,
+        )
+
+
+def test_fmu_layout_and_validation(native_fmu):
+    """Sources, binary and model file are in the FMU, no CSV; fmpy validate is silent; the
+    description has units, a default experiment and calculated build parameters."""
+    from fmpy import read_model_description
+    from fmpy.validation import validate_fmu
+
+    names = zipfile.ZipFile(native_fmu).namelist()
+    assert "sources/curvetrack_model.c" in names and "sources/fmi2_curvetrack.c" in names
+    assert "resources/curvetrack_model.txt" in names
+    assert not any(n.endswith(".csv") for n in names)
+    assert any(n.startswith("binaries/") for n in names)
+    assert validate_fmu(str(native_fmu)) == []
+    md = read_model_description(str(native_fmu))
+    assert md.modelExchange is not None and md.coSimulation is not None
+    assert float(md.defaultExperiment.stepSize) == native_build.DEFAULT_STEP
+    reals = [v for v in md.modelVariables if v.type == "Real" and v.name != "fit_order"]
+    assert all(v.unit for v in reals)
+    assert {u.name for u in md.unitDefinitions} >= {"N", "m", "m/s", "m/N"}
+    params = [v for v in md.modelVariables if v.name in ("radius_m", "fastener_spacing_m")]
+    assert all(v.causality == "calculatedParameter" for v in params)
+
+
+def _python_reference(track_fmu, steps, every):
+    """The pythonfmu FMU driven with the host's force sequence; disp every ``every``."""
+    from curvetrack_core.channels import channel_names
+    from fmu_src.fmi import FmuInstance
+
+    ch = channel_names(2)
+    with FmuInstance(track_fmu, "reference", logging=False) as f:
+        s, vr = f.slave, f.vr
+        ins = [vr[f"force_{c}"] for c in ch]
+        outs = [vr[f"disp_{c}"] for c in ch]
+        s.setupExperiment(startTime=0.0)
+        s.enterInitializationMode()
+        s.setReal(ins, [6e4, 1.1e4, 6e4, 1.1e4])
+        s.exitInitializationMode()
+        rows = []
+        h = 2e-5
+        for k in range(steps):
+            u = []
+            for i in range(2):
+                u += [
+                    6e4 + 5e3 * np.sin(0.01 * k * (i + 1)),
+                    1e4 + 1e3 * np.cos(0.013 * k * (i + 1)),
+                ]
+            s.setReal(ins, u)
+            y = s.getReal(outs)
+            if k % every == 0:
+                rows.append([k, *y])
+            s.doStep(k * h, h)
+    return np.array(rows)
+
+
+def test_plain_c_host_equals_python_runtime(native_fmu, unzipped, track_fmu, tmp_path):
+    """A C host with only libc/libdl runs 1e5 steps, exits 0, and its displacements equal
+    those of the pythonfmu FMU for the same inputs to 1e-12 of their scale: both runtimes
+    evaluate the same recursion from the same model file; only the summation order of the
+    output dot products differs (rounding ~1e-15 per step, not accumulating: the state
+    update is identical)."""
+    exe = _compile_host(tmp_path)
+    plat, ext = native_build.platform_dir()
+    lib = unzipped / "binaries" / plat / f"CurvedTrack{ext}"
+    steps, every = 100_000, 1000
+    res = _run_host(exe, lib, unzipped, _guid(native_fmu), steps, every)
+    assert res.returncode == 0, res.stderr
+    got = np.loadtxt(res.stdout.splitlines())
+    ref = _python_reference(track_fmu, steps, every)
+    assert got.shape == ref.shape == (steps // every, 5)
+    scale = np.max(np.abs(ref[:, 1:]), axis=0)
+    assert np.max(np.abs(got[:, 1:] - ref[:, 1:]) / scale) < 1e-12
+
+
+def test_host_under_address_and_undefined_sanitizers(native_fmu, unzipped, tmp_path):
+    """Host and runtime built with -fsanitize=address,undefined: bad inputs, state
+    round trips and a second instance run with no sanitizer report."""
+    flags = ["-fsanitize=address,undefined", "-fno-omit-frame-pointer", "-g"]
+    exe = _compile_host(tmp_path, flags)
+    lib = native_build.compile_runtime(tmp_path / "CurvedTrack_asan.so", extra_flags=flags)
+    env = dict(
+        os.environ,
+        ASAN_OPTIONS="detect_leaks=0:abort_on_error=1",
+        UBSAN_OPTIONS="halt_on_error=1:print_stacktrace=1",
+    )
+    res = _run_host(exe, lib, unzipped, _guid(native_fmu), 2000, 500, "exercise", env=env)
+    assert res.returncode == 0, res.stderr[-3000:]
+    assert "runtime error" not in res.stderr and "AddressSanitizer" not in res.stderr
+
+
+def test_fmpy_cosimulation_and_bad_input(native_fmu):
+    """Through fmpy: a NaN force gives fmi2Error with a message naming the input, h <= 0
+    gives fmi2Discard, and the instance keeps stepping with the previous forces."""
+    from fmpy.fmi1 import FMICallException
+
+    from fmu_src.fmi import FmuInstance
+
+    with FmuInstance(native_fmu, "native_bad") as f:
+        s, vr = f.slave, f.vr
+        ins = [vr["force_vertical_1"], vr["force_lateral_1"]]
+        s.setupExperiment(startTime=0.0)
+        s.enterInitializationMode()
+        s.setReal(ins, [6e4, 1e4])
+        s.exitInitializationMode()
+        (y0,) = s.getReal([vr["disp_vertical_1"]])
+        for _ in range(5):
+            with pytest.raises(FMICallException):
+                s.setReal(ins, [7e4, float("nan")])
+            with pytest.raises(FMICallException):
+                s.doStep(0.0, 0.0)
+        assert "force_lateral_1" in " ".join(f.messages)
+        assert "step size" in f.last_message()
+        (y1,) = s.getReal([vr["disp_vertical_1"]])
+        assert y1 == y0  # the refused 7e4 was not applied
+        s.doStep(0.0, 2e-5)
+
+
+def test_model_exchange_matches_cosimulation(native_fmu):
+    """Model exchange integrated by CVode through fmpy with an input table reproduces the
+    co-simulation displacement within 0.5 % of its dynamic range (a 60 Hz force; CVode at
+    rtol 1e-8 against the exact FOH recursion at 1e-6 s). fmpy's loops shift the input by
+    up to half an output interval (ME holds it over each 1e-5 s interval): 2π·60·5e-6 =
+    0.2 % of the amplitude."""
+    from fmpy import simulate_fmu
+
+    t = np.linspace(0, 0.025, 2501)
+    f = 6e4 + 5e3 * np.sin(2 * np.pi * 60 * t)
+    sig = np.zeros(t.size, dtype=[("time", float), ("force_vertical_1", float)])
+    sig["time"], sig["force_vertical_1"] = t, f
+    kw = dict(
+        stop_time=0.025,
+        input=sig,
+        output=["disp_vertical_1"],
+        start_values={"start_in_equilibrium": True},
+    )
+    me = simulate_fmu(
+        str(native_fmu),
+        fmi_type="ModelExchange",
+        solver="CVode",
+        relative_tolerance=1e-8,
+        output_interval=1e-5,
+        **kw,
+    )
+    cs = simulate_fmu(
+        str(native_fmu), fmi_type="CoSimulation", step_size=1e-5, output_interval=1e-5, **kw
+    )
+    y_cs = np.interp(me["time"], cs["time"], cs["disp_vertical_1"])
+    late = me["time"] > 0.005
+    dyn = np.ptp(y_cs[late])
+    assert dyn > 0
+    assert np.max(np.abs(me["disp_vertical_1"][late] - y_cs[late])) < 5e-3 * dyn
+
+
+def test_direct_term_zero_and_compliance_positive(gb60_table):
+    """The fit has no direct term (D = 0) and the one-step compliance is positive definite
+    for every step size from 1 ns to 1 s: the response of a passive rail to a force ramp
+    over one step is positive."""
+    from fmu_src.model_file import model_text, read_model
+    from fmu_src.stepper import Stepper
+
+    _, model = gb60_table
+    assert np.all(model.D == 0.0)
+    build = {"contacts_m": [0.3, 2.8], "R_m": 300.0, "L_m": 0.6, "order": model.order, "track": {}}
+    st = Stepper(read_model(model_text(model.to_dict(), build)))
+    for h in np.geomspace(1e-9, 1.0, 19):
+        st.reset()
+        st.step(float(h))
+        C = st.compliance()
+        assert np.linalg.eigvalsh(0.5 * (C + C.T)).min() > 0, h
+
+
+def test_model_file_is_shared(native_fmu, track_fmu):
+    """Both runtimes carry the same model file format for the same build."""
+    a, b = read_fmu_model(native_fmu), read_fmu_model(track_fmu)
+    assert np.array_equal(a["poles"], b["poles"]) and np.array_equal(a["weights"], b["weights"])
