@@ -62,7 +62,7 @@ def cmd_build_fmu(args: argparse.Namespace) -> int:
         track = track_from_args(args)
         table = build_table(track, contacts_from_args(args.contacts, track))
     model = RationalModel.from_dict(table.fit) if table.fit else fit_table(table)
-    path = build_fmu(track, args.out, table=table.with_fit(model.to_dict()))
+    path = build_fmu(track, args.out, table=table.with_fit(model.to_dict()), runtime=args.runtime)
     print(f"wrote {path} in {time.perf_counter() - t0:.1f} s")
     print(fit_summary(model))
     return 0
@@ -107,6 +107,13 @@ def register(sub: argparse._SubParsersAction) -> None:
         default=None,
         help="use this receptance table (.npz from 'curvetrack table')",
     )
+    bf.add_argument(
+        "--runtime",
+        choices=("pythonfmu", "native"),
+        default="pythonfmu",
+        help="pythonfmu (co-simulation, Python on the target; default) or native (C sources "
+        "and a binary, co-simulation and model exchange; needs a C compiler to build)",
+    )
     add_out_option(bf, "CurvedTrack.fmu", "FMU file to write")
     bf.set_defaults(func=cmd_build_fmu)
 
@@ -116,7 +123,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--table",
         type=Path,
         default=None,
-        help="table (.npz) to compare with (default: the table inside the FMU)",
+        help="table (.npz) to compare with (default: recomputed from the build recorded "
+        "in the FMU)",
     )
     cf.add_argument("--step", type=float, default=2e-5, help="communication step, s")
     add_out_option(cf, "results/fmu_accuracy.png", "plot file")
