@@ -362,24 +362,27 @@ fmi2Status fmi2SetReal(fmi2Component c_, const fmi2ValueReference vr[], size_t n
     return fmi2OK;
 }
 
+/* The model has Real and Boolean variables only: any other access is refused. */
+static fmi2Status no_variables(inst_t *c, size_t nvr, const char *kind)
+{
+    if (nvr == 0) {
+        return fmi2OK;
+    }
+    REFUSE(c, fmi2Error, "CurvedTrack: the model has no %s variables", kind);
+}
+
 fmi2Status fmi2GetInteger(fmi2Component c_, const fmi2ValueReference vr[], size_t nvr, fmi2Integer value[])
 {
     (void)vr;
     (void)value;
-    if (nvr == 0) {
-        return fmi2OK;
-    }
-    REFUSE((inst_t *)c_, fmi2Error, "CurvedTrack: the model has no Integer variables");
+    return no_variables((inst_t *)c_, nvr, "Integer");
 }
 
 fmi2Status fmi2SetInteger(fmi2Component c_, const fmi2ValueReference vr[], size_t nvr, const fmi2Integer value[])
 {
     (void)vr;
     (void)value;
-    if (nvr == 0) {
-        return fmi2OK;
-    }
-    REFUSE((inst_t *)c_, fmi2Error, "CurvedTrack: the model has no Integer variables");
+    return no_variables((inst_t *)c_, nvr, "Integer");
 }
 
 fmi2Status fmi2GetBoolean(fmi2Component c_, const fmi2ValueReference vr[], size_t nvr, fmi2Boolean value[])
@@ -428,20 +431,14 @@ fmi2Status fmi2GetString(fmi2Component c_, const fmi2ValueReference vr[], size_t
 {
     (void)vr;
     (void)value;
-    if (nvr == 0) {
-        return fmi2OK;
-    }
-    REFUSE((inst_t *)c_, fmi2Error, "CurvedTrack: the model has no String variables");
+    return no_variables((inst_t *)c_, nvr, "String");
 }
 
 fmi2Status fmi2SetString(fmi2Component c_, const fmi2ValueReference vr[], size_t nvr, const fmi2String value[])
 {
     (void)vr;
     (void)value;
-    if (nvr == 0) {
-        return fmi2OK;
-    }
-    REFUSE((inst_t *)c_, fmi2Error, "CurvedTrack: the model has no String variables");
+    return no_variables((inst_t *)c_, nvr, "String");
 }
 
 /* ------------------------------------------------------------------ FMU state */
