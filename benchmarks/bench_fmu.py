@@ -5,9 +5,14 @@ Run with ``.venv/bin/python benchmarks/bench_fmu.py``.
 1. Build: receptance table + rational fit + FMU packaging for the default two-contact
    Table 3 track (target: under 60 s together).
 2. Wall time per step — set the 4 forces, get the 4 displacements, doStep — through fmpy's
-   FMU2Slave for (a) CurvedTrack (target: at most 20 µs), (b) a trivial pythonfmu FMU with
-   the same interface that does nothing (the overhead floor of pythonfmu + fmpy), and
-   (c) the same model stepped in plain Python without an FMU (`fmu_src.stepper`).
+   FMU2Slave for (a) the pythonfmu CurvedTrack, (b) a trivial pythonfmu FMU with the same
+   interface that does nothing (the overhead floor of pythonfmu + fmpy), (c) the native
+   CurvedTrack (target: at most 1.5x (d)), (d) the native runtime with a one-pole model
+   (the overhead floor of a native FMU + fmpy), and (e) the model stepped in plain Python
+   without an FMU (`fmu_src.stepper`).
+3. The native CurvedTrack in the plain C host of the tests (``tests/native/host.c``,
+   compiled here with ``-O2``): fmi2Instantiate + fmi2FreeInstance (target: at most 5 ms)
+   and one step (target: at most 1 µs).
 
 Each per-step time is the best of ``--repeat`` runs of ``--steps`` steps.
 """
@@ -15,8 +20,11 @@ Each per-step time is the best of ``--repeat`` runs of ``--steps`` steps.
 from __future__ import annotations
 
 import argparse
+import re
+import subprocess
 import tempfile
 import time
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -27,10 +35,13 @@ from pythonfmu.builder import FmuBuilder
 from curvetrack_core import metro_gb60
 from curvetrack_core.rational import fit_table
 from curvetrack_core.table import build_table
-from fmu_src.build import build_fmu, default_contacts, read_fmu_model
+from fmu_src import native_build
+from fmu_src.build import build_description, build_fmu, default_contacts, read_fmu_model
+from fmu_src.model_file import model_text
 from fmu_src.stepper import Stepper
 
 HERE = Path(__file__).resolve().parent
+HOST = HERE.parent / "tests" / "native" / "host.c"
 CH = [f"{d}_{i}" for i in (1, 2) for d in ("vertical", "lateral")]
 
 
@@ -49,16 +60,62 @@ def per_step(fmu: Path, identifier: str, steps: int, repeat: int) -> float:
     h = 2e-5
     u = (5e4 + 1e3 * np.sin(np.arange(steps) * 0.01)).tolist()
     best = np.inf
-    for _ in range(repeat):
+    for r in range(repeat):
+        t_start = r * steps * h  # communication time runs on across repeats
         t0 = time.perf_counter()
         for k in range(steps):
             s.setReal(ins, [u[k], 0.0, u[k], 0.0])
             s.getReal(outs)
-            s.doStep(k * h, h)
+            s.doStep(t_start + k * h, h)
         best = min(best, (time.perf_counter() - t0) / steps)
     s.terminate()
     s.freeInstance()
     return best
+
+
+def native_floor(table, model, out: Path) -> Path:
+    """The native runtime with a one-pole model of the same channels: the per-call cost of
+    a native FMU through fmpy with (almost) no model work."""
+    m = len(model.channels)
+    fit = {
+        "channels": list(model.channels),
+        "poles": [],
+        "residues": [],
+        "real_poles": [-1000.0],
+        "real_residues": [[[1e-9 * (i == j) for j in range(m)] for i in range(m)]],
+        "D": [[0.0] * m for _ in range(m)],
+    }
+    build = build_description(table, model) | {"order": 1}
+    return native_build.build_native_fmu(model_text(fit, build), out)
+
+
+def c_host(fmu: Path, tmp: Path, steps: int, repeat: int) -> tuple[float, float]:
+    """(fmi2Instantiate s, s per step) of the native FMU in the plain C host, best of
+    ``repeat`` runs."""
+    exe = tmp / "host"
+    subprocess.run(
+        ["cc", "-std=c99", "-O2", f"-I{native_build.fmi_headers_dir()}", str(HOST), "-o", str(exe)]
+        + ["-ldl", "-lm"],
+        check=True,
+    )
+    unzip = tmp / "native_unzipped"
+    with zipfile.ZipFile(fmu) as zf:
+        zf.extractall(unzip)
+    plat, ext = native_build.platform_dir()
+    lib = unzip / "binaries" / plat / f"{native_build.MODEL_IDENTIFIER}{ext}"
+    guid = read_model_description(fmu).guid
+    inst, step = np.inf, np.inf
+    for _ in range(repeat):
+        out = subprocess.run(
+            [str(exe), str(lib), (unzip / "resources").as_uri(), guid, str(steps)]
+            + [str(steps + 1), "time"],
+            check=True,
+            capture_output=True,
+            text=True,
+        ).stdout
+        inst = min(inst, float(re.search(r"instantiate_s (\S+)", out).group(1)))
+        step = min(step, float(re.search(r"step_s (\S+)", out).group(1)))
+    return inst, step
 
 
 def plain_python(model: dict, steps: int, repeat: int) -> float:
@@ -98,21 +155,49 @@ def main() -> None:
             f"  (target < 60 s: {'met' if total < 60 else 'NOT met'})"
         )
         floor = FmuBuilder.build_FMU(HERE / "overhead_floor_slave.py", dest=tmp / "Floor.fmu")
+        native = build_fmu(
+            track,
+            tmp / "native" / "CurvedTrack.fmu",
+            table=table.with_fit(model.to_dict()),
+            runtime="native",
+        )
+        nfloor = native_floor(table, model, tmp / "floor" / "CurvedTrack.fmu")
         t_fmu = per_step(fmu, "CurvedTrack", args.steps, args.repeat)
         t_floor = per_step(Path(floor), "OverheadFloor", args.steps, args.repeat)
+        t_nat = per_step(native, "CurvedTrack", args.steps, args.repeat)
+        t_nfloor = per_step(nfloor, "CurvedTrack", args.steps, args.repeat)
         t_py = plain_python(read_fmu_model(fmu), args.steps, args.repeat)
-    print(f"[2] per step (set 4 forces, get 4 displacements, doStep), order {model.order}:")
+        t_inst, t_host = c_host(native, tmp, 10 * args.steps, args.repeat)
     print(
-        f"    CurvedTrack FMU      {1e6 * t_fmu:6.1f} µs  (target <= 20 µs: "
-        f"{'met' if t_fmu <= 20e-6 else 'NOT met'})"
+        "[2] per step through fmpy (set 4 forces, get 4 displacements, doStep), "
+        f"order {model.order}:"
     )
+    print(f"    (a) CurvedTrack, pythonfmu runtime  {1e6 * t_fmu:6.1f} µs")
     print(
-        f"    trivial FMU (floor)  {1e6 * t_floor:6.1f} µs  -> CurvedTrack = "
+        f"    (b) trivial pythonfmu FMU (floor)   {1e6 * t_floor:6.1f} µs  -> (a) = "
         f"{t_fmu / t_floor:.1f}x floor"
     )
     print(
-        f"    plain Python model   {1e6 * t_py:6.1f} µs  -> FMU wrapping adds "
-        f"{1e6 * (t_fmu - t_py):.1f} µs"
+        f"    (c) CurvedTrack, native runtime     {1e6 * t_nat:6.1f} µs  -> (a)/(c) = "
+        f"{t_fmu / t_nat:.1f}x"
+    )
+    print(
+        f"    (d) native, one-pole model (floor)  {1e6 * t_nfloor:6.1f} µs  -> (c) = "
+        f"{t_nat / t_nfloor:.2f}x floor (target <= 1.5x: "
+        f"{'met' if t_nat <= 1.5 * t_nfloor else 'NOT met'})"
+    )
+    print(
+        f"    (e) plain Python model              {1e6 * t_py:6.1f} µs  -> pythonfmu wrapping "
+        f"adds {1e6 * (t_fmu - t_py):.1f} µs"
+    )
+    print("[3] native CurvedTrack in the plain C host (tests/native/host.c, -O2):")
+    print(
+        f"    fmi2Instantiate {1e3 * t_inst:6.2f} ms (target <= 5 ms: "
+        f"{'met' if t_inst <= 5e-3 else 'NOT met'})"
+    )
+    print(
+        f"    one step        {1e6 * t_host:6.2f} µs (target <= 1 µs: "
+        f"{'met' if t_host <= 1e-6 else 'NOT met'})"
     )
 
 

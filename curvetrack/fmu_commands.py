@@ -13,6 +13,7 @@ from .options import (
     CliError,
     add_contacts_option,
     add_out_option,
+    add_runtime_option,
     add_track_options,
     contacts_from_args,
     track_from_args,
@@ -107,13 +108,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         default=None,
         help="use this receptance table (.npz from 'curvetrack table')",
     )
-    bf.add_argument(
-        "--runtime",
-        choices=("pythonfmu", "native"),
-        default="pythonfmu",
-        help="pythonfmu (co-simulation, Python on the target; default) or native (C sources "
-        "and a binary, co-simulation and model exchange; needs a C compiler to build)",
-    )
+    add_runtime_option(bf)
     add_out_option(bf, "CurvedTrack.fmu", "FMU file to write")
     bf.set_defaults(func=cmd_build_fmu)
 

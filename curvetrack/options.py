@@ -94,6 +94,20 @@ def add_cache_option(p: argparse.ArgumentParser) -> None:
     p.add_argument("--cache", default=str(DEFAULT_CACHE), help="folder for built FMUs")
 
 
+def add_runtime_option(p: argparse.ArgumentParser) -> None:
+    """``--runtime``: which CurvedTrack runtime to build (`fmu_src.build.RUNTIMES`)."""
+    from fmu_src.build import RUNTIMES
+
+    p.add_argument(
+        "--runtime",
+        choices=RUNTIMES,
+        default=RUNTIMES[0],
+        help="CurvedTrack runtime: pythonfmu (co-simulation, Python on the target; default) "
+        "or native (C sources and a binary, co-simulation and model exchange; needs a C "
+        "compiler to build)",
+    )
+
+
 def add_scenario_option(p: argparse.ArgumentParser, *, required: bool = True) -> None:
     p.add_argument(
         "--scenario",

@@ -12,7 +12,13 @@ from vehicle_demo.master import CosimError
 from vehicle_demo.scenario import builtin, from_mapping, load
 from vehicle_demo.ssp import export_ssp
 
-from .options import CliError, add_cache_option, add_scenario_option, scenario_path
+from .options import (
+    CliError,
+    add_cache_option,
+    add_runtime_option,
+    add_scenario_option,
+    scenario_path,
+)
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
@@ -26,11 +32,12 @@ def cmd_demo(args: argparse.Namespace) -> int:
         f"{3.6 * sc.speed:.0f} km/h, step {sc.step:g} s, R = {sc.track.R:g} m"
     )
     print(
-        f"  building/loading the CurvedTrack and TwoAxleVehicle FMUs (cached in {args.cache}) ..."
+        f"  building/loading the CurvedTrack ({args.runtime} runtime) and TwoAxleVehicle FMUs "
+        f"(cached in {args.cache}) ..."
     )
     t0 = time.perf_counter()
     try:
-        s = run_scenario(sc, out, cache=Path(args.cache), progress=True)
+        s = run_scenario(sc, out, cache=Path(args.cache), progress=True, runtime=args.runtime)
     except CosimError as exc:
         raise CliError(f"co-simulation stopped: {exc} (results so far in {out}/)") from None
     print(
@@ -55,10 +62,16 @@ def cmd_regress(args: argparse.Namespace) -> int:
     path = scenario_path(args.scenario)
     try:
         if args.action == "record":
-            out = regress.record(path, args.into, cache=Path(args.cache))
+            out = regress.record(path, args.into, cache=Path(args.cache), runtime=args.runtime)
             print(f"wrote reference for {path.stem} into {out}/")
             return 0
-        res = regress.check(path, args.reference, cache=Path(args.cache), plot_dir=args.plot_dir)
+        res = regress.check(
+            path,
+            args.reference,
+            cache=Path(args.cache),
+            plot_dir=args.plot_dir,
+            runtime=args.runtime,
+        )
     except CosimError as exc:
         raise CliError(f"co-simulation stopped: {exc}") from None
     print(res.table())
@@ -71,7 +84,7 @@ def cmd_regress(args: argparse.Namespace) -> int:
 
 def cmd_export_ssp(args: argparse.Namespace) -> int:
     sc = load(scenario_path(args.scenario))
-    out = export_ssp(sc, args.out, cache=Path(args.cache))
+    out = export_ssp(sc, args.out, cache=Path(args.cache), runtime=args.runtime)
     print(
         f"wrote {out} (scenario {sc.name}: CurvedTrack and TwoAxleVehicle, 8 connections, "
         f"start values for static equilibrium; run {sc.duration:g} s at step {sc.step:g} s)"
@@ -85,6 +98,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_scenario_option(dm, required=False)
     dm.add_argument("--out", default=None, help="output folder (default results/<name>)")
     add_cache_option(dm)
+    add_runtime_option(dm)
     dm.add_argument(
         "--rails",
         type=int,
@@ -106,10 +120,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     rc.add_argument("--plot-dir", default="results/regress", help="folder for the overlay plot")
     for p in (rr, rc):
         add_cache_option(p)
+        add_runtime_option(p)
         p.set_defaults(func=cmd_regress)
 
     es = sub.add_parser("export-ssp", help="write the vehicle-track system as an SSP 1.0 file")
     add_scenario_option(es)
     es.add_argument("-o", "--out", default="system.ssp", help="SSP file to write")
     add_cache_option(es)
+    add_runtime_option(es)
     es.set_defaults(func=cmd_export_ssp)

@@ -26,7 +26,7 @@ from .csvfile import track_lines, write_csv
 from .params import Track
 from .periodic import DEFAULT_RTOL
 from .railhead import check_direction
-from .receptance import check_freqs, mobility
+from .receptance import check_freqs, finite_result, mobility
 
 #: Measurement positions of EN 15461, in fastener spacings from the excitation point.
 EN15461_OFFSETS = np.array(
@@ -175,7 +175,8 @@ def decay_rate(
         track, freqs, load=direction, load_z=load_z, z=load_z + x, response=direction, rtol=rtol
     )
     power = (np.abs(A) ** 2).reshape(centres.size, n, x.size).mean(axis=1)
-    return DecayRates(centres=centres, rates=decay_rate_from_levels(x, power), direction=direction)
+    rates = finite_result(decay_rate_from_levels(x, power), track, "the decay rate")
+    return DecayRates(centres=centres, rates=rates, direction=direction)
 
 
 __all__ = [

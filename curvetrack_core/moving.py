@@ -28,7 +28,7 @@ from .csvfile import track_lines, write_csv
 from .params import Track
 from .periodic import moving_load_point, moving_transfer
 from .railhead import check_direction, railhead_vectors
-from .receptance import check_positions
+from .receptance import check_position, finite_result
 
 #: Default number of frequency points of a time history.
 DEFAULT_N_FREQ = 4096
@@ -80,7 +80,7 @@ class MovingLoad:
         set_(self, "f_load", check_load_frequency(self.f_load))
         check_direction(self.load, "load")
         check_direction(self.response, "response")
-        set_(self, "z0", float(check_positions(self.z0, name="z0")[0]))
+        set_(self, "z0", check_position(self.z0, name="z0"))
 
     def description(self, z_obs: float) -> list[str]:
         """Header lines for files of this load's response at ``z_obs``."""
@@ -163,7 +163,7 @@ def moving_response(
     """
     ml = MovingLoad(f_load, speed, load, response, z0)
     v, fF = ml.speed, ml.f_load
-    zo = check_positions(z_obs, name="z_obs")
+    zo = np.array([check_position(z_obs, name="z_obs")])
     f = np.atleast_1d(np.asarray(freqs, dtype=float))
     if f.ndim != 1 or f.size == 0 or not np.all(np.isfinite(f)):
         raise ValueError("freqs must be a non-empty 1-D array of finite frequencies (Hz)")
@@ -173,7 +173,9 @@ def moving_response(
         _warn_if_coarse(track, fF, v, f)
     omega = 2 * np.pi * f
     kappa = (omega - 2 * np.pi * fF) / v
-    return _spectrum(track, ml, omega, kappa, zo[:1])[:, 0] / v
+    with np.errstate(all="ignore"):  # overflow shows as a non-finite result, refused here
+        u = _spectrum(track, ml, omega, kappa, zo)[:, 0] / v
+    return finite_result(u, track, "the moving-load spectrum")
 
 
 def _warn_if_coarse(track: Track, f_load: float, v: float, f: np.ndarray) -> None:
@@ -308,7 +310,7 @@ def moving_history(
     """
     ml = MovingLoad(f_load, speed, load, response, z0)
     v, fF, z0 = ml.speed, ml.f_load, ml.z0
-    zo = float(check_positions(z_obs, name="z_obs")[0])
+    zo = check_position(z_obs, name="z_obs")
     tt = np.atleast_1d(np.asarray(t, dtype=float))
     if tt.ndim != 1 or tt.size == 0 or not np.all(np.isfinite(tt)):
         raise ValueError("t must be a non-empty 1-D array of finite times (s)")

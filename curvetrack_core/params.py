@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import numbers
 import sys
 from dataclasses import dataclass, fields
 from pathlib import Path
@@ -125,7 +126,9 @@ class Track:
                 if value not in SUPPORTS:
                     raise ValueError(f"Track.support must be one of {SUPPORTS}, got {value!r}")
                 continue
-            if isinstance(value, bool) or not isinstance(value, (int, float)):
+            # numbers.Real covers numpy scalars (np.float32, np.int64, ...); bools are not
+            # values of a physical parameter even though Python counts them as integers.
+            if isinstance(value, bool) or not isinstance(value, numbers.Real):
                 raise ValueError(
                     f"Track.{f.name} must be a real number ({_UNITS[f.name]}), got {value!r}"
                 )
@@ -156,8 +159,8 @@ class Track:
         return 0.0 if math.isinf(self.R) else 1.0 / self.R
 
     def replace(self, **changes: object) -> Track:
-        """Return a copy with fields changed (same as `dataclasses.replace`)."""
-        return dataclasses.replace(self, **changes)
+        """Return a copy with fields changed; unknown field names raise ValueError."""
+        return Track.from_mapping(self.as_dict() | changes)
 
     def as_dict(self) -> dict[str, float | str]:
         """Field values by name, in declaration order."""
@@ -206,6 +209,12 @@ def read_toml(path: str | Path, what: str) -> dict:
         return tomllib.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
         raise ValueError(f"{what} {path} does not exist") from None
+    except IsADirectoryError:
+        raise ValueError(f"{what} {path} is a directory, not a TOML file") from None
+    except UnicodeDecodeError as exc:
+        raise ValueError(f"{what} {path} is not UTF-8 text: {exc.reason}") from None
+    except OSError as exc:
+        raise ValueError(f"{what} {path} cannot be read: {exc.strerror}") from None
     except tomllib.TOMLDecodeError as exc:
         raise ValueError(f"{what} {path} is not valid TOML: {exc}") from None
 

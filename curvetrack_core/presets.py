@@ -50,7 +50,7 @@ def metro_gb60(**overrides: object) -> Track:
         support="discrete",
     )
     values.update(overrides)
-    return Track(**values)  # type: ignore[arg-type]
+    return Track.from_mapping(values)
 
 
 def kostovasilis(**overrides: object) -> Track:

@@ -19,30 +19,69 @@ from .params import Track
 from .periodic import DEFAULT_RTOL, transfer
 from .railhead import DIRECTIONS, check_direction, railhead_vectors
 
+#: Frequency range of the solver (Hz). Below F_MIN_HZ the free-wave expansion degenerates
+#: towards its singularity at 0 Hz (use `static_receptance_matrix`; at F_MIN_HZ the
+#: receptance is within 0.01 % of it); above F_MAX_HZ its eigenproblem loses precision (and
+#: a beam model of a rail is not meaningful there anyway).
+F_MIN_HZ = 1e-3
+F_MAX_HZ = 1e6
+
+
+def _float_array(value: object, name: str, what: str) -> np.ndarray:
+    try:
+        return np.atleast_1d(np.asarray(value, dtype=float))
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be {what}, got {value!r}") from None
+
 
 def check_freqs(freqs: object, *, name: str = "freqs") -> np.ndarray:
     """Return ``freqs`` as a 1-D float array, or raise ValueError naming the problem.
 
-    Frequencies must be finite and > 0 Hz (the free-wave expansion is singular at 0 Hz).
+    Frequencies must be finite and in [F_MIN_HZ, F_MAX_HZ] = [1e-3, 1e6] Hz.
     """
-    f = np.atleast_1d(np.asarray(freqs, dtype=float))
+    f = _float_array(freqs, name, "a frequency or 1-D array of frequencies in Hz")
+    allowed = f"allowed: {F_MIN_HZ:g} to {F_MAX_HZ:g} Hz"
     if f.ndim != 1 or f.size == 0:
         raise ValueError(f"{name} must be a non-empty 1-D array of frequencies in Hz")
     if not np.all(np.isfinite(f)):
-        raise ValueError(f"{name} contains NaN or infinite values; allowed: finite > 0 Hz")
-    if np.any(f <= 0):
-        raise ValueError(f"{name} must be > 0 Hz; got min {f.min():g} Hz")
+        raise ValueError(f"{name} contains NaN or infinite values; {allowed}")
+    if f.min() < F_MIN_HZ or f.max() > F_MAX_HZ:
+        raise ValueError(
+            f"{name} spans {f.min():g} to {f.max():g} Hz; {allowed} (the static limit is "
+            "static_receptance_matrix)"
+        )
     return f
 
 
 def check_positions(z: object, *, name: str) -> np.ndarray:
     """Return positions as a 1-D float array (m); NaN or infinite values raise ValueError."""
-    arr = np.atleast_1d(np.asarray(z, dtype=float))
+    arr = _float_array(z, name, "a position or 1-D array of positions in m")
     if arr.ndim != 1 or arr.size == 0:
         raise ValueError(f"{name} must be a position or a non-empty 1-D array of positions (m)")
     if not np.all(np.isfinite(arr)):
         raise ValueError(f"{name} must be finite (m)")
     return arr
+
+
+def check_position(z: object, *, name: str) -> float:
+    """One position (m): a number or a one-element array; anything else raises ValueError
+    (a list of load positions is not silently reduced to its first element)."""
+    arr = check_positions(z, name=name)
+    if arr.size != 1:
+        raise ValueError(f"{name} must be a single position (m), got {arr.size} values")
+    return float(arr[0])
+
+
+def finite_result(values: np.ndarray, track: Track, what: str) -> np.ndarray:
+    """``values`` if all finite; otherwise ValueError: the track is outside the range where
+    the periodic solver is well conditioned (NaN is never returned)."""
+    if not np.all(np.isfinite(values)):
+        raise ValueError(
+            f"{what} is not finite for this track: its parameters (E = {track.E:g} Pa, "
+            f"L = {track.L:g} m, kv = {track.kv:g} N/m, R = {track.R:g} m, ...) are outside "
+            "the range where the periodic solver is well conditioned"
+        )
+    return values
 
 
 def _check_controls(n_harmonics: int | None, rtol: float) -> None:
@@ -59,7 +98,7 @@ def _load_case(freqs, z, load_z, load, n_harmonics, rtol):
     direction; every argument is checked before any work."""
     f = check_freqs(freqs)
     zz = check_positions(z, name="z")
-    lz = float(check_positions(load_z, name="load_z")[0])
+    lz = check_position(load_z, name="load_z")
     check_direction(load, "load")
     _check_controls(n_harmonics, rtol)
     return f, zz, lz, load
@@ -126,19 +165,20 @@ def receptance(
     planes = tuple(p for p in PLANES if np.any(fl[p]) and np.any(fr[p]))
     H = np.zeros((f.size, zz.size), dtype=complex)
     for p in planes:
-        U = plane_transfers(
-            track,
-            f,
-            load_z=lz,
-            z=zz,
-            planes=(p,),
-            left=fr[p],
-            right=fl[p],
-            n_harmonics=n_harmonics,
-            rtol=rtol,
-        )[p]
+        with np.errstate(all="ignore"):  # overflow shows as a non-finite result, refused below
+            U = plane_transfers(
+                track,
+                f,
+                load_z=lz,
+                z=zz,
+                planes=(p,),
+                left=fr[p],
+                right=fl[p],
+                n_harmonics=n_harmonics,
+                rtol=rtol,
+            )[p]
         H += U[..., 0, 0]
-    return H
+    return finite_result(H, track, "the receptance")
 
 
 def write_receptance_csv(
@@ -212,7 +252,9 @@ def receptance_matrix(
     f = check_freqs(freqs)
     z = check_positions(positions, name="positions")
     _check_controls(None, rtol)
-    return _matrix(track, 2 * np.pi * f, z, rtol)
+    with np.errstate(all="ignore"):
+        H = _matrix(track, 2 * np.pi * f, z, rtol)
+    return finite_result(H, track, "the receptance matrix")
 
 
 def static_receptance_matrix(track: Track, *, positions: object, rtol: float = 1e-7) -> np.ndarray:
@@ -226,8 +268,9 @@ def static_receptance_matrix(track: Track, *, positions: object, rtol: float = 1
     """
     z = check_positions(positions, name="positions")
     sigma = 2 * np.pi * 1.0
-    H = _matrix(track, np.array([-1j * sigma, -2j * sigma]), z, rtol)
-    return (2 * H[0] - H[1]).real
+    with np.errstate(all="ignore"):
+        H = _matrix(track, np.array([-1j * sigma, -2j * sigma]), z, rtol)
+    return finite_result((2 * H[0] - H[1]).real, track, "the static compliance")
 
 
 @dataclass(frozen=True)
@@ -280,7 +323,7 @@ def centroid_response(
         else:
             resp = np.zeros((f.size, zz.size, 3), dtype=complex)
         for i, name in enumerate(PLANE_DOFS[plane]):
-            values[name] = resp[..., i]
+            values[name] = finite_result(resp[..., i], track, f"the centroid response {name}")
     return CentroidResponse(freqs=f, z=zz, **values)
 
 

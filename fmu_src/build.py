@@ -23,6 +23,7 @@ from curvetrack_core.params import Track
 from curvetrack_core.rational import RationalModel, fit_table
 from curvetrack_core.table import ReceptanceTable, build_table
 
+from .description import TRACK_STEP
 from .model_file import model_text, read_model
 from .packaging import build_pythonfmu
 
@@ -36,6 +37,7 @@ RUNTIME_MODULES = {
     "stepper.py": HERE / "stepper.py",
     "model_file.py": HERE / "model_file.py",
     "channels.py": CHANNELS_SOURCE,
+    "guard.py": HERE / "guard.py",
 }
 MODEL_FILE = "curvetrack_model.txt"
 MODEL_IDENTIFIER = "CurvedTrack"
@@ -106,6 +108,7 @@ def build_fmu(
         canSerializeFMUstate=True,
         canHandleVariableCommunicationStepSize=True,
         needsExecutionTool=True,
+        step_size=TRACK_STEP,
     )
 
 

@@ -10,11 +10,15 @@ from the curve centre); forces are those of the wheels on the rail. Master proto
 each communication point set the forces, read the outputs (they include the direct
 feedthrough of the forces just set), then call doStep. The force is taken to vary
 linearly between communication points.
+
+Refused calls (a non-finite force, setting an output or a build parameter, a bad
+valueReference, a doStep out of sequence) never raise through pythonfmu: see
+``guard.Guard``. The call changes nothing, the reason is logged at error level and the next
+doStep returns fmi2Discard until valid inputs are set.
 """
 
 from __future__ import annotations
 
-import math
 import sys
 from pathlib import Path
 
@@ -30,11 +34,12 @@ def _import_runtime(resources: Path):
         sys.path.insert(0, str(resources))
     from curvetrack_track_runtime import (  # noqa: PLC0415 - FMU resources
         channels,
+        guard,
         model_file,
         stepper,
     )
 
-    return channels, model_file, stepper
+    return channels, guard, model_file, stepper
 
 
 class CurvedTrack(Fmi2Slave):
@@ -58,7 +63,8 @@ class CurvedTrack(Fmi2Slave):
             text = path.read_text(encoding="utf-8")
         except OSError as exc:
             raise RuntimeError(f"CurvedTrack: cannot read resource {path}: {exc}") from None
-        channels, model_file, stepper = _import_runtime(res)
+        channels, guard, model_file, stepper = _import_runtime(res)
+        self._guard = guard.Guard("CurvedTrack", lambda msg: self.log(msg, Fmi2Status.error))
         try:
             build = model_file.read_model(text)
             self._stepper = stepper.Stepper(build)
@@ -142,17 +148,17 @@ class CurvedTrack(Fmi2Slave):
                 )
         # Build description: parameters that can be read but not changed (a different value
         # needs a new table and fit, i.e. `curvetrack build-fmu`).
-        fixed = dict(variability=Fmi2Variability.fixed, initial=Fmi2Initial.exact)
+        fixed = dict(variability=Fmi2Variability.fixed, initial=Fmi2Initial.calculated)
         real(
             "radius_m",
-            Fmi2Causality.parameter,
+            Fmi2Causality.calculatedParameter,
             "Radius of curvature of the track [m] (1e300 for a straight track)",
             start=min(build["radius_m"], 1e300),
             **fixed,
         )
         real(
             "fastener_spacing_m",
-            Fmi2Causality.parameter,
+            Fmi2Causality.calculatedParameter,
             "Fastener spacing [m]",
             start=build["fastener_spacing_m"],
             **fixed,
@@ -160,14 +166,14 @@ class CurvedTrack(Fmi2Slave):
         for i, z in enumerate(contacts):
             real(
                 f"contact_position_{i + 1}_m",
-                Fmi2Causality.parameter,
+                Fmi2Causality.calculatedParameter,
                 f"Position of contact {i + 1} along the rail from a fastener [m]",
                 start=float(z),
                 **fixed,
             )
         real(
             "fit_order",
-            Fmi2Causality.parameter,
+            Fmi2Causality.calculatedParameter,
             "Number of poles of the rational model [-]",
             start=float(build["fit_order"]),
             **fixed,
@@ -194,13 +200,13 @@ class CurvedTrack(Fmi2Slave):
         self._vr_index = np.full(len(self.vars), len(self._real_names), dtype=int)
         for vr, k in self._index.items():
             self._vr_index[vr] = k
-        self._initializing = True
+        self._bool_vr = next(vr for vr, v in self.vars.items() if isinstance(v, Boolean))
 
     # ------------------------------------------------------------------ variables
     def _refresh(self) -> None:
         if self._out is None:
             st = self._stepper
-            if self._initializing:
+            if self._guard.initializing:
                 # Outputs read during initialisation already show the starting state.
                 st.reset(self._u.copy() if self.start_in_equilibrium else None)
             m = self._n_in
@@ -214,61 +220,82 @@ class CurvedTrack(Fmi2Slave):
             self._out = True
 
     def get_real(self, vrs):
+        if not self._guard.known(vrs, self._index, "Real"):
+            return [0.0] * len(vrs)
         self._refresh()
-        try:
-            return self._values[self._vr_index[vrs]].tolist()
-        except IndexError:
-            raise TypeError(f"valueReferences {vrs} include a non-Real variable") from None
+        return self._values[self._vr_index[vrs]].tolist()
 
     def set_real(self, vrs, values):
-        m = self._n_in
-        for vr, value in zip(vrs, values, strict=True):
-            k = self._index.get(vr)
-            if k is None:
-                self.log(
-                    f"CurvedTrack: valueReference {vr} is not a Real variable", Fmi2Status.error
-                )
-                raise ValueError(f"valueReference {vr} is not a Real variable")
-            name = self._real_names[k]
-            if k >= m:
-                if k >= self._first_parameter and value == self._values[k]:
-                    continue  # masters may set parameters to their start values
-                self.log(
-                    f"CurvedTrack: {name} cannot be set"
-                    + (
-                        " (it describes the build; rebuild the FMU with curvetrack "
-                        "build-fmu to change it)"
-                        if k >= self._first_parameter
-                        else ""
-                    ),
-                    Fmi2Status.error,
-                )
-                raise ValueError(f"{name} cannot be set")
-            if not math.isfinite(value):
-                self.log(
-                    f"CurvedTrack: input {name} = {value} is not finite; forces must be "
-                    "finite numbers in N",
-                    Fmi2Status.error,
-                )
-                raise ValueError(f"{name} is not finite")
+        updates = self._guard.real_updates(
+            vrs,
+            values,
+            names=self._real_names,
+            index=self._index,
+            n_inputs=self._n_in,
+            first_parameter=self._first_parameter,
+            current=self._values,
+            input_unit="N",
+        )
+        if updates is None:
+            return
+        for k, value in updates:
             self._u[k] = value
+        self._guard.accept()
         self._out = None
+
+    def get_boolean(self, vrs):
+        if not self._guard.known(vrs, {self._bool_vr: 0}, "Boolean"):
+            return [False] * len(vrs)
+        return [bool(self.start_in_equilibrium)] * len(vrs)
+
+    def set_boolean(self, vrs, values):
+        if not self._guard.known(vrs, {self._bool_vr: 0}, "Boolean"):
+            return
+        if not self._guard.initializing:
+            self._guard.refuse("start_in_equilibrium can only be set before initialisation")
+            return
+        if len(vrs) != len(values):
+            self._guard.refuse("setBoolean got as many valueReferences as values")
+            return
+        for value in values:
+            self.start_in_equilibrium = bool(value)
+        self._out = None
+
+    def get_integer(self, vrs):
+        self._guard.known(vrs, {}, "Integer")
+        return [0] * len(vrs)
+
+    def set_integer(self, vrs, values):
+        self._guard.known(vrs, {}, "Integer")
+
+    def get_string(self, vrs):
+        self._guard.known(vrs, {}, "String")
+        return [""] * len(vrs)
+
+    def set_string(self, vrs, values):
+        self._guard.known(vrs, {}, "String")
 
     # ------------------------------------------------------------------- protocol
+    def setup_experiment(self, start_time, stop_time, tolerance):
+        self._guard.setup_experiment(start_time)
+
+    def enter_initialization_mode(self):
+        self._guard.enter_initialization()
+
     def exit_initialization_mode(self):
-        self._stepper.reset(self._u.copy() if self.start_in_equilibrium else None)
-        self._initializing = False
-        self._out = None
+        if self._guard.exit_initialization():
+            self._stepper.reset(self._u.copy() if self.start_in_equilibrium else None)
+            self._out = None
+
+    def terminate(self):
+        self._guard.terminate()
 
     def do_step(self, current_time, step_size):
-        if not (step_size > 0 and math.isfinite(step_size)):
-            self.log(
-                f"CurvedTrack: step size {step_size} s rejected; it must be finite and > 0",
-                Fmi2Status.error,
-            )
+        if not self._guard.begin_step(current_time, step_size):
             return False
         self._stepper.set_input(self._u)  # the force at the start of this interval
         self._stepper.step(step_size)
+        self._guard.stepped(current_time, step_size)
         self._out = None
         return True
 
@@ -278,10 +305,24 @@ class CurvedTrack(Fmi2Slave):
             "stepper": self._stepper.get_state(),
             "u": self._u.tolist(),
             "start_in_equilibrium": bool(self.start_in_equilibrium),
+            "guard": self._guard.get_state(),
         }
 
     def _set_fmu_state(self, state):
-        self._stepper.set_state(state["stepper"])
-        self._u = np.asarray(state["u"], dtype=float)
+        try:
+            u = np.asarray(state["u"], dtype=float)
+            if u.shape != self._u.shape or not np.all(np.isfinite(u)):
+                raise ValueError("forces of the wrong shape or not finite")
+            backup = self._stepper.get_state()
+            try:
+                self._stepper.set_state(state["stepper"])
+            except Exception:
+                self._stepper.set_state(backup)
+                raise
+            self._guard.set_state(state["guard"])
+        except Exception as exc:  # never raise through pythonfmu (see guard)
+            self._guard.refuse(f"the FMU state given is not one of this FMU's: {exc}")
+            return
+        self._u = u
         self.start_in_equilibrium = bool(state["start_in_equilibrium"])
         self._out = None

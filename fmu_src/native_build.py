@@ -28,6 +28,7 @@ from pathlib import Path
 
 from curvetrack_core.channels import channel_names
 
+from .description import TRACK_STEP, add_units, set_default_experiment
 from .model_file import read_model
 
 NATIVE = Path(__file__).resolve().parent / "native"
@@ -35,8 +36,6 @@ SOURCES = ["curvetrack_model.c", "fmi2_curvetrack.c"]
 HEADERS = ["curvetrack_model.h"]
 FMI_HEADERS = ["fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h"]
 MODEL_IDENTIFIER = "CurvedTrack"
-#: Recommended communication step (s): the harmonic accuracy of the README holds at it.
-DEFAULT_STEP = 2e-5
 CFLAGS = ["-std=c99", "-O2", "-ffp-contract=off", "-fPIC", "-shared"]
 
 
@@ -71,19 +70,6 @@ def compile_runtime(out: Path, *, extra_flags: list[str] | None = None) -> Path:
 def guid(crc: int) -> str:
     """The FMU's GUID: derived from the model file's CRC-32 (checked at instantiation)."""
     return f"{{curvetrack-model-{crc:08x}}}"
-
-
-def _units(root: ET.Element) -> None:
-    defs = ET.SubElement(root, "UnitDefinitions")
-    for name, base in (
-        ("N", {"kg": "1", "m": "1", "s": "-2"}),
-        ("m", {"m": "1"}),
-        ("m/s", {"m": "1", "s": "-1"}),
-        ("m/N", {"kg": "-1", "s": "2"}),
-        ("N.s", {"kg": "1", "m": "1", "s": "-1"}),
-        ("s", {"s": "1"}),
-    ):
-        ET.SubElement(ET.SubElement(defs, "Unit", name=name), "BaseUnit", base)
 
 
 def model_description(text: str) -> bytes:
@@ -125,17 +111,13 @@ def model_description(text: str) -> bytes:
         files = ET.SubElement(el, "SourceFiles")
         for s in src:
             ET.SubElement(files, "File", name=s)
-    _units(root)
-    ET.SubElement(
-        root, "DefaultExperiment", startTime="0.0", stopTime="1.0", stepSize=repr(DEFAULT_STEP)
-    )
+    set_default_experiment(root, step_size=TRACK_STEP, stop_time=1.0)
     mv = ET.SubElement(root, "ModelVariables")
     index: dict[str, int] = {}
 
     def var(
         name,
         desc,
-        unit=None,
         *,
         vr,
         causality,
@@ -156,8 +138,6 @@ def model_description(text: str) -> bytes:
             attrs["initial"] = initial
         sv = ET.SubElement(mv, "ScalarVariable", attrs)
         t = {}
-        if unit:
-            t["unit"] = unit
         if start is not None:
             t["start"] = start
         if derivative is not None:
@@ -177,7 +157,6 @@ def model_description(text: str) -> bytes:
         var(
             f"force_{c}",
             f"Force of the wheel on the rail, {c} [N], {sign(c)}",
-            "N",
             vr=vr,
             causality="input",
             variability="continuous",
@@ -186,10 +165,10 @@ def model_description(text: str) -> bytes:
         vr += 1
     out = dict(causality="output", variability="continuous", initial="calculated")
     for c in chans:
-        var(f"disp_{c}", f"Rail-head displacement {c} [m], {sign(c)}", "m", vr=vr, **out)
+        var(f"disp_{c}", f"Rail-head displacement {c} [m], {sign(c)}", vr=vr, **out)
         vr += 1
     for c in chans:
-        var(f"vel_{c}", f"Rail-head velocity {c} [m/s], {sign(c)}", "m/s", vr=vr, **out)
+        var(f"vel_{c}", f"Rail-head velocity {c} [m/s], {sign(c)}", vr=vr, **out)
         vr += 1
     for a in chans:
         for b in chans:
@@ -198,7 +177,6 @@ def model_description(text: str) -> bytes:
                 f"One-step compliance d(disp_{a})/d(force_{b}) at the current communication "
                 "point [m/N] (co-simulation); the instantaneous feedthrough D in model "
                 "exchange",
-                "m/N",
                 vr=vr,
                 **out,
             )
@@ -207,17 +185,15 @@ def model_description(text: str) -> bytes:
     var(
         "radius_m",
         "Radius of curvature of the track [m] (1e300: straight); fixed by the build",
-        "m",
         vr=vr,
         **calc,
     )
-    var("fastener_spacing_m", "Fastener spacing [m]; fixed by the build", "m", vr=vr + 1, **calc)
+    var("fastener_spacing_m", "Fastener spacing [m]; fixed by the build", vr=vr + 1, **calc)
     vr += 2
     for i in range(n):
         var(
             f"contact_position_{i + 1}_m",
             f"Position of contact {i + 1} along the rail from a fastener [m]; fixed by the build",
-            "m",
             vr=vr,
             **calc,
         )
@@ -236,7 +212,6 @@ def model_description(text: str) -> bytes:
         var(
             name,
             f"Modal state of pole {name.split('_')[1]} driven by force_{c} [N.s]",
-            "N.s",
             vr=vr,
             causality="local",
             variability="continuous",
@@ -247,7 +222,6 @@ def model_description(text: str) -> bytes:
         var(
             f"der({name})",
             f"Time derivative of {name} [N]",
-            "N",
             vr=vr,
             causality="local",
             variability="continuous",
@@ -268,6 +242,7 @@ def model_description(text: str) -> bytes:
         kind="Boolean",
     )
 
+    add_units(root)
     ms = ET.SubElement(root, "ModelStructure")
     outs = ET.SubElement(ms, "Outputs")
     forces = [index[f"force_{c}"] for c in chans]

@@ -12,7 +12,10 @@ from __future__ import annotations
 import os
 import shutil
 import tempfile
+import zipfile
 from pathlib import Path
+
+from .description import complete
 
 
 def build_pythonfmu(
@@ -22,13 +25,17 @@ def build_pythonfmu(
     package: str,
     modules: dict[str, Path],
     data: dict[str, str],
+    step_size: float,
+    stop_time: float = 1.0,
     **options: bool,
 ) -> Path:
     """Build ``out`` (``.fmu``) from the slave script ``slave``.
 
     ``modules``: name inside ``package`` (e.g. ``"stepper.py"``) → source file;
-    ``data``: file name in ``resources`` → UTF-8 text; ``options``: pythonfmu's
-    co-simulation capability flags. The FMU is written to a temporary file beside ``out``
+    ``data``: file name in ``resources`` → UTF-8 text; ``step_size``, ``stop_time`` (s): the
+    ``<DefaultExperiment>``; ``options``: pythonfmu's co-simulation capability flags.
+    pythonfmu's modelDescription.xml is completed with the units the variable descriptions
+    state (`fmu_src.description`). The FMU is written to a temporary file beside ``out``
     and renamed into place, so ``out`` is never left half-written.
     """
     from pythonfmu.builder import FmuBuilder
@@ -56,6 +63,19 @@ def build_pythonfmu(
         part = tmp / out.name
         FmuBuilder.build_FMU(script, dest=part, project_files=files, **options)
         staged = out.with_name(f".{out.name}.{os.getpid()}.part")
-        shutil.move(part, staged)
-        os.replace(staged, out)
+        try:
+            _complete_description(part, staged, step_size=step_size, stop_time=stop_time)
+            os.replace(staged, out)
+        finally:
+            staged.unlink(missing_ok=True)
     return out
+
+
+def _complete_description(src: Path, dst: Path, *, step_size: float, stop_time: float) -> None:
+    """Copy the FMU ``src`` to ``dst`` with its modelDescription.xml completed."""
+    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dst, "w", zipfile.ZIP_DEFLATED) as zout:
+        for item in zin.infolist():
+            data = zin.read(item)
+            if item.filename == "modelDescription.xml":
+                data = complete(data, step_size=step_size, stop_time=stop_time)
+            zout.writestr(item, data)

@@ -60,3 +60,20 @@ def track_fmu(gb60, gb60_table, tmp_path_factory):
 
     table, _ = gb60_table
     return build_fmu(gb60, tmp_path_factory.mktemp("fmu") / "CurvedTrack.fmu", table=table)
+
+
+@pytest.fixture(scope="session")
+def native_fmu(gb60, gb60_table, tmp_path_factory):
+    """The same model as `track_fmu` with the native (C) runtime; skipped without a C
+    compiler."""
+    import os
+    import shutil
+
+    from fmu_src.build import build_fmu
+
+    if shutil.which(os.environ.get("CC", "cc")) is None:
+        pytest.skip("no C compiler")
+    table, _ = gb60_table
+    return build_fmu(
+        gb60, tmp_path_factory.mktemp("native") / "CurvedTrack.fmu", table=table, runtime="native"
+    )

@@ -16,6 +16,7 @@ from fmpy.fmi2 import FMU2Slave
 from fmpy.validation import validate_fmu
 
 from fmu_src.accuracy import harmonic_response
+from fmu_src.description import TRACK_STEP
 
 CHANNELS = ["vertical_1", "lateral_1", "vertical_2", "lateral_2"]
 
@@ -55,15 +56,18 @@ class Track:
         if forces is not None:
             s.setReal([self.vr[f"force_{c}"] for c in CHANNELS], list(forces))
         s.exitInitializationMode()
+        self.t = 0.0  # s, the next communication point
 
     def run(self, forces: np.ndarray, h: float) -> np.ndarray:
         """Protocol: set forces at t_k, read displacements at t_k, doStep(t_k, h)."""
         out = np.empty_like(forces)
         s = self.slave
+        t0 = self.t
         for k, u in enumerate(forces):
             s.setReal(self.inputs, u.tolist())
             out[k] = s.getReal(self.disp)
-            s.doStep(currentCommunicationPoint=k * h, communicationStepSize=h)
+            s.doStep(currentCommunicationPoint=t0 + k * h, communicationStepSize=h)
+        self.t = t0 + len(forces) * h
         return out
 
     def close(self):
@@ -85,13 +89,18 @@ def _table_at(table, f0):
     ],
     ids=["2e-5s-to-2kHz", "2e-5s-to-4kHz", "1e-4s-to-500Hz"],
 )
-def test_harmonic_steady_state_matches_table(track_fmu, gb60_table, h, freqs, amp_tol, deg_tol):
-    """Point terms (v1←v1, l1←l1) within the amplitude/phase tolerances of the issue.
+@pytest.mark.parametrize("runtime", ["pythonfmu", "native"])
+def test_harmonic_steady_state_matches_table(
+    runtime, request, gb60_table, h, freqs, amp_tol, deg_tol
+):
+    """The README's harmonic accuracy table, for both runtimes. Point terms (v1←v1,
+    l1←l1) within the amplitude/phase tolerances of the issue.
     Transfer and cross terms (to the other contact and the other direction) are judged on
     the scale √(|H_ii||H_jj|), as in the fit criterion, since a transfer term can be much
     smaller than the point terms it couples. Discretisation: the first-order hold
     attenuates a harmonic by ≈ (ωh)²/12 (0.5 % at 2 kHz, 2 % at 4 kHz for h = 2e-5 s) with
     no phase error; the model adds ≤ 1 %."""
+    track_fmu = request.getfixturevalue("track_fmu" if runtime == "pythonfmu" else "native_fmu")
     table, _ = gb60_table
     d = np.abs(np.einsum("fii->fi", table.H))
     for f_target in freqs:
@@ -147,7 +156,15 @@ def test_compliance_output_is_the_feedthrough(track_fmu):
     tr.close()
 
 
-def test_fmpy_validate_and_fmutool_check(track_fmu):
+@pytest.fixture(params=["pythonfmu", "native"])
+def either_fmu(request):
+    """The session's CurvedTrack FMU in each runtime."""
+    return request.getfixturevalue("track_fmu" if request.param == "pythonfmu" else "native_fmu")
+
+
+def test_fmpy_validate_and_fmutool_check(either_fmu):
+    """fmpy's validator and fmutool's conformity and semantic checks report nothing."""
+    track_fmu = either_fmu
     assert validate_fmu(str(track_fmu)) == []
     exe = Path(sys.executable).parent / "fmutool"
     proc = subprocess.run(
@@ -159,21 +176,32 @@ def test_fmpy_validate_and_fmutool_check(track_fmu):
     assert "ERROR" not in text
 
 
-def test_all_outputs_exact_and_documented(track_fmu):
-    md = read_model_description(track_fmu)
+def test_description_units_and_experiment(either_fmu):
+    """Both runtimes: every Real but the pole count has the unit its description states,
+    declared in UnitDefinitions; the default experiment has the recommended step; the
+    build parameters are calculated parameters (no tool offers to edit them); the outputs
+    are the 4 + 4 + 16 documented ones."""
+    md = read_model_description(either_fmu)
     outputs = [v for v in md.modelVariables if v.causality == "output"]
     assert len(outputs) == 4 + 4 + 16
-    assert all(v.initial == "exact" for v in outputs)
+    declared = {u.name for u in md.unitDefinitions}
     for v in md.modelVariables:
-        if v.name.startswith(("force_", "disp_", "vel_", "compliance_")):
-            assert "[" in v.description and "]" in v.description  # unit stated
+        if v.type != "Real" or v.name == "fit_order":
+            continue
+        assert v.unit and f"[{v.unit}]" in v.description, v.name
+        assert v.unit in declared
+    assert float(md.defaultExperiment.stepSize) == TRACK_STEP
+    build = [v for v in md.modelVariables if v.name.endswith("_m") or v.name == "fit_order"]
+    assert len(build) == 5 and all(v.causality == "calculatedParameter" for v in build)
     assert md.coSimulation.modelIdentifier == "CurvedTrack"
-    assert md.coSimulation.canGetAndSetFMUstate
+    assert md.coSimulation.canGetAndSetFMUstate and md.coSimulation.canSerializeFMUstate
 
 
-def test_libcosim_gives_the_same_outputs(track_fmu):
+def test_libcosim_gives_the_same_outputs(either_fmu):
     """libcosim (C++ master on FMI Library) and fmpy, same input sequence and the same
-    order of calls (set inputs, doStep, read outputs): outputs agree within 1e-9."""
+    order of calls (set inputs, doStep, read outputs): outputs agree within 1e-12 (the same
+    binary doing the same arithmetic; only the host differs)."""
+    track_fmu = either_fmu
     from libcosimpy.CosimExecution import CosimExecution
     from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
     from libcosimpy.CosimManipulator import CosimManipulator
@@ -216,7 +244,7 @@ def test_libcosim_gives_the_same_outputs(track_fmu):
         y_fmpy.append(tr.slave.getReal(tr.disp))
     tr.close()
     y_cosim, y_fmpy = np.array(y_cosim), np.array(y_fmpy)
-    assert np.max(np.abs(y_cosim - y_fmpy)) <= 1e-9 * np.max(np.abs(y_fmpy))
+    assert np.max(np.abs(y_cosim - y_fmpy)) <= 1e-12 * np.max(np.abs(y_fmpy))
 
 
 def test_simulate_fmu_with_input_table(track_fmu):
@@ -263,12 +291,14 @@ def test_reset_and_state_rollback(track_fmu):
     tr.slave.reset()
     tr.init(u[0])
     assert np.array_equal(tr.run(u[:50], 2e-5), y_fresh)
-    state = tr.slave.getFMUstate()
+    state, t_state = tr.slave.getFMUstate(), tr.t
     blob = tr.slave.serializeFMUstate(state)
     y1 = tr.run(u[50:150], 2e-5)
     tr.slave.setFMUstate(state)
+    tr.t = t_state
     assert np.array_equal(tr.run(u[50:150], 2e-5), y1)
     tr.slave.setFMUstate(tr.slave.deSerializeFMUstate(blob))
+    tr.t = t_state
     assert np.array_equal(tr.run(u[50:150], 2e-5), y1)
     tr.close()
 
@@ -301,22 +331,29 @@ def test_step_size_change_is_rediscretised(track_fmu):
 
 
 def test_bad_force_and_step_are_rejected_with_message(track_fmu, capfd):
-    """A NaN or infinite force is refused with a non-OK status and a logged message naming
-    the input; a step ≤ 0 is refused with a message. (pythonfmu maps any exception in
-    fmi2SetReal to fmi2Fatal, the strongest error status.)"""
-    tr = Track(track_fmu, forces=[0, 0, 0, 0])
-    with pytest.raises(FMICallException, match="fmi2SetReal failed"):
-        tr.slave.setReal([tr.vr["force_lateral_2"]], [float("inf")])
-    out = capfd.readouterr()
-    assert "force_lateral_2" in out.out + out.err and "not finite" in out.out + out.err
-    tr2 = Track(track_fmu, name="t2", forces=[0, 0, 0, 0], unzip=tr.unzip)
-    with pytest.raises(FMICallException, match="fmi2DoStep failed"):
-        tr2.slave.doStep(0.0, 0.0)
-    out = capfd.readouterr()
-    assert "step size" in out.out + out.err
-    with pytest.raises(FMICallException):
-        tr2.slave.setReal([tr2.vr["radius_m"]], [100.0])
+    """pythonfmu runtime: a non-finite force is refused without an exception through
+    pythonfmu (see fmu_src.guard): the call changes nothing, the logged message names the
+    input, and the next doStep returns fmi2Discard until valid forces are set. A step <= 0 and
+    setting a build parameter are refused with a message as well."""
+    tr = Track(track_fmu, forces=[5e4, 0, 0, 0])
+    (y0,) = tr.slave.getReal([tr.disp[0]])
+    tr.slave.setReal([tr.vr["force_vertical_1"], tr.vr["force_lateral_2"]], [7e4, float("inf")])
+    out = "".join(capfd.readouterr())
+    assert "force_lateral_2" in out and "not finite" in out
+    assert tr.slave.getReal([tr.disp[0]]) == [y0]  # 7e4 was not applied either
+    with pytest.raises(FMICallException, match="discard"):
+        tr.slave.doStep(0.0, 2e-5)
+    assert "earlier call was refused" in "".join(capfd.readouterr())
+    tr.slave.setReal(tr.inputs, [5e4, 0, 0, 0])
+    tr.slave.doStep(0.0, 2e-5)
+    with pytest.raises(FMICallException, match="discard"):
+        tr.slave.doStep(2e-5, 0.0)
+    assert "step size" in "".join(capfd.readouterr())
+    tr.slave.setReal([tr.vr["radius_m"]], [100.0])
     assert "describes the build" in "".join(capfd.readouterr())
+    (radius,) = tr.slave.getReal([tr.vr["radius_m"]])
+    assert radius == 300.0
+    tr.close()
 
 
 @pytest.mark.parametrize("damage", ["missing", "edited", "garbage"])

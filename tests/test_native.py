@@ -12,19 +12,12 @@ import numpy as np
 import pytest
 
 from fmu_src import native_build
-from fmu_src.build import build_fmu, read_fmu_model
+from fmu_src.build import read_fmu_model
+from fmu_src.description import TRACK_STEP
 
 HOST = os.path.join(os.path.dirname(__file__), "native", "host.c")
 CC = os.environ.get("CC", "cc")
 pytestmark = pytest.mark.skipif(shutil.which(CC) is None, reason="no C compiler")
-
-
-@pytest.fixture(scope="module")
-def native_fmu(gb60, gb60_table, tmp_path_factory):
-    table, _ = gb60_table
-    return build_fmu(
-        gb60, tmp_path_factory.mktemp("native") / "CurvedTrack.fmu", table=table, runtime="native"
-    )
 
 
 @pytest.fixture(scope="module")
@@ -109,7 +102,7 @@ def test_fmu_layout_and_validation(native_fmu):
     assert validate_fmu(str(native_fmu)) == []
     md = read_model_description(str(native_fmu))
     assert md.modelExchange is not None and md.coSimulation is not None
-    assert float(md.defaultExperiment.stepSize) == native_build.DEFAULT_STEP
+    assert float(md.defaultExperiment.stepSize) == TRACK_STEP
     reals = [v for v in md.modelVariables if v.type == "Real" and v.name != "fit_order"]
     assert all(v.unit for v in reals)
     assert {u.name for u in md.unitDefinitions} >= {"N", "m", "m/s", "m/N"}

@@ -104,7 +104,7 @@ def test_fit_is_deterministic_and_round_trips(gb60_table):
     back = RationalModel.from_dict(model.to_dict())
     assert np.array_equal(back.poles, model.poles) and np.array_equal(back.D, model.D)
     d = model.to_dict()
-    d["D"][0][0] *= 1.01
+    d["residues"][0][0][0][0] *= 1.01
     with pytest.raises(ValueError, match="checksum"):
         RationalModel.from_dict(d)
 

@@ -64,6 +64,30 @@ def test_two_masters_agree(system):
         assert abs(lib[key][0] / W - 1) < 1e-3 and abs(ours[key][0] / W - 1) < 1e-3
 
 
+def test_native_track_in_the_package_and_the_step_in_the_ssd(system, native_fmu, tmp_path):
+    """The export can carry the native CurvedTrack; the SSD states the step, so libcosim
+    runs the package without being given one (it used to crash then). Same master, same
+    model: the forces equal those of the pythonfmu package run by libcosim within 1e-9
+    relative (the two runtimes agree to ~1e-14)."""
+    sc, path = system
+    assert ssp.ssd_step(path) == sc.step
+    cache = tmp_path / "cache"
+    cache.mkdir()
+    shutil.copy2(native_fmu, fmu_cache.track_fmu_path(sc, cache, "native"))
+    shutil.copy2(fmu_cache.vehicle_fmu_for(sc, path.parent / "cache"), cache)
+    native = ssp.export_ssp(sc, tmp_path / "native.ssp", cache=cache, runtime="native")
+    with zipfile.ZipFile(native) as zf:
+        assert any(
+            n.startswith("sources/")
+            for n in zipfile.ZipFile(zf.open("resources/CurvedTrack.fmu")).namelist()
+        )
+    lib = ssp.run_libcosim(native, stop_time=sc.duration, record=REC)
+    ref = ssp.run_libcosim(path, stop_time=sc.duration, record=REC)
+    for key in REC:
+        scale = np.max(np.abs(ref[key]))
+        assert np.max(np.abs(lib[key] - ref[key])) <= 1e-9 * scale
+
+
 def test_explicit_coupling_converges_to_the_implicit_master(system, track_fmu, tmp_path):
     """The explicit (SSP) coupling lags the implicit contact solve of `master.run` by one
     step, a first-order error: on the dipped joint the rms difference is about 19 % of the

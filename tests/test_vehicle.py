@@ -198,16 +198,47 @@ def test_missing_fmu_and_fmu_failure_keep_results(track_fmu, vehicle_fmus, tmp_p
 
 
 def test_vehicle_fmu_validates(vehicle_fmus):
-    """The vehicle FMU passes fmpy's validation and documents units in its variables."""
+    """The vehicle FMU passes fmpy's validation; every Real has the unit its description
+    states (declared in UnitDefinitions); the default experiment is the scenario's; its
+    parameters are calculated; it declares state serialisation, and a serialised state
+    restores the outputs exactly."""
     from fmpy import read_model_description
     from fmpy.validation import validate_fmu
+
+    from fmu_src.fmi import FmuInstance
 
     sc = scenario(duration=0.05)
     fmu = vehicle_fmus(sc)
     assert validate_fmu(str(fmu)) == []
     md = read_model_description(fmu)
     assert md.coSimulation.modelIdentifier == "TwoAxleVehicle"
-    assert all("[" in v.description for v in md.modelVariables if v.causality != "parameter")
+    declared = {u.name for u in md.unitDefinitions}
+    for v in md.modelVariables:
+        assert v.unit in declared and f"[{v.unit}]" in v.description, v.name
+    assert float(md.defaultExperiment.stepSize) == sc.step
+    assert float(md.defaultExperiment.stopTime) == sc.duration
+    params = [v for v in md.modelVariables if v.name.endswith(("_N", "_per_s"))]
+    assert len(params) == 3 and all(v.causality == "calculatedParameter" for v in params)
+    assert md.coSimulation.canSerializeFMUstate
+    with FmuInstance(fmu, "serialise") as f:
+        s = f.slave
+        rail = [
+            f.vr[f"rail_disp_{c}"] for c in ("vertical_1", "lateral_1", "vertical_2", "lateral_2")
+        ]
+        out = [f.vr["force_vertical_1"], f.vr["force_vertical_2"]]
+        s.setupExperiment(startTime=0.0)
+        s.enterInitializationMode()
+        s.setReal(rail, [4e-4, 0.0, 4e-4, 0.0])
+        s.exitInitializationMode()
+        s.doStep(0.0, sc.step)
+        blob = s.serializeFMUstate(s.getFMUstate())
+        s.setReal(rail, [4.2e-4, 0.0, 4e-4, 0.0])
+        s.doStep(sc.step, sc.step)
+        after = s.getReal(out)
+        s.setFMUstate(s.deSerializeFMUstate(blob))
+        s.setReal(rail, [4.2e-4, 0.0, 4e-4, 0.0])
+        s.doStep(sc.step, sc.step)
+        assert s.getReal(out) == after
 
 
 def test_cli_demo_rejects_bad_scenario(tmp_path):

@@ -39,12 +39,18 @@ def run_fmus(
 
 
 def run_scenario(
-    sc: Scenario, out_dir: Path, *, cache: Path | None = None, progress: bool = True
+    sc: Scenario,
+    out_dir: Path,
+    *,
+    cache: Path | None = None,
+    progress: bool = True,
+    runtime: str = "pythonfmu",
 ) -> dict:
     """Build (or reuse) both FMUs, co-simulate, write the outputs; returns the summary.
-    On an FMU failure the results so far are written and CosimError is raised."""
+    ``runtime``: the CurvedTrack runtime (`fmu_src.build.RUNTIMES`). On an FMU failure the
+    results so far are written and CosimError is raised."""
     cache = DEFAULT_CACHE if cache is None else Path(cache)
-    t_fmus = track_fmus_for(sc, cache)
+    t_fmus = track_fmus_for(sc, cache, runtime)
     v_fmu = vehicle_fmu_for(sc, cache)
     try:
         res = run_fmus(sc, t_fmus, v_fmu, progress=progress)

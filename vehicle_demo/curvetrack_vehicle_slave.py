@@ -11,12 +11,15 @@ wheels on the rail and their derivatives with respect to the rail displacements,
 implicit contact solve by the master (see `vehicle_demo.master`). Vertical positive
 downward, lateral positive outward. Channel names are those of
 ``channels.rail_channel_names``.
+
+Refused calls never raise through pythonfmu (see ``guard.Guard``): they change nothing,
+log the reason at error level, and the next doStep returns fmi2Discard until valid inputs
+are set.
 """
 
 from __future__ import annotations
 
 import json
-import math
 import sys
 from pathlib import Path
 
@@ -29,9 +32,13 @@ CONFIG_FILE = "vehicle_config.json"
 def _import_runtime(resources: Path):
     if str(resources) not in sys.path:
         sys.path.insert(0, str(resources))
-    from curvetrack_vehicle_runtime import channels, simulator  # noqa: PLC0415 - FMU resources
+    from curvetrack_vehicle_runtime import (  # noqa: PLC0415 - FMU resources
+        channels,
+        guard,
+        simulator,
+    )
 
-    return channels, simulator
+    return channels, guard, simulator
 
 
 class TwoAxleVehicle(Fmi2Slave):
@@ -47,7 +54,8 @@ class TwoAxleVehicle(Fmi2Slave):
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         res = Path(self.resources)
-        channels, simulator = _import_runtime(res)
+        channels, guard, simulator = _import_runtime(res)
+        self._guard = guard.Guard("TwoAxleVehicle", lambda msg: self.log(msg, Fmi2Status.error))
         path = res / CONFIG_FILE
         try:
             cfg = json.loads(path.read_text(encoding="utf-8"))
@@ -101,12 +109,13 @@ class TwoAxleVehicle(Fmi2Slave):
                 f"Rail roughness under wheel {c} [m], positive downward (a dip)",
                 **out,
             )
-        fixed = dict(variability=Fmi2Variability.fixed, initial=Fmi2Initial.exact)
-        real("speed_m_per_s", Fmi2Causality.parameter, "Vehicle speed [m/s]", **fixed)
-        real("static_wheel_load_N", Fmi2Causality.parameter, "Static wheel load [N]", **fixed)
+        fixed = dict(variability=Fmi2Variability.fixed, initial=Fmi2Initial.calculated)
+        calc = Fmi2Causality.calculatedParameter
+        real("speed_m_per_s", calc, "Vehicle speed [m/s]", **fixed)
+        real("static_wheel_load_N", calc, "Static wheel load [N]", **fixed)
         real(
             "lateral_load_N",
-            Fmi2Causality.parameter,
+            calc,
             "Quasi-static lateral wheel load from cant deficiency [N]",
             **fixed,
         )
@@ -117,12 +126,13 @@ class TwoAxleVehicle(Fmi2Slave):
         self._values = [getattr(self, name) for name in self._names]
         self._n_out = 3 * n  # forces, derivatives, then wheel displacements and roughness
         self._first_parameter = n + 3 * n
-        self._initializing = True
 
     # ------------------------------------------------------------------ variables
     def get_real(self, vrs):
+        if not self._guard.known(vrs, self._index, "Real"):
+            return [0.0] * len(vrs)
         sim = self._sim
-        if self._initializing:
+        if self._guard.initializing:
             sim.start()  # outputs read during initialisation show the equilibrium
         v = self._values
         n = self._n
@@ -130,42 +140,80 @@ class TwoAxleVehicle(Fmi2Slave):
         return [v[self._index[vr]] for vr in vrs]
 
     def set_real(self, vrs, values):
-        n = self._n
-        for vr, value in zip(vrs, values, strict=True):
-            k = self._index[vr]
-            if k >= n:
-                if k >= self._first_parameter and value == self._values[k]:
-                    continue
-                self.log(f"TwoAxleVehicle: {self._names[k]} cannot be set", Fmi2Status.error)
-                raise ValueError(f"{self._names[k]} cannot be set")
-            if not math.isfinite(value):
-                self.log(
-                    f"TwoAxleVehicle: input {self._names[k]} = {value} is not finite",
-                    Fmi2Status.error,
-                )
-                raise ValueError(f"{self._names[k]} is not finite")
+        updates = self._guard.real_updates(
+            vrs,
+            values,
+            names=self._names,
+            index=self._index,
+            n_inputs=self._n,
+            first_parameter=self._first_parameter,
+            current=self._values,
+            input_unit="m",
+        )
+        if updates is None:
+            return
+        for k, value in updates:
             self._values[k] = value
-        self._sim.set_rail(self._values[:n])
+        self._guard.accept()
+        self._sim.set_rail(self._values[: self._n])
+
+    def get_integer(self, vrs):
+        self._guard.known(vrs, {}, "Integer")
+        return [0] * len(vrs)
+
+    def set_integer(self, vrs, values):
+        self._guard.known(vrs, {}, "Integer")
+
+    def get_boolean(self, vrs):
+        self._guard.known(vrs, {}, "Boolean")
+        return [False] * len(vrs)
+
+    def set_boolean(self, vrs, values):
+        self._guard.known(vrs, {}, "Boolean")
+
+    def get_string(self, vrs):
+        self._guard.known(vrs, {}, "String")
+        return [""] * len(vrs)
+
+    def set_string(self, vrs, values):
+        self._guard.known(vrs, {}, "String")
 
     # ------------------------------------------------------------------ protocol
+    def setup_experiment(self, start_time, stop_time, tolerance):
+        self._guard.setup_experiment(start_time)
+
+    def enter_initialization_mode(self):
+        self._guard.enter_initialization()
+
     def exit_initialization_mode(self):
-        self._sim.start()
-        self._initializing = False
+        if self._guard.exit_initialization():
+            self._sim.start()
+
+    def terminate(self):
+        self._guard.terminate()
 
     def do_step(self, current_time, step_size):
+        if not self._guard.begin_step(current_time, step_size):
+            return False
         try:
-            self._sim.step(current_time, step_size)
-        except ValueError as exc:  # e.g. the roughness profile ends
+            self._sim.step(current_time, step_size)  # leaves the state unchanged on failure
+        except (ValueError, ArithmeticError) as exc:  # e.g. the roughness profile ends
             self.log(
                 f"TwoAxleVehicle: step at t = {current_time} s failed: {exc}", Fmi2Status.error
             )
             return False
+        self._guard.stepped(current_time, step_size)
         return True
 
     # ------------------------------------------------------------------ FMU state
     def _get_fmu_state(self):
-        return {"sim": self._sim.get_state(), "initializing": self._initializing}
+        return {"sim": self._sim.get_state(), "guard": self._guard.get_state()}
 
     def _set_fmu_state(self, state):
-        self._sim.set_state(state["sim"])
-        self._initializing = bool(state.get("initializing", False))
+        backup = self._sim.get_state()
+        try:
+            self._sim.set_state(state["sim"])
+            self._guard.set_state(state["guard"])
+        except Exception as exc:  # never raise through pythonfmu (see guard)
+            self._sim.set_state(backup)
+            self._guard.refuse(f"the FMU state given is not one of this FMU's: {exc}")

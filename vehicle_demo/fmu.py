@@ -14,6 +14,7 @@ import math
 from pathlib import Path
 
 import curvetrack_core.channels
+import fmu_src.guard
 from fmu_src.packaging import build_pythonfmu
 
 from .scenario import H_CG, Scenario
@@ -24,7 +25,10 @@ SLAVE = HERE / "curvetrack_vehicle_slave.py"
 RUNTIME_PACKAGE = "curvetrack_vehicle_runtime"
 RUNTIME_MODULES = {
     name: HERE / name for name in ("vehicle.py", "two_rail.py", "roughness.py", "simulator.py")
-} | {"channels.py": Path(curvetrack_core.channels.__file__)}
+} | {
+    "channels.py": Path(curvetrack_core.channels.__file__),
+    "guard.py": Path(fmu_src.guard.__file__),
+}
 CONFIG_FILE = "vehicle_config.json"
 
 
@@ -64,5 +68,8 @@ def build_vehicle_fmu(sc: Scenario, out: str | Path) -> Path:
         modules=RUNTIME_MODULES,
         data={CONFIG_FILE: json.dumps(vehicle_config(sc))},
         canGetAndSetFMUstate=True,
+        canSerializeFMUstate=True,
         canHandleVariableCommunicationStepSize=True,
+        step_size=sc.step,
+        stop_time=sc.duration,
     )

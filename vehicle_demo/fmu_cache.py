@@ -1,19 +1,24 @@
 """The FMUs a scenario needs, built once and kept in a cache folder.
 
-Each FMU's file name carries a hash of everything it is built from (track parameters and
-contacts; the vehicle configuration), so a cached FMU is reused exactly when it would be
-rebuilt identically. FMUs are written atomically (`fmu_src.packaging`), so an
+Each FMU's file name carries a hash of everything it is built from: the track parameters,
+contacts and runtime (or the vehicle configuration), and a fingerprint of the source files
+that go into the build (the solver, the fit, the FMU runtimes), so a cached FMU is reused
+exactly when it would be rebuilt identically and an upgraded curvetrack never reuses an FMU
+built by an older one. FMUs are written atomically (`fmu_src.packaging`), so an
 interrupted build never leaves a broken cache entry.
 """
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 from pathlib import Path
 
+import curvetrack_core
+import fmu_src
 from curvetrack_core.params import Track
-from fmu_src.build import build_fmu
+from fmu_src.build import RUNTIMES, build_fmu
 
 from .fmu import build_vehicle_fmu, vehicle_config
 from .scenario import Scenario
@@ -28,9 +33,32 @@ def cache_key(payload: dict) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
-def _track_path(track: Track, contacts: list[float], cache: Path) -> Path:
-    key = cache_key({"track": track.as_dict(), "contacts": contacts, "v": 1})
-    return Path(cache) / f"CurvedTrack-{key}.fmu"
+@functools.cache
+def source_fingerprint() -> str:
+    """SHA-256 over the source files FMUs are built from (``curvetrack_core``, ``fmu_src``
+    and ``vehicle_demo``: Python and C), in a fixed order."""
+    digest = hashlib.sha256()
+    roots = [Path(m.__file__).resolve().parent for m in (curvetrack_core, fmu_src)]
+    for root in [*roots, Path(__file__).resolve().parent]:
+        for path in sorted(p for ext in ("*.py", "*.c", "*.h") for p in root.rglob(ext)):
+            digest.update(str(path.relative_to(root.parent)).encode())
+            digest.update(path.read_bytes())
+    return digest.hexdigest()
+
+
+def _track_path(track: Track, contacts: list[float], cache: Path, runtime: str) -> Path:
+    if runtime not in RUNTIMES:
+        raise ValueError(f"runtime must be one of {', '.join(RUNTIMES)}, got {runtime!r}")
+    key = cache_key(
+        {
+            "track": track.as_dict(),
+            "contacts": contacts,
+            "runtime": runtime,
+            "sources": source_fingerprint(),
+        }
+    )
+    suffix = "" if runtime == "pythonfmu" else f"-{runtime}"
+    return Path(cache) / f"CurvedTrack{suffix}-{key}.fmu"
 
 
 def _cached(path: Path, build) -> Path:
@@ -39,27 +67,30 @@ def _cached(path: Path, build) -> Path:
     return path
 
 
-def track_fmu_path(sc: Scenario, cache: Path) -> Path:
+def track_fmu_path(sc: Scenario, cache: Path, runtime: str = "pythonfmu") -> Path:
     """Where `track_fmu_for` keeps the track FMU of the scenario's (outer) rail."""
-    return _track_path(sc.rail_tracks()[0][1], sc.contacts, cache)
+    return _track_path(sc.rail_tracks()[0][1], sc.contacts, cache, runtime)
 
 
-def track_fmus_for(sc: Scenario, cache: Path) -> list[Path]:
-    """One CurvedTrack FMU per simulated rail, outer first (built once, cached)."""
+def track_fmus_for(sc: Scenario, cache: Path, runtime: str = "pythonfmu") -> list[Path]:
+    """One CurvedTrack FMU per simulated rail, outer first (built once, cached);
+    ``runtime`` as in `fmu_src.build.build_fmu`."""
     return [
         _cached(
-            _track_path(t, sc.contacts, cache), lambda p, t=t: build_fmu(t, p, contacts=sc.contacts)
+            _track_path(t, sc.contacts, cache, runtime),
+            lambda p, t=t: build_fmu(t, p, contacts=sc.contacts, runtime=runtime),
         )
         for _, t in sc.rail_tracks()
     ]
 
 
-def track_fmu_for(sc: Scenario, cache: Path) -> Path:
+def track_fmu_for(sc: Scenario, cache: Path, runtime: str = "pythonfmu") -> Path:
     """The CurvedTrack FMU for the scenario's (outer) rail and contacts (built once, cached)."""
-    return track_fmus_for(sc, cache)[0]
+    return track_fmus_for(sc, cache, runtime)[0]
 
 
 def vehicle_fmu_for(sc: Scenario, cache: Path) -> Path:
     """The TwoAxleVehicle FMU of the scenario (built once, cached)."""
-    path = Path(cache) / f"TwoAxleVehicle-{cache_key(vehicle_config(sc))}.fmu"
+    key = cache_key({"vehicle": vehicle_config(sc), "sources": source_fingerprint()})
+    path = Path(cache) / f"TwoAxleVehicle-{key}.fmu"
     return _cached(path, lambda p: build_vehicle_fmu(sc, p))

@@ -64,8 +64,8 @@ def excitation(sc: Scenario, t: np.ndarray) -> np.ndarray:
     return np.tile(one, (1, sc.rails))
 
 
-def _simulate(sc: Scenario, cache: Path) -> dict:
-    return run_fmus(sc, track_fmus_for(sc, cache), vehicle_fmu_for(sc, cache))
+def _simulate(sc: Scenario, cache: Path, runtime: str) -> dict:
+    return run_fmus(sc, track_fmus_for(sc, cache, runtime), vehicle_fmu_for(sc, cache))
 
 
 def _write_csv(path: Path, names: list[str], t: np.ndarray, data: np.ndarray) -> None:
@@ -105,14 +105,21 @@ def _read_opt(path: Path) -> dict:
     return opt
 
 
-def record(scenario_path: str | Path, into: str | Path, *, cache: Path | None = None) -> Path:
-    """Run the scenario and write its reference folder; returns the folder."""
+def record(
+    scenario_path: str | Path,
+    into: str | Path,
+    *,
+    cache: Path | None = None,
+    runtime: str = "pythonfmu",
+) -> Path:
+    """Run the scenario (CurvedTrack runtime ``runtime``) and write its reference folder;
+    returns the folder."""
     scenario_path = Path(scenario_path)
     sc = load(scenario_path)
     cache = DEFAULT_CACHE if cache is None else Path(cache)
     into = Path(into)
     into.mkdir(parents=True, exist_ok=True)
-    res = _simulate(sc, cache)
+    res = _simulate(sc, cache, runtime)
     d = _decimation(sc)
     t = res["time_s"][::d]
     forces, inputs = channels(sc)
@@ -167,6 +174,7 @@ def check(
     *,
     cache: Path | None = None,
     plot_dir: str | Path | None = None,
+    runtime: str = "pythonfmu",
 ) -> CheckResult:
     """Re-run the scenario and compare it with the reference folder.
 
@@ -198,7 +206,7 @@ def check(
         if not (ref_dir / extra).exists():
             raise ValueError(f"reference file {ref_dir / extra} is missing")
     cache = DEFAULT_CACHE if cache is None else Path(cache)
-    res = _simulate(sc, cache)
+    res = _simulate(sc, cache, runtime)
     d = _decimation(sc)
     t = res["time_s"][::d]
     if t.size != ref.shape[0] or np.max(np.abs(t - ref[:, 0])) > 1e-9:

@@ -37,6 +37,8 @@ NS = {
     "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
     "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
     "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
+    # libcosim reads the step size from its own annotation of the default experiment.
+    "osp": "http://opensimulationplatform.com/SSP/OSPAnnotations",
 }
 CH = channel_names(2)
 CONNECTIONS = [("track", f"disp_{c}", "vehicle", f"rail_disp_{c}") for c in CH] + [
@@ -100,21 +102,34 @@ def _ssd(sc: Scenario, sources: dict[str, str]) -> bytes:
             q["ssd"] + "Connection",
             {"startElement": a, "startConnector": ac, "endElement": b, "endConnector": bc},
         )
-    ET.SubElement(
+    experiment = ET.SubElement(
         root, q["ssd"] + "DefaultExperiment", {"startTime": "0.0", "stopTime": repr(sc.duration)}
+    )
+    note = ET.SubElement(
+        ET.SubElement(experiment, q["ssd"] + "Annotations"),
+        q["ssc"] + "Annotation",
+        {"type": "com.opensimulationplatform"},
+    )
+    ET.SubElement(
+        ET.SubElement(note, q["osp"] + "Algorithm"),
+        q["osp"] + "FixedStepAlgorithm",
+        {"baseStepSize": repr(sc.step)},
     )
     return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
 
 
-def export_ssp(sc: Scenario, out: str | Path, *, cache: Path | None = None) -> Path:
-    """Write the SSP package of scenario ``sc`` to ``out`` (``.ssp``)."""
+def export_ssp(
+    sc: Scenario, out: str | Path, *, cache: Path | None = None, runtime: str = "pythonfmu"
+) -> Path:
+    """Write the SSP package of scenario ``sc`` to ``out`` (``.ssp``), with the CurvedTrack
+    FMU of ``runtime`` (`fmu_src.build.RUNTIMES`)."""
     out = Path(out)
     if out.suffix != ".ssp":
         raise ValueError(f"output file must end in .ssp, got {out}")
     if sc.rails != 1:
         raise ValueError("the SSP export covers the one-rail system (rails = 1)")
     cache = DEFAULT_CACHE if cache is None else Path(cache)
-    fmus = {"track": track_fmu_for(sc, cache), "vehicle": vehicle_fmu_for(sc, cache)}
+    fmus = {"track": track_fmu_for(sc, cache, runtime), "vehicle": vehicle_fmu_for(sc, cache)}
     sources = {"track": "resources/CurvedTrack.fmu", "vehicle": "resources/TwoAxleVehicle.fmu"}
     out.parent.mkdir(parents=True, exist_ok=True)
     with zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as zf:
@@ -150,6 +165,18 @@ def read_ssd(ssp: str | Path) -> tuple[dict, list, dict]:
         for c in root.iter("{" + NS["ssd"] + "}Connection")
     ]
     return comps, conns, starts
+
+
+def ssd_step(ssp: str | Path) -> float:
+    """The fixed communication step (s) the package's SSD states (libcosim's annotation of
+    the default experiment); ValueError if it states none."""
+    with zipfile.ZipFile(ssp) as zf:
+        root = ET.fromstring(zf.read("SystemStructure.ssd"))
+    algo = root.find("ssd:DefaultExperiment/ssd:Annotations/ssc:Annotation/osp:Algorithm", NS)
+    fixed = None if algo is None else algo.find("osp:FixedStepAlgorithm", NS)
+    if fixed is None or fixed.get("baseStepSize") is None:
+        raise ValueError(f"SSP {ssp}: the SSD states no step size (osp:FixedStepAlgorithm)")
+    return float(fixed.get("baseStepSize"))
 
 
 def run_ssp(
@@ -196,17 +223,22 @@ def run_ssp(
 
 
 def run_libcosim(
-    ssp: str | Path, *, stop_time: float, step: float, record: list[tuple[str, str]]
+    ssp: str | Path, *, stop_time: float, record: list[tuple[str, str]], step: float | None = None
 ) -> dict:
     """The same package run by libcosim (C++ master on FMI Library, through libcosimpy),
-    sampled after every step like `run_ssp`."""
+    sampled after every step like `run_ssp`. ``step`` (s): None uses the step the SSD
+    states (`export_ssp` writes it)."""
     from libcosimpy.CosimExecution import CosimExecution
     from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
     from libcosimpy.CosimObserver import CosimObserver
 
     read_ssd(ssp)  # same up-front checks (missing FMUs named)
     log_output_level(CosimLogLevel.ERROR)
-    ex = CosimExecution.from_ssp_file(str(ssp), step_size=int(round(step * 1e9)))
+    if step is None:
+        step = ssd_step(ssp)
+        ex = CosimExecution.from_ssp_file(str(ssp))
+    else:
+        ex = CosimExecution.from_ssp_file(str(ssp), step_size=int(round(step * 1e9)))
     obs = CosimObserver.create_last_value()
     ex.add_observer(obs)
 

@@ -262,6 +262,13 @@ static double *zeros(size_t n)
     return calloc(n ? n : 1, sizeof(double));
 }
 
+/* The state x changed: the cached output terms are stale. */
+static void state_changed(ct_stepper *s)
+{
+    s->by_ok = 0;
+    s->bv_ok = 0;
+}
+
 int ct_stepper_init(ct_stepper *s, const ct_model *md)
 {
     const int m = md->m, K = md->K;
@@ -284,11 +291,11 @@ int ct_stepper_init(ct_stepper *s, const ct_model *md)
         return -1;
     }
     for (i = 0; i < m; i++) {
-        double *ay = s->Ay + (size_t)i * 2 * Km, *av = s->Av + (size_t)i * 2 * Km;
         for (k = 0; k < K; k++) {
             for (j = 0; j < m; j++) {
                 const size_t w = ((size_t)k * m + i) * m + j, x = (size_t)k * m + j;
                 const double wr = md->wr[w], wi = md->wi[w], pr = md->pr[k], pi = md->pi[k];
+                double *ay = s->Ay + (size_t)i * 2 * Km, *av = s->Av + (size_t)i * 2 * Km;
                 ay[x] = wr;
                 ay[Km + x] = -wi;
                 av[x] = wr * pr - wi * pi;
@@ -347,6 +354,7 @@ void ct_stepper_reset(ct_stepper *s, const double *u0)
         }
     }
     s->h = 0.0;
+    state_changed(s);
 }
 
 void ct_stepper_set_input(ct_stepper *s, const double *u)
@@ -400,7 +408,7 @@ static ct_disc *discretise(ct_stepper *s, double h)
         disc_free(d);
     }
     d->h = h;
-    d->Er = malloc(sizeof(double) * 6 * (size_t)K);
+    d->Er = malloc(sizeof(double) * 8 * (size_t)K);
     d->F = zeros((size_t)2 * m * m);
     if (d->Er == NULL || d->F == NULL) {
         disc_free(d);
@@ -412,6 +420,8 @@ static ct_disc *discretise(ct_stepper *s, double h)
     d->ai = d->Er + 3 * K;
     d->br = d->Er + 4 * K;
     d->bi = d->Er + 5 * K;
+    d->gr = d->Er + 6 * K;
+    d->gi = d->Er + 7 * K;
     for (k = 0; k < K; k++) {
         const double a = md->pr[k] * h, b = md->pi[k] * h, ea = exp(a);
         double p1r, p1i, p2r, p2i;
@@ -422,6 +432,8 @@ static ct_disc *discretise(ct_stepper *s, double h)
         d->bi[k] = h * p2i;
         d->ar[k] = h * p1r - d->br[k];
         d->ai[k] = h * p1i - d->bi[k];
+        d->gr[k] = d->ar[k] + (d->Er[k] * d->br[k] - d->Ei[k] * d->bi[k]);
+        d->gi[k] = d->ai[k] + (d->Er[k] * d->bi[k] + d->Ei[k] * d->br[k]);
     }
     for (i = 0; i < m; i++) {
         for (j = 0; j < m; j++) {
@@ -453,14 +465,35 @@ static const double *feedthrough(ct_stepper *s)
     return d ? d->F : s->F0;
 }
 
-static double dot(const double *a, const double *b, size_t n)
+/* Eight partial sums: independent chains the CPU can overlap (the sum is not reordered
+   within a chain, so the result does not depend on the compiler's flags). */
+static double dot(const double *restrict a, const double *restrict b, size_t n)
 {
-    double acc = 0.0;
-    size_t i;
-    for (i = 0; i < n; i++) {
-        acc += a[i] * b[i];
+    double s0 = 0.0, s1 = 0.0, s2 = 0.0, s3 = 0.0, s4 = 0.0, s5 = 0.0, s6 = 0.0, s7 = 0.0;
+    size_t i = 0;
+    for (; i + 8 <= n; i += 8) {
+        s0 += a[i] * b[i];
+        s1 += a[i + 1] * b[i + 1];
+        s2 += a[i + 2] * b[i + 2];
+        s3 += a[i + 3] * b[i + 3];
+        s4 += a[i + 4] * b[i + 4];
+        s5 += a[i + 5] * b[i + 5];
+        s6 += a[i + 6] * b[i + 6];
+        s7 += a[i + 7] * b[i + 7];
     }
-    return acc;
+    for (; i < n; i++) {
+        s0 += a[i] * b[i];
+    }
+    return ((s0 + s1) + (s2 + s3)) + ((s4 + s5) + (s6 + s7));
+}
+
+/* out[i] = A[i] . x for the m rows of A (each n long). */
+static void rows_times(const double *A, const double *x, size_t n, int m, double *out)
+{
+    int i;
+    for (i = 0; i < m; i++) {
+        out[i] = dot(A + (size_t)i * n, x, n);
+    }
 }
 
 void ct_stepper_outputs(ct_stepper *s, double *y, double *v)
@@ -470,21 +503,33 @@ void ct_stepper_outputs(ct_stepper *s, double *y, double *v)
     const size_t n = 2 * (size_t)md->K * m;
     const double *F = feedthrough(s);
     int i, j;
+    if (y && !s->by_ok) {
+        rows_times(s->Ay, s->xr, n, m, s->by);
+        s->by_ok = 1;
+    }
+    if (v && !s->bv_ok) {
+        rows_times(s->Av, s->xr, n, m, s->bv);
+        if (s->h > 0.0) {
+            for (i = 0; i < m; i++) {
+                for (j = 0; j < m; j++) {
+                    s->bv[i] -= md->D[i * m + j] / s->h * s->u_prev[j];
+                }
+            }
+        }
+        s->bv_ok = 1;
+    }
     for (i = 0; i < m; i++) {
         if (y) {
-            double acc = dot(s->Ay + i * n, s->xr, n);
+            double acc = s->by[i];
             for (j = 0; j < m; j++) {
                 acc += F[i * m + j] * s->u[j];
             }
             y[i] = acc;
         }
         if (v) {
-            double acc = dot(s->Av + i * n, s->xr, n);
+            double acc = s->bv[i];
             for (j = 0; j < m; j++) {
                 acc += F[m * m + i * m + j] * s->u[j];
-                if (s->h > 0.0) {
-                    acc -= md->D[i * m + j] / s->h * s->u_prev[j];
-                }
             }
             v[i] = acc;
         }
@@ -496,44 +541,86 @@ void ct_stepper_compliance(ct_stepper *s, double *C)
     memcpy(C, feedthrough(s), sizeof(double) * (size_t)(s->model->m * s->model->m));
 }
 
+/* x_k <- E_k x_k + gamma_k u for m = 4 channels (two contacts, the common case): the
+   same arithmetic as the general loop in ct_stepper_step, written out so that the
+   compiler can pair the channels in vector registers. */
+static void advance4(double *restrict xr, double *restrict xi, const double *restrict Er,
+                     const double *restrict Ei, const double *restrict gr,
+                     const double *restrict gi, const double *restrict u, int K)
+{
+    const double u0 = u[0], u1 = u[1], u2 = u[2], u3 = u[3];
+    int k;
+    for (k = 0; k < K; k++) {
+        const double er = Er[k], ei = Ei[k], g_r = gr[k], g_i = gi[k];
+        double *restrict r = xr + 4 * k, *restrict q = xi + 4 * k;
+        const double a0 = r[0], a1 = r[1], a2 = r[2], a3 = r[3];
+        const double b0 = q[0], b1 = q[1], b2 = q[2], b3 = q[3];
+        r[0] = (er * a0 - ei * b0) + g_r * u0;
+        r[1] = (er * a1 - ei * b1) + g_r * u1;
+        r[2] = (er * a2 - ei * b2) + g_r * u2;
+        r[3] = (er * a3 - ei * b3) + g_r * u3;
+        q[0] = (er * b0 + ei * a0) + g_i * u0;
+        q[1] = (er * b1 + ei * a1) + g_i * u1;
+        q[2] = (er * b2 + ei * a2) + g_i * u2;
+        q[3] = (er * b3 + ei * a3) + g_i * u3;
+    }
+}
+
 int ct_stepper_step(ct_stepper *s, double h)
 {
     const ct_model *md = s->model;
     const int m = md->m, K = md->K;
-    double bpr, bpi, gr, gi;
-    ct_disc *d, *dp = NULL;
+    const double *gr, *gi; /* gamma = alpha(h) + E(h) beta(pending), K each */
+    ct_disc *d;
     int k, j;
-    double *bprev = NULL;
 
-    if (s->h > 0.0) {
-        dp = discretise(s, s->h);
+    if (s->h > 0.0 && s->h != h) {
+        const ct_disc *dp = discretise(s, s->h);
         if (dp == NULL) {
             return -1;
         }
-        bprev = s->bprev;
-        /* Copied: discretising h below may reuse the pending interval's cache slot. */
-        memcpy(bprev, dp->br, sizeof(double) * (size_t)K);
-        memcpy(bprev + K, dp->bi, sizeof(double) * (size_t)K);
+        /* Into the workspace: discretising h below may reuse the pending interval's slot. */
+        memcpy(s->bprev, dp->br, sizeof(double) * (size_t)K);
+        memcpy(s->bprev + K, dp->bi, sizeof(double) * (size_t)K);
     }
     d = discretise(s, h);
     if (d == NULL) {
         return -1;
     }
-    for (k = 0; k < K; k++) {
-        const double er = d->Er[k], ei = d->Ei[k];
-        bpr = bprev ? bprev[k] : 0.0;
-        bpi = bprev ? bprev[K + k] : 0.0;
-        /* gamma = alpha(h) + E(h) beta(pending). */
-        gr = d->ar[k] + er * bpr - ei * bpi;
-        gi = d->ai[k] + er * bpi + ei * bpr;
-        for (j = 0; j < m; j++) {
-            const double xr = s->xr[k * m + j], xi = s->xi[k * m + j], u = s->u[j];
-            s->xr[k * m + j] = (er * xr - ei * xi) + gr * u;
-            s->xi[k * m + j] = (er * xi + ei * xr) + gi * u;
+    if (s->h == h) {
+        gr = d->gr;
+        gi = d->gi;
+    } else if (s->h > 0.0) {
+        double *g = s->bprev;
+        for (k = 0; k < K; k++) {
+            const double bpr = g[k], bpi = g[K + k];
+            g[k] = d->ar[k] + (d->Er[k] * bpr - d->Ei[k] * bpi);
+            g[K + k] = d->ai[k] + (d->Er[k] * bpi + d->Ei[k] * bpr);
+        }
+        gr = g;
+        gi = g + K;
+    } else {
+        gr = d->ar;
+        gi = d->ai;
+    }
+    if (m == 4) {
+        advance4(s->xr, s->xi, d->Er, d->Ei, gr, gi, s->u, K);
+    } else {
+        /* Local restrict pointers: the state is written while E, gamma and u are read. */
+        double *restrict xr = s->xr, *restrict xi = s->xi;
+        const double *restrict u = s->u;
+        for (k = 0; k < K; k++) {
+            const double er = d->Er[k], ei = d->Ei[k], g_r = gr[k], g_i = gi[k];
+            for (j = 0; j < m; j++) {
+                const double a = xr[k * m + j], b = xi[k * m + j];
+                xr[k * m + j] = (er * a - ei * b) + g_r * u[j];
+                xi[k * m + j] = (er * b + ei * a) + g_i * u[j];
+            }
         }
     }
     memcpy(s->u_prev, s->u, sizeof(double) * (size_t)m);
     s->h = h;
+    state_changed(s);
     return 0;
 }
 
@@ -563,6 +650,7 @@ void ct_me_set_states(ct_stepper *s, const double *x)
             s->xi[k * md->m + j] = md->pi[k] != 0.0 ? x[n++] : 0.0;
         }
     }
+    state_changed(s);
 }
 
 void ct_me_derivatives(const ct_stepper *s, double *dx)
@@ -589,17 +677,20 @@ void ct_me_outputs(const ct_stepper *s, double *y, double *v)
     const int m = md->m;
     const size_t n = 2 * (size_t)md->K * m;
     int i, j;
-    for (i = 0; i < m; i++) {
-        double ay = dot(s->Ay + i * n, s->xr, n), av = dot(s->Av + i * n, s->xr, n);
-        for (j = 0; j < m; j++) {
-            ay += md->D[i * m + j] * s->u[j];
-            av += s->Wsum[i * m + j] * s->u[j];
+    if (y) {
+        rows_times(s->Ay, s->xr, n, m, y);
+        for (i = 0; i < m; i++) {
+            for (j = 0; j < m; j++) {
+                y[i] += md->D[i * m + j] * s->u[j];
+            }
         }
-        if (y) {
-            y[i] = ay;
-        }
-        if (v) {
-            v[i] = av;
+    }
+    if (v) {
+        rows_times(s->Av, s->xr, n, m, v);
+        for (i = 0; i < m; i++) {
+            for (j = 0; j < m; j++) {
+                v[i] += s->Wsum[i * m + j] * s->u[j];
+            }
         }
     }
 }
@@ -627,4 +718,5 @@ void ct_stepper_set_state(ct_stepper *s, const double *buf)
     memcpy(s->u, buf + n, sizeof(double) * m);
     memcpy(s->u_prev, buf + n + m, sizeof(double) * m);
     s->h = buf[n + 2 * m];
+    state_changed(s);
 }

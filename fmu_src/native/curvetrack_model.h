@@ -38,6 +38,7 @@ typedef struct {
     double *Er, *Ei;     /* exp(p h), K */
     double *ar, *ai;     /* alpha(h), K */
     double *br, *bi;     /* beta(h), K */
+    double *gr, *gi;     /* gamma after a pending step of the same h: alpha + E beta, K */
     double *F;           /* 2m x m: feedthrough of the displacement and velocity */
 } ct_disc;
 
@@ -51,7 +52,12 @@ typedef struct {
     double *Ay, *Av;     /* output rows: y_i = Ay[i] . [xr; xi], likewise the velocity */
     double *F0;          /* 2m x m feedthrough before the first step: [D; Re sum W] */
     double *Wsum;        /* m x m: Re sum_k W_k */
-    double *bprev;       /* workspace: beta of the pending interval, 2K */
+    double *bprev;       /* workspace: gamma after a pending interval of another h, 2K */
+    /* Output terms that do not depend on the current input (Ay.x, Av.x - D/h u_prev),
+       computed when first asked for after x changes: a master may read the outputs
+       several times per step while it iterates on the forces. */
+    double by[CT_MAX_CHANNELS], bv[CT_MAX_CHANNELS];
+    int by_ok, bv_ok;
     ct_disc cache[CT_CACHE];
     int n_cache, next_slot;
 } ct_stepper;

@@ -263,7 +263,7 @@ fmi2Status fmi2GetReal(fmi2Component c_, const fmi2ValueReference vr[], size_t n
     inst_t *c = (inst_t *)c_;
     double y[CT_MAX_CHANNELS], v[CT_MAX_CHANNELS], C[CT_MAX_CHANNELS * CT_MAX_CHANNELS];
     double *xs = NULL;
-    int have_y = 0, have_C = 0, have_x = 0;
+    int have_y = 0, have_v = 0, have_C = 0, have_x = 0;
     size_t i;
     const int m = c ? m_of(c) : 0;
     fmi2Status status = fmi2OK;
@@ -284,16 +284,26 @@ fmi2Status fmi2GetReal(fmi2Component c_, const fmi2ValueReference vr[], size_t n
         const fmi2ValueReference r = vr[i];
         if (r < (fmi2ValueReference)m) {
             value[i] = c->st.u[r];
-        } else if (r < (fmi2ValueReference)(3 * m)) {
+        } else if (r < (fmi2ValueReference)(2 * m)) {
             if (!have_y) {
                 if (me_mode(c)) {
-                    ct_me_outputs(&c->st, y, v);
+                    ct_me_outputs(&c->st, y, NULL);
                 } else {
-                    ct_stepper_outputs(&c->st, y, v);
+                    ct_stepper_outputs(&c->st, y, NULL);
                 }
                 have_y = 1;
             }
-            value[i] = r < (fmi2ValueReference)(2 * m) ? y[r - m] : v[r - 2 * m];
+            value[i] = y[r - m];
+        } else if (r < (fmi2ValueReference)(3 * m)) {
+            if (!have_v) {
+                if (me_mode(c)) {
+                    ct_me_outputs(&c->st, NULL, v);
+                } else {
+                    ct_stepper_outputs(&c->st, NULL, v);
+                }
+                have_v = 1;
+            }
+            value[i] = v[r - 2 * m];
         } else if (r < P_of(c)) {
             if (!have_C) {
                 if (me_mode(c)) {

@@ -1,18 +1,23 @@
 /* A plain C host for the native CurvedTrack FMU: nothing but libc, libm and libdl.
  *
- * usage: host <binary.so> <resources URI> <GUID> <steps> <every> [exercise]
+ * usage: host <binary.so> <resources URI> <GUID> <steps> <every> [exercise|time]
  * Steps the co-simulation at h = 2e-5 s with forces
  *   vertical_i = 6e4 + 5e3 sin(0.01 k i),  lateral_i = 1e4 + 1e3 cos(0.013 k i)
  * and prints "k disp_1 ... disp_m" every <every> steps (%.17g). With "exercise" it also
  * refuses bad inputs, round-trips the FMU state and runs a second instance, checking that
- * each refusal returns the documented status and changes nothing. Exit status 0 on success.
+ * each refusal returns the documented status and changes nothing. With "time" it prints
+ * the mean wall time of fmi2Instantiate (+ fmi2FreeInstance) over 50 instances and of one
+ * step of the loop (set 4 forces, get 4 displacements, doStep; the sin/cos of the input
+ * signal included). Exit status 0 on success.
  */
+#define _POSIX_C_SOURCE 199309L /* clock_gettime */
 #include <dlfcn.h>
 #include <math.h>
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <time.h>
 
 #include "fmi2Functions.h"
 
@@ -42,6 +47,13 @@ static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status sta
         return 1;                                                        \
     }
 
+static double now(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
 int main(int argc, char **argv)
 {
     void *lib;
@@ -50,16 +62,18 @@ int main(int argc, char **argv)
     fmi2ValueReference in[4] = {0, 1, 2, 3}, out[4] = {4, 5, 6, 7};
     fmi2Real u[4], y[4], y2[4];
     long k, steps, every;
-    int exercise;
+    int exercise, timing;
+    double t_start = 0.0;
     const double h = 2e-5;
 
     if (argc < 6) {
-        fprintf(stderr, "usage: host lib uri guid steps every [exercise]\n");
+        fprintf(stderr, "usage: host lib uri guid steps every [exercise|time]\n");
         return 2;
     }
     steps = atol(argv[4]);
     every = atol(argv[5]);
     exercise = argc > 6 && strcmp(argv[6], "exercise") == 0;
+    timing = argc > 6 && strcmp(argv[6], "time") == 0;
     lib = dlopen(argv[1], RTLD_NOW | RTLD_LOCAL);
     if (lib == NULL) {
         fprintf(stderr, "dlopen: %s\n", dlerror());
@@ -87,6 +101,17 @@ int main(int argc, char **argv)
         cb.logger = logger;
         cb.allocateMemory = calloc;
         cb.freeMemory = free;
+        if (timing) {
+            int r;
+            t_start = now();
+            for (r = 0; r < 50; r++) {
+                c = fmi2Instantiate("host", fmi2CoSimulation, argv[3], argv[2], &cb, fmi2False,
+                                    fmi2False);
+                CHECK(c != NULL);
+                fmi2FreeInstance(c);
+            }
+            printf("instantiate_s %.6g\n", (now() - t_start) / 50.0);
+        }
         c = fmi2Instantiate("host", fmi2CoSimulation, argv[3], argv[2], &cb, fmi2False, fmi2False);
         CHECK(c != NULL);
         CHECK(fmi2SetupExperiment(c, fmi2False, 0.0, 0.0, fmi2False, 0.0) == fmi2OK);
@@ -95,6 +120,7 @@ int main(int argc, char **argv)
         u[1] = u[3] = 1e4 + 1e3;
         CHECK(fmi2SetReal(c, in, 4, u) == fmi2OK);
         CHECK(fmi2ExitInitializationMode(c) == fmi2OK);
+        t_start = now();
         for (k = 0; k < steps; k++) {
             int i;
             for (i = 0; i < 2; i++) {
@@ -158,6 +184,9 @@ int main(int argc, char **argv)
                                       fmi2False, fmi2False) == NULL);
             }
             CHECK(fmi2DoStep(c, (double)k * h, h, fmi2True) == fmi2OK);
+        }
+        if (timing) {
+            printf("step_s %.6g\n", (now() - t_start) / (double)steps);
         }
         CHECK(fmi2Terminate(c) == fmi2OK);
         fmi2FreeInstance(c);

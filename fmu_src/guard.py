@@ -1,0 +1,188 @@
+"""FMI 2.0 co-simulation call checks for our pythonfmu slaves, without raising.
+
+Standard library only: shipped inside both pythonfmu FMUs (``guard`` of their runtime
+package) and used by their slaves.
+
+Why no exceptions: pythonfmu 0.7 turns an exception raised in a slave method into
+fmi2Fatal, and after a few of them the host process crashes. So a refused call is signalled
+the only other way pythonfmu offers: the slave logs the reason at error level, changes
+nothing, and `Guard` remembers the refusal; the next doStep then returns fmi2Discard (with
+the reason logged again) until a call that sets inputs is accepted. A master that ignores
+the log still cannot step past a refused input.
+
+The checks match the native runtime's (``native/fmi2_curvetrack.c``), which returns
+fmi2Error for the same cases.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+
+#: Smallest communication step (s); below it ``force / h`` style terms lose all precision.
+MIN_STEP = 1e-300
+PHASES = ("instantiated", "initialization", "step", "terminated")
+
+
+class Guard:
+    """Call sequence, time and input checks of one slave instance.
+
+    ``model`` prefixes every message; ``log_error(message)`` writes a message at fmi2Error
+    level to the master's logger.
+    """
+
+    def __init__(self, model: str, log_error: Callable[[str], None]):
+        self.model = model
+        self._log = log_error
+        self.phase = "instantiated"
+        self.time = 0.0  # s, the communication point the next doStep must start at
+        self.pending: str | None = None
+
+    # ------------------------------------------------------------------ refusals
+    def refuse(self, message: str) -> None:
+        """Log ``message`` and make the next doStep fail until inputs are accepted."""
+        self.pending = message
+        self._log(f"{self.model}: {message}")
+
+    def accept(self) -> None:
+        """A call setting inputs was accepted: a refused earlier call no longer blocks."""
+        self.pending = None
+
+    # -------------------------------------------------------------- call sequence
+    def setup_experiment(self, start_time: float) -> bool:
+        if self.phase != "instantiated":
+            self.refuse("fmi2SetupExperiment is only allowed before initialisation")
+            return False
+        if not _finite(start_time):
+            self.refuse(f"start time {start_time!r} s is not a finite number")
+            return False
+        self.time = float(start_time)
+        return True
+
+    def enter_initialization(self) -> bool:
+        if self.phase != "instantiated":
+            self.refuse("fmi2EnterInitializationMode called twice")
+            return False
+        self.phase = "initialization"
+        return True
+
+    def exit_initialization(self) -> bool:
+        if self.phase not in ("instantiated", "initialization"):
+            self.refuse("fmi2ExitInitializationMode outside initialisation")
+            return False
+        self.phase = "step"
+        return True
+
+    def terminate(self) -> None:
+        self.phase = "terminated"
+
+    @property
+    def initializing(self) -> bool:
+        """Before fmi2ExitInitializationMode: parameters may still be set."""
+        return self.phase in ("instantiated", "initialization")
+
+    def begin_step(self, current_time: float, step_size: float) -> bool:
+        """Whether doStep(current_time, step_size) may run; logs the reason if not."""
+        if self.phase != "step":
+            why = (
+                "before fmi2ExitInitializationMode" if self.initializing else "after fmi2Terminate"
+            )
+            self._log(f"{self.model}: doStep refused: it is not allowed {why}")
+            return False
+        if not (_finite(step_size) and step_size >= MIN_STEP):
+            self._log(
+                f"{self.model}: step size {step_size!r} s rejected; it must be finite and "
+                f">= {MIN_STEP:g} s"
+            )
+            return False
+        if not _finite(current_time) or abs(current_time - self.time) > 1e-9 * (
+            abs(self.time) + step_size
+        ):
+            self._log(
+                f"{self.model}: currentCommunicationPoint {current_time!r} s does not follow "
+                f"the previous step (expected {self.time!r} s)"
+            )
+            return False
+        if self.pending is not None:
+            self._log(
+                f"{self.model}: doStep refused: an earlier call was refused ({self.pending}); "
+                "set valid inputs first"
+            )
+            return False
+        return True
+
+    def stepped(self, current_time: float, step_size: float) -> None:
+        self.time = float(current_time) + float(step_size)
+
+    # -------------------------------------------------------------------- values
+    def real_updates(
+        self,
+        vrs: Sequence[int],
+        values: Sequence[float],
+        *,
+        names: Sequence[str],
+        index: dict[int, int],
+        n_inputs: int,
+        first_parameter: int,
+        current: Sequence[float],
+        input_unit: str,
+    ) -> list[tuple[int, float]] | None:
+        """Check a setReal call against the value table of the slave.
+
+        ``index`` maps a valueReference to its position in the table ``names``/``current``;
+        positions below ``n_inputs`` are inputs, from ``first_parameter`` on fixed
+        parameters (which may be "set" to their own value, as masters do with start
+        values), the others outputs. Returns ``[(position, value), ...]`` to apply, or None
+        after refusing the whole call (nothing is to be applied then).
+        """
+        if len(vrs) != len(values):
+            self.refuse(f"setReal got {len(vrs)} valueReferences and {len(values)} values")
+            return None
+        updates = []
+        for vr, value in zip(vrs, values, strict=True):
+            k = index.get(vr)
+            if k is None:
+                self.refuse(f"valueReference {vr} is not a Real variable")
+                return None
+            name = names[k]
+            if k >= first_parameter:
+                if value == current[k]:
+                    continue
+                self.refuse(
+                    f"{name} cannot be set: it describes the build (rebuild the FMU to change it)"
+                )
+                return None
+            if k >= n_inputs:
+                self.refuse(f"{name} cannot be set: it is an output")
+                return None
+            if not _finite(value):
+                self.refuse(
+                    f"input {name} = {value!r} is not finite; inputs must be finite numbers "
+                    f"in {input_unit}; the previous value is kept"
+                )
+                return None
+            updates.append((k, float(value)))
+        return updates
+
+    def known(self, vrs: Sequence[int], index: dict[int, int], kind: str) -> bool:
+        """Whether every valueReference of a get call is in ``index``; refuses if not."""
+        bad = [vr for vr in vrs if vr not in index]
+        if bad:
+            self.refuse(f"valueReferences {bad} are not {kind} variables")
+            return False
+        return True
+
+    # --------------------------------------------------------------------- state
+    def get_state(self) -> dict:
+        return {"phase": self.phase, "time": self.time}
+
+    def set_state(self, state: dict) -> None:
+        self.phase = state["phase"]
+        self.time = float(state["time"])
+
+
+def _finite(x) -> bool:
+    try:
+        return math.isfinite(x)
+    except TypeError:
+        return False
