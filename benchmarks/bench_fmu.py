@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import re
+import shutil
 import subprocess
 import tempfile
 import time
@@ -48,8 +49,9 @@ CH = [f"{d}_{i}" for i in (1, 2) for d in ("vertical", "lateral")]
 def per_step(fmu: Path, identifier: str, steps: int, repeat: int) -> float:
     md = read_model_description(fmu)
     vr = {v.name: v.valueReference for v in md.modelVariables}
+    unzip = extract(fmu, tempfile.mkdtemp(prefix="curvetrack_bench_"))
     s = FMU2Slave(
-        guid=md.guid, unzipDirectory=extract(fmu), modelIdentifier=identifier, instanceName="bench"
+        guid=md.guid, unzipDirectory=unzip, modelIdentifier=identifier, instanceName="bench"
     )
     s.instantiate()
     s.setupExperiment(startTime=0.0)
@@ -70,6 +72,7 @@ def per_step(fmu: Path, identifier: str, steps: int, repeat: int) -> float:
         best = min(best, (time.perf_counter() - t0) / steps)
     s.terminate()
     s.freeInstance()
+    shutil.rmtree(unzip, ignore_errors=True)
     return best
 
 

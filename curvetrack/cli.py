@@ -30,6 +30,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (CliError, ValueError) as exc:
         print(f"curvetrack: error: {exc}", file=sys.stderr)
         return 2
+    except OSError as exc:  # e.g. a disk that fills up while writing
+        where = f" ({exc.filename})" if exc.filename else ""
+        print(f"curvetrack: error: {exc.strerror or exc}{where}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print("curvetrack: interrupted", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -70,9 +70,10 @@ def cmd_build_fmu(args: argparse.Namespace) -> int:
 
 
 def cmd_check_fmu(args: argparse.Namespace) -> int:
-    from fmu_src.accuracy import check_fmu
+    from fmu_src.accuracy import check_fmu, check_step
     from fmu_src.build import table_from_fmu
 
+    check_step(args.step)  # before the table is recomputed (seconds of work)
     fmu = Path(args.fmu)
     if not fmu.exists():
         raise CliError(f"FMU {fmu} does not exist")

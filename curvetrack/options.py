@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 from pathlib import Path
 
 import numpy as np
@@ -82,8 +83,52 @@ def add_direction_options(p: argparse.ArgumentParser, *names: str) -> None:
         p.add_argument(f"--{name}", choices=DIRECTIONS, default="vertical")
 
 
-def add_out_option(p: argparse.ArgumentParser, default: str, what: str) -> None:
-    p.add_argument("-o", "--out", default=default, help=f"{what} (default {default})")
+def _writable_parent(path: Path) -> None:
+    """The nearest existing ancestor of ``path`` must be a writable folder."""
+    parent = path.parent
+    while not parent.exists():
+        parent = parent.parent
+    if not parent.is_dir():
+        raise argparse.ArgumentTypeError(f"{path}: {parent} is a file, not a folder")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise argparse.ArgumentTypeError(f"{path}: folder {parent} is not writable")
+
+
+def output_file(text: str) -> Path:
+    """An output file path, checked before any work: not a folder, under a writable folder
+    (missing folders are created when the file is written)."""
+    path = Path(text)
+    if path.is_dir():
+        raise argparse.ArgumentTypeError(f"{path} is a folder; give a file name")
+    if path.exists() and not os.access(path, os.W_OK):
+        raise argparse.ArgumentTypeError(f"{path} exists and is not writable")
+    _writable_parent(path)
+    return path
+
+
+def output_dir(text: str) -> Path:
+    """An output folder path, checked before any work: not an existing file, under a
+    writable folder."""
+    path = Path(text)
+    if path.exists() and not path.is_dir():
+        raise argparse.ArgumentTypeError(f"{path} is a file; give a folder")
+    if path.is_dir():
+        if not os.access(path, os.W_OK | os.X_OK):
+            raise argparse.ArgumentTypeError(f"folder {path} is not writable")
+    else:
+        _writable_parent(path)
+    return path
+
+
+def add_out_option(p: argparse.ArgumentParser, default: str, what: str, *, folder=False) -> None:
+    """``-o/--out``: a file (or, with ``folder``, a folder) checked before any work."""
+    p.add_argument(
+        "-o",
+        "--out",
+        default=default,
+        type=output_dir if folder else output_file,
+        help=f"{what} (default {default})",
+    )
 
 
 def add_plot_option(p: argparse.ArgumentParser, what: str = "also write a PNG beside the CSV"):

@@ -18,6 +18,7 @@ from .options import (
     add_plot_option,
     add_track_options,
     freq_grid,
+    output_dir,
     parse_speed,
     position,
     track_from_args,
@@ -179,11 +180,11 @@ def register(sub: argparse._SubParsersAction) -> None:
         default=None,
         help="length of the history, s, centred on the passage (default 12 m/v)",
     )
-    add_out_option(mv, "results/moving", "output folder")
+    add_out_option(mv, "results/moving", "output folder", folder=True)
     add_plot_option(mv, "also draw the paper's Figs. 15-21")
     mv.set_defaults(func=cmd_moving)
 
     m = sub.add_parser("demo-mobility", help="the paper's Figs. 7, 12-14 for a track")
     add_track_options(m)
-    m.add_argument("--out", default="results/mobility", help="output folder")
+    m.add_argument("--out", default="results/mobility", type=output_dir, help="output folder")
     m.set_defaults(func=cmd_demo_mobility)

@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 import argparse
+import sys
 import time
 from pathlib import Path
 
 from vehicle_demo import regress
 from vehicle_demo.cosim import run_scenario
-from vehicle_demo.master import CosimError
+from vehicle_demo.master import CosimError, CosimInterrupted
 from vehicle_demo.scenario import builtin, from_mapping, load
 from vehicle_demo.ssp import export_ssp
 
@@ -17,6 +18,8 @@ from .options import (
     add_cache_option,
     add_runtime_option,
     add_scenario_option,
+    output_dir,
+    output_file,
     scenario_path,
 )
 
@@ -26,7 +29,10 @@ def cmd_demo(args: argparse.Namespace) -> int:
     sc = load(path)
     if args.rails is not None and args.rails != sc.rails:
         sc = from_mapping(dict(sc.source, rails=args.rails), source=str(path))
-    out = Path(args.out) if args.out else Path("results") / sc.name
+    try:
+        out = args.out if args.out else output_dir(str(Path("results") / sc.name))
+    except argparse.ArgumentTypeError as exc:
+        raise CliError(str(exc)) from None
     print(
         f"curvetrack demo: scenario {sc.name} ({path}), {sc.duration:g} s at "
         f"{3.6 * sc.speed:.0f} km/h, step {sc.step:g} s, R = {sc.track.R:g} m"
@@ -38,8 +44,13 @@ def cmd_demo(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     try:
         s = run_scenario(sc, out, cache=Path(args.cache), progress=True, runtime=args.runtime)
+    except CosimInterrupted as exc:
+        kept = f"results so far in {out}/" if exc.has_results else "nothing computed yet"
+        print(f"curvetrack demo: {exc}; {kept}", file=sys.stderr)
+        return 130
     except CosimError as exc:
-        raise CliError(f"co-simulation stopped: {exc} (results so far in {out}/)") from None
+        kept = f"results so far in {out}/" if exc.has_results else "no results"
+        raise CliError(f"co-simulation stopped: {exc} ({kept})") from None
     print(
         f"  co-simulation done in {time.perf_counter() - t0:.1f} s; outputs in {out}/: "
         "forces.csv, summary.json, forces.png"
@@ -62,7 +73,9 @@ def cmd_regress(args: argparse.Namespace) -> int:
     path = scenario_path(args.scenario)
     try:
         if args.action == "record":
-            out = regress.record(path, args.into, cache=Path(args.cache), runtime=args.runtime)
+            out = regress.record(
+                path, args.into, cache=Path(args.cache), runtime=args.runtime, force=args.force
+            )
             print(f"wrote reference for {path.stem} into {out}/")
             return 0
         res = regress.check(
@@ -96,7 +109,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     """Add the vehicle commands to the top-level parser's subcommands."""
     dm = sub.add_parser("demo", help="co-simulate the vehicle and the track FMU (a scenario)")
     add_scenario_option(dm, required=False)
-    dm.add_argument("--out", default=None, help="output folder (default results/<name>)")
+    dm.add_argument(
+        "--out", default=None, type=output_dir, help="output folder (default results/<name>)"
+    )
     add_cache_option(dm)
     add_runtime_option(dm)
     dm.add_argument(
@@ -113,11 +128,17 @@ def register(sub: argparse._SubParsersAction) -> None:
     rsub = rg.add_subparsers(dest="action", required=True)
     rr = rsub.add_parser("record", help="run a scenario and write its reference folder")
     add_scenario_option(rr)
-    rr.add_argument("--into", required=True, help="reference folder to write")
+    rr.add_argument("--into", required=True, type=output_dir, help="reference folder to write")
+    rr.add_argument("--force", action="store_true", help="replace an existing reference in --into")
     rc = rsub.add_parser("check", help="re-run a scenario and compare with a reference")
     add_scenario_option(rc)
     rc.add_argument("--reference", required=True, help="reference folder")
-    rc.add_argument("--plot-dir", default="results/regress", help="folder for the overlay plot")
+    rc.add_argument(
+        "--plot-dir",
+        default="results/regress",
+        type=output_dir,
+        help="folder for the overlay plot",
+    )
     for p in (rr, rc):
         add_cache_option(p)
         add_runtime_option(p)
@@ -125,7 +146,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
     es = sub.add_parser("export-ssp", help="write the vehicle-track system as an SSP 1.0 file")
     add_scenario_option(es)
-    es.add_argument("-o", "--out", default="system.ssp", help="SSP file to write")
+    es.add_argument("-o", "--out", default="system.ssp", type=output_file, help="SSP file to write")
     add_cache_option(es)
     add_runtime_option(es)
     es.set_defaults(func=cmd_export_ssp)

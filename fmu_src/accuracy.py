@@ -54,11 +54,26 @@ def harmonic_response(
     return c[0] - 1j * c[1]
 
 
+#: Steps accepted by the harmonic check (s): 1e-4 s still resolves 2 kHz with 5 points per
+#: period; below 1e-7 s a 0.5 s run is over 5 million steps.
+STEP_RANGE = (1e-7, 1e-4)
+
+
+def check_step(h: float) -> float:
+    """``h`` if it is a communication step the harmonic check accepts, else ValueError."""
+    lo, hi = STEP_RANGE
+    if isinstance(h, bool) or not isinstance(h, (int, float)) or not lo <= h <= hi:
+        raise ValueError(f"step h = {h!r} s; allowed {lo:g} <= h <= {hi:g} s")
+    return float(h)
+
+
 def check_fmu(
     fmu: str | Path, table, out_png: str | Path, *, h: float = 2e-5, freqs: np.ndarray | None = None
 ) -> dict:
     """Compare the FMU's harmonic response with ``table`` (a ReceptanceTable) for loads on
-    the channels of contact 1; write a plot; return the worst errors per band."""
+    the channels of contact 1; write a plot; return the worst errors per band. ``h``: the
+    communication step (s), 1e-7 to 1e-4 s (the check reaches 2 kHz)."""
+    check_step(h)
     import shutil
     import tempfile
 

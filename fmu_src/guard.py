@@ -37,6 +37,7 @@ class Guard:
         self.phase = "instantiated"
         self.time = 0.0  # s, the communication point the next doStep must start at
         self.pending: str | None = None
+        self._inputs_only: dict[tuple, list[int]] = {}  # setReal calls seen that set inputs only
 
     # ------------------------------------------------------------------ refusals
     def refuse(self, message: str) -> None:
@@ -138,6 +139,15 @@ class Guard:
         if len(vrs) != len(values):
             self.refuse(f"setReal got {len(vrs)} valueReferences and {len(values)} values")
             return None
+        # Fast path for the call a master makes at every step: inputs only, finite values.
+        key = tuple(vrs)
+        positions = self._inputs_only.get(key)
+        if positions is None and all(index.get(vr, n_inputs) < n_inputs for vr in vrs):
+            if len(self._inputs_only) >= 64:  # bounded: a master uses a few call shapes
+                self._inputs_only.clear()
+            positions = self._inputs_only[key] = [index[vr] for vr in vrs]
+        if positions is not None and all(map(_finite, values)):
+            return list(zip(positions, map(float, values), strict=True))
         updates = []
         for vr, value in zip(vrs, values, strict=True):
             k = index.get(vr)

@@ -34,6 +34,7 @@ class Track:
     ):
         self.md = read_model_description(fmu)
         self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
+        self._own_unzip = unzip is None  # extracted here, so removed by close()
         self.unzip = unzip or extract(fmu)
         self.slave = FMU2Slave(
             guid=self.md.guid,
@@ -73,6 +74,8 @@ class Track:
     def close(self):
         self.slave.terminate()
         self.slave.freeInstance()
+        if self._own_unzip:
+            shutil.rmtree(self.unzip, ignore_errors=True)
 
 
 def _table_at(table, f0):

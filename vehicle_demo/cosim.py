@@ -55,7 +55,7 @@ def run_scenario(
     try:
         res = run_fmus(sc, t_fmus, v_fmu, progress=progress)
     except CosimError as exc:
-        if exc.partial is not None and len(exc.partial["time_s"]):
+        if exc.has_results:
             write_results(sc, exc.partial, out_dir)
         raise
     write_results(sc, res, out_dir)

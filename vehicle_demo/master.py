@@ -41,6 +41,15 @@ class CosimError(RuntimeError):
         super().__init__(message)
         self.partial = partial
 
+    @property
+    def has_results(self) -> bool:
+        """Whether at least one communication point was computed."""
+        return self.partial is not None and len(self.partial["time_s"]) > 0
+
+
+class CosimInterrupted(CosimError):
+    """The run was interrupted (Ctrl-C); ``partial`` holds the results so far."""
+
 
 @dataclass
 class Progress:
@@ -147,6 +156,10 @@ def run(
     except CosimError as exc:
         exc.partial = _truncate(out, k)
         raise
+    except KeyboardInterrupt:
+        raise CosimInterrupted(
+            f"interrupted at t = {k * h:.6g} s of {sc.duration:g} s", _truncate(out, k)
+        ) from None
     except Exception as exc:  # an FMU returned an error status, or a local step failed
         msgs = [m for m in (track.last_message(), vehicle.last_message()) if m]
         raise CosimError(

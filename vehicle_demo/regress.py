@@ -24,6 +24,8 @@ from __future__ import annotations
 
 import json
 import math
+import os
+import shutil
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -88,6 +90,16 @@ def _read_csv(path: Path) -> tuple[list[str], np.ndarray]:
             f"reference file {path}: {len(header)} columns in the header but "
             f"{data.shape[1]} in the data"
         )
+    if data.shape[0] < 2:
+        raise ValueError(f"reference file {path} has {data.shape[0]} data row(s); at least 2")
+    if not np.all(np.isfinite(data)):
+        row, col = np.argwhere(~np.isfinite(data))[0]
+        raise ValueError(
+            f"reference file {path}: non-finite value in column {header[col]!r} at data row "
+            f"{row + 1}"
+        )
+    if np.any(np.diff(data[:, 0]) <= 0):
+        raise ValueError(f"reference file {path}: the time column is not increasing")
     return header, data
 
 
@@ -95,10 +107,18 @@ def _read_opt(path: Path) -> dict:
     if not path.exists():
         raise ValueError(f"reference file {path} is missing")
     opt = {}
-    for line in path.read_text(encoding="utf-8").splitlines():
+    for n, line in enumerate(path.read_text(encoding="utf-8").splitlines(), start=1):
         if line.strip():
             key, _, value = line.partition(",")
-            opt[key.strip()] = float(value)
+            try:
+                opt[key.strip()] = float(value)
+            except ValueError:
+                raise ValueError(
+                    f"reference file {path}, line {n}: {key.strip()} = {value.strip()!r} is "
+                    "not a number"
+                ) from None
+            if not math.isfinite(opt[key.strip()]):
+                raise ValueError(f"reference file {path}, line {n}: {key.strip()} is not finite")
     for key in ("StartTime", "StopTime", "StepSize", "RelTol"):
         if key not in opt:
             raise ValueError(f"reference file {path} lacks {key}")
@@ -111,15 +131,27 @@ def record(
     *,
     cache: Path | None = None,
     runtime: str = "pythonfmu",
+    force: bool = False,
 ) -> Path:
     """Run the scenario (CurvedTrack runtime ``runtime``) and write its reference folder;
-    returns the folder."""
+    returns the folder. A folder that already holds files is refused unless ``force``."""
     scenario_path = Path(scenario_path)
     sc = load(scenario_path)
     cache = DEFAULT_CACHE if cache is None else Path(cache)
     into = Path(into)
-    into.mkdir(parents=True, exist_ok=True)
+    if into.exists() and not into.is_dir():
+        raise ValueError(f"reference folder {into} is a file")
+    if into.is_dir() and any(into.iterdir()) and not force:
+        raise ValueError(
+            f"reference folder {into} is not empty; pass --force (force=True) to replace it"
+        )
     res = _simulate(sc, cache, runtime)
+    # Written into a staging folder beside `into` and swapped in at the end, so an
+    # interrupted or failed record never leaves a half-written reference.
+    final = into
+    into = final.with_name(f".{final.name}.{os.getpid()}.part")
+    shutil.rmtree(into, ignore_errors=True)
+    into.mkdir(parents=True)
     d = _decimation(sc)
     t = res["time_s"][::d]
     forces, inputs = channels(sc)
@@ -136,7 +168,14 @@ def record(
     (into / "vehicle.json").write_text(
         json.dumps(sc.vehicle.as_dict(), indent=2) + "\n", encoding="utf-8"
     )
-    return into
+    if final.exists():
+        old = final.with_name(f".{final.name}.{os.getpid()}.old")
+        os.replace(final, old)
+        os.replace(into, final)
+        shutil.rmtree(old, ignore_errors=True)
+    else:
+        os.replace(into, final)
+    return final
 
 
 @dataclass(frozen=True)
@@ -202,6 +241,11 @@ def check(
     in_names, ref_in = _read_csv(ref_dir / f"{sc.name}_in.csv")
     if in_names != ["time"] + inputs:
         raise ValueError(f"reference inputs {in_names[1:]} do not match the expected {inputs}")
+    if ref_in.shape[0] != ref.shape[0] or np.any(ref_in[:, 0] != ref[:, 0]):
+        raise ValueError(
+            f"reference files {sc.name}_in.csv ({ref_in.shape[0]} rows) and {sc.name}_ref.csv "
+            f"({ref.shape[0]} rows) in {ref_dir} do not share their time column"
+        )
     for extra in ("track.toml", "vehicle.json"):
         if not (ref_dir / extra).exists():
             raise ValueError(f"reference file {ref_dir / extra} is missing")

@@ -114,14 +114,61 @@ def load_transfer(lateral_load: float, rail_distance: float) -> float:
     return lateral_load * H_CG / rail_distance
 
 
-def _positive(name: str, value: object, unit: str) -> float:
-    try:
-        v = float(value)  # type: ignore[arg-type]
-    except (TypeError, ValueError):
-        raise ValueError(f"scenario field {name} must be a number ({unit})") from None
-    if not (math.isfinite(v) and v > 0):
-        raise ValueError(f"scenario field {name} = {value!r} must be finite and > 0 {unit}")
+#: Longest run accepted (communication steps): the master keeps the whole history in memory
+#: (about 100 bytes per step with one rail, 180 with two), so this bounds it to ~4 GB.
+MAX_STEPS = 20_000_000
+#: Fewest communication steps in a run.
+MIN_STEPS = 10
+
+
+def _number(name: str, value: object, unit: str) -> float:
+    """A finite real number (bools and strings refused)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ValueError(f"scenario field {name} must be a number ({unit}), got {value!r}")
+    v = float(value)
+    if not math.isfinite(v):
+        raise ValueError(f"scenario field {name} = {value!r} must be finite ({unit})")
     return v
+
+
+def _positive(name: str, value: object, unit: str) -> float:
+    v = _number(name, value, unit)
+    if not v > 0:
+        raise ValueError(f"scenario field {name} = {value!r} must be > 0 {unit}")
+    return v
+
+
+def _table(data: dict, name: str, source: str) -> dict:
+    value = data.get(name, FIELDS[name][1])
+    if not isinstance(value, dict):
+        raise ValueError(f"{source}: scenario field {name} must be a table, got {value!r}")
+    return dict(value)
+
+
+#: Units of the numeric roughness fields (all must be finite; see `profile_from_dict`).
+ROUGHNESS_UNITS = {
+    "amplitude": "m",
+    "wavelength": "m",
+    "depth": "m",
+    "length": "m",
+    "position": "m",
+    "offset_db": "dB",
+    "lambda_min": "m",
+    "lambda_max": "m",
+}
+#: Accepted ranges of those fields (a 50 mm roughness or dip is far outside the linear
+#: contact the vehicle model is for; wavelengths beyond 100 m are not roughness).
+ROUGHNESS_RANGES = {
+    "amplitude": (0.0, 0.05),
+    "wavelength": (0.0, 100.0),
+    "depth": (0.0, 0.05),
+    "length": (0.0, 100.0),
+    "position": (-1e6, 1e6),
+    "offset_db": (-60.0, 60.0),
+    "lambda_min": (0.0, 100.0),
+    "lambda_max": (0.0, 100.0),
+}
+POSITIVE_ROUGHNESS = {"wavelength", "length", "lambda_min", "lambda_max"}
 
 
 def from_mapping(data: dict, *, source: str = "<mapping>") -> Scenario:
@@ -137,33 +184,77 @@ def from_mapping(data: dict, *, source: str = "<mapping>") -> Scenario:
     duration = _positive("duration", data.get("duration", FIELDS["duration"][1]), "s")
     step = _positive("step", data.get("step", FIELDS["step"][1]), "s")
     speed = _positive("speed", data.get("speed", FIELDS["speed"][1]), "m/s")
-    tr = dict(data.get("track", {}))
-    track = preset(str(tr.pop("preset", "metro_gb60")), **tr)
-    curve = dict(data.get("curve", {}))
+    n_steps = duration / step
+    if n_steps < MIN_STEPS:
+        raise ValueError(
+            f"{source}: duration = {duration:g} s is only {n_steps:.3g} steps of {step:g} s; "
+            f"a run needs at least {MIN_STEPS} steps (duration >= {MIN_STEPS * step:g} s)"
+        )
+    if n_steps > MAX_STEPS:
+        raise ValueError(
+            f"{source}: duration = {duration:g} s at step = {step:g} s is {n_steps:.3g} steps; "
+            f"at most {MAX_STEPS:.3g} steps are accepted (the results are kept in memory, "
+            f"about {180 * n_steps / 1e9:.3g} GB here): shorten duration or split the run"
+        )
+    tr = _table(data, "track", source)
+    name_ = tr.pop("preset", "metro_gb60")
+    if not isinstance(name_, str):
+        raise ValueError(f"{source}: track.preset must be a preset name, got {name_!r}")
+    try:
+        track = preset(name_, **tr)
+    except ValueError as exc:
+        raise ValueError(f"{source}: track: {exc}") from None
+    curve = _table(data, "curve", source)
     bad = sorted(set(curve) - {"cant", "rail_distance"})
     if bad:
         raise ValueError(f"{source}: unknown curve field(s) {bad}; known: cant, rail_distance")
-    cant = float(curve.get("cant", 0.12))
-    if not (math.isfinite(cant) and 0 <= cant < 0.3):
+    cant = _number("curve.cant", curve.get("cant", 0.12), "m")
+    if not (0 <= cant < 0.3):
         raise ValueError(f"{source}: curve.cant = {cant} m; allowed 0 <= cant < 0.3 m")
     rail_distance = _positive("curve.rail_distance", curve.get("rail_distance", 1.5), "m")
-    veh = dict(data.get("vehicle", {}))
+    veh = _table(data, "vehicle", source)
     known = set(VehicleParams.__dataclass_fields__)
     bad = sorted(set(veh) - known)
     if bad:
         raise ValueError(f"{source}: unknown vehicle field(s) {bad}; known: {sorted(known)}")
-    vehicle = VehicleParams(**veh)
-    rough = dict(data.get("roughness", {"type": "none"}))
+    try:
+        vehicle = VehicleParams(**veh)
+    except ValueError as exc:
+        raise ValueError(f"{source}: {exc}") from None
+    rough = _table(data, "roughness", source)
     kind = rough.get("type")
     if kind not in ROUGHNESS_FIELDS:
         raise ValueError(f"{source}: roughness.type must be one of {sorted(ROUGHNESS_FIELDS)}")
     bad = sorted(set(rough) - ROUGHNESS_FIELDS[kind] - {"type"})
     if bad:
         raise ValueError(f"{source}: unknown roughness field(s) {bad} for type {kind}")
-    solver = dict(data.get("solver", {}))
+    missing = sorted(
+        ROUGHNESS_FIELDS[kind] - set(rough) - {"offset_db", "lambda_min", "lambda_max"}
+    )
+    if missing:
+        raise ValueError(f"{source}: roughness type {kind} needs the field(s) {missing}")
+    for key, value in rough.items():
+        if key in ROUGHNESS_UNITS:
+            v = _number(f"roughness.{key}", value, ROUGHNESS_UNITS[key])
+            low, high = ROUGHNESS_RANGES[key]
+            if not low <= v <= high or (key in POSITIVE_ROUGHNESS and v == 0):
+                raise ValueError(
+                    f"{source}: roughness.{key} = {v:g} {ROUGHNESS_UNITS[key]}; allowed "
+                    f"{'0 <' if key in POSITIVE_ROUGHNESS else f'{low:g} <='} {key} <= {high:g}"
+                )
+    if kind == "random" and rough.get("lambda_min", 0.00315) >= rough.get("lambda_max", 0.4):
+        raise ValueError(f"{source}: roughness.lambda_min must be below roughness.lambda_max")
+    if "seed" in rough and (isinstance(rough["seed"], bool) or not isinstance(rough["seed"], int)):
+        raise ValueError(f"{source}: roughness.seed must be an integer, got {rough['seed']!r}")
+    solver = _table(data, "solver", source)
     bad = sorted(set(solver) - {"tolerance", "max_iterations"})
     if bad:
         raise ValueError(f"{source}: unknown solver field(s) {bad}")
+    max_iter = solver.get("max_iterations", 20)
+    if isinstance(max_iter, bool) or not isinstance(max_iter, int) or not 1 <= max_iter <= 1000:
+        raise ValueError(
+            f"{source}: solver.max_iterations must be an integer from 1 to 1000, got {max_iter!r}"
+        )
     rails = data.get("rails", 1)
     if rails not in (1, 2) or isinstance(rails, bool):
         raise ValueError(f"{source}: rails must be 1 or 2, got {rails!r}")
@@ -178,7 +269,7 @@ def from_mapping(data: dict, *, source: str = "<mapping>") -> Scenario:
         vehicle=vehicle,
         roughness=rough,
         tolerance=_positive("solver.tolerance", solver.get("tolerance", 1e-3), "N"),
-        max_iterations=int(solver.get("max_iterations", 20)),
+        max_iterations=max_iter,
         rails=rails,
         source=data,
     )

@@ -1,0 +1,298 @@
+"""Bad input, one row per case: the library raises ValueError naming the parameter, the
+CLI exits with status 2 and a one-line message naming the option or field, before any
+long work. Cases that already behaved are kept so that they stay that way."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from curvetrack.cli import main
+from curvetrack_core import metro_gb60
+from curvetrack_core.decay import decay_rate
+from curvetrack_core.moving import moving_history
+from curvetrack_core.params import Track
+from curvetrack_core.receptance import receptance, receptance_matrix
+from vehicle_demo import regress
+from vehicle_demo.scenario import builtin, from_mapping, load
+
+T = metro_gb60()
+
+
+def _receptance(**kw):
+    args = dict(freqs=[100.0], z=0.3, load_z=0.3, load="vertical", response="vertical")
+    return receptance(T, **(args | kw))
+
+
+API_CASES = [
+    ("f below the solver range", lambda: _receptance(freqs=[1e-5]), "freqs"),
+    ("f above the solver range", lambda: _receptance(freqs=[1e8]), "freqs"),
+    ("f = 0", lambda: _receptance(freqs=[0.0]), "freqs"),
+    ("f NaN", lambda: _receptance(freqs=[np.nan]), "freqs"),
+    ("f not a number", lambda: _receptance(freqs=["x"]), "freqs"),
+    ("two load positions", lambda: _receptance(load_z=[0.1, 0.2]), "load_z"),
+    ("load position inf", lambda: _receptance(load_z=np.inf), "load_z"),
+    ("direction", lambda: _receptance(load="up"), "load"),
+    (
+        "two observation points",
+        lambda: moving_history(
+            T,
+            f_load=0.0,
+            speed=20.0,
+            load="vertical",
+            response="vertical",
+            z_obs=[0, 1],
+            t=[0.0],
+        ),
+        "z_obs",
+    ),
+    ("unknown preset override", lambda: metro_gb60(foo=1), "foo"),
+    ("unknown replace field", lambda: T.replace(foo=1), "foo"),
+    ("string value", lambda: metro_gb60(E="2e11"), "Track.E"),
+    ("bool value", lambda: metro_gb60(L=True), "Track.L"),
+    ("negative spacing", lambda: metro_gb60(L=-0.6), "Track.L"),
+    (
+        "matrix positions NaN",
+        lambda: receptance_matrix(T, [100.0], positions=[np.nan]),
+        "positions",
+    ),
+]
+
+
+@pytest.mark.parametrize("what, call, names", API_CASES, ids=[c[0] for c in API_CASES])
+def test_api_refuses_with_the_parameter_named(what, call, names):
+    """Each call raises ValueError whose message names the parameter (no TypeError, no
+    NaN, no silent use of a first element)."""
+    with pytest.raises(ValueError, match=names):
+        call()
+
+
+def test_numpy_scalars_are_accepted():
+    """np.float32 / np.int64 values are real numbers: accepted and stored as float."""
+    t = metro_gb60(E=np.float32(2.1e11), L=np.int64(1))
+    assert isinstance(t.E, float) and t.L == 1.0
+
+
+@pytest.mark.parametrize("content", [b"\xff\xfe E = 1", None], ids=["not-utf8", "directory"])
+def test_track_load_refuses_unreadable_files(tmp_path, content):
+    path = tmp_path / "track.toml"
+    if content is None:
+        path.mkdir()
+        expect = "directory"
+    else:
+        path.write_bytes(content)
+        expect = "UTF-8"
+    with pytest.raises(ValueError, match=expect):
+        Track.load(path)
+
+
+@pytest.mark.parametrize(
+    "changes",
+    [dict(L=1000.0), dict(E=1.0), dict(kv=1e15), dict(eta=1e-9), dict(R=1.0)],
+    ids=["L=1000", "E=1", "kv=1e15", "eta=1e-9", "R=1"],
+)
+def test_extreme_valid_tracks_give_finite_results_or_refuse(changes):
+    """Extreme but valid tracks: receptance, matrix and decay rate are finite, or a
+    ValueError says the track is outside the solver's range; never NaN."""
+    t = T.replace(**changes)
+    for call in (
+        lambda: receptance(
+            t, [50.0, 1000.0], z=0.1, load_z=0.1, load="vertical", response="vertical"
+        ),
+        lambda: receptance_matrix(t, [200.0], positions=[0.1]),
+        lambda: decay_rate(t, direction="lateral", bands=[500.0], points_per_band=1).rates,
+    ):
+        try:
+            out = call()
+        except ValueError as exc:
+            assert "Track" in str(exc) or "track" in str(exc)
+        else:
+            assert np.all(np.isfinite(out))
+
+
+SCENARIO_CASES = [
+    (
+        "NaN roughness amplitude",
+        dict(roughness={"type": "sinusoid", "amplitude": float("nan"), "wavelength": 0.05}),
+        "roughness.amplitude",
+    ),
+    (
+        "string roughness amplitude",
+        dict(roughness={"type": "sinusoid", "amplitude": "big", "wavelength": 0.05}),
+        "roughness.amplitude",
+    ),
+    (
+        "missing roughness field",
+        dict(roughness={"type": "sinusoid", "amplitude": 1e-5}),
+        "wavelength",
+    ),
+    (
+        "zero wavelength",
+        dict(roughness={"type": "sinusoid", "amplitude": 1e-5, "wavelength": 0.0}),
+        "roughness.wavelength",
+    ),
+    ("step larger than the duration", dict(step=1.0, duration=0.5), "duration"),
+    ("huge duration", dict(duration=1e6), "duration"),
+    ("max_iterations = 0", dict(solver={"max_iterations": 0}), "max_iterations"),
+    ("max_iterations not an integer", dict(solver={"max_iterations": 2.5}), "max_iterations"),
+    ("unknown track key", dict(track={"preset": "metro_gb60", "foo": 1}), "foo"),
+    ("track not a table", dict(track=5), "track"),
+    ("unknown preset", dict(track={"preset": "nope"}), "preset"),
+    ("cant a string", dict(curve={"cant": "high"}), "curve.cant"),
+    ("negative speed", dict(speed=-3.0), "speed"),
+    ("rails = 3", dict(rails=3), "rails"),
+    ("unknown field", dict(colour="red"), "colour"),
+]
+
+
+@pytest.mark.parametrize("what, changes, names", SCENARIO_CASES, ids=[c[0] for c in SCENARIO_CASES])
+def test_scenario_fields_are_validated_before_anything_runs(what, changes, names):
+    base = dict(load(builtin("sinusoid")).source)
+    with pytest.raises(ValueError, match=names):
+        from_mapping(base | changes)
+
+
+def _cli(*args):
+    return main(list(args))
+
+
+def test_cli_outputs_checked_before_work(tmp_path, capsys):
+    """-o pointing at a folder, under a file, or into an unwritable folder; demo --out at an
+    existing file: exit 2 with the path named, before any computation."""
+    a_file = tmp_path / "file.txt"
+    a_file.write_text("x")
+    cases = [
+        (["receptance", "-o", str(tmp_path)], "folder"),
+        (["receptance", "-o", str(a_file / "out.csv")], "is a file"),
+        (["demo", "--out", str(a_file)], "is a file"),
+        (["build-fmu", "-o", str(tmp_path)], "folder"),
+        (["export-ssp", "--scenario", "sinusoid", "-o", str(tmp_path)], "folder"),
+    ]
+    if os.geteuid() != 0:  # root can write anywhere
+        locked = tmp_path / "locked"
+        locked.mkdir()
+        locked.chmod(0o500)
+        cases.append((["receptance", "-o", str(locked / "r.csv")], "not writable"))
+    for argv, expect in cases:
+        with pytest.raises(SystemExit) as info:
+            _cli(*argv)
+        assert info.value.code == 2, argv
+        assert expect in capsys.readouterr().err, argv
+
+
+@pytest.mark.parametrize("step", ["0", "-1", "1", "nan"])
+def test_check_fmu_step_is_validated(track_fmu, step, capsys):
+    """check-fmu --step outside 1e-7..1e-4 s: exit 2 naming the step (it used to divide by
+    zero or report a meaningless 100 %)."""
+    assert _cli("check-fmu", str(track_fmu), "--step", step) == 2
+    assert "step" in capsys.readouterr().err
+
+
+@pytest.fixture(scope="module")
+def reference_copy(tmp_path_factory):
+    src = regress.Path(regress.__file__).resolve().parent / "references" / "sinusoid"
+    return src
+
+
+def _damaged(tmp_path, src, name, edit):
+    ref = tmp_path / "ref"
+    shutil.copytree(src, ref)
+    path = ref / name
+    path.write_text(edit(path.read_text(encoding="utf-8")), encoding="utf-8")
+    return ref
+
+
+def _replace_first_time(text):
+    lines = text.splitlines(keepends=True)
+    first = lines[1].split(",", 1)
+    lines[1] = "nan," + first[1]
+    return "".join(lines)
+
+
+REFERENCE_CASES = [
+    ("NaN in the time column", "sinusoid_ref.csv", _replace_first_time, "non-finite"),
+    ("one-row inputs", "sinusoid_in.csv", lambda t: "".join(t.splitlines(True)[:2]), "row"),
+    ("49-row inputs", "sinusoid_in.csv", lambda t: "".join(t.splitlines(True)[:50]), "time column"),
+    (
+        "bad .opt value",
+        "sinusoid_ref.opt",
+        lambda t: t.replace("StepSize, ", "StepSize, x"),
+        "sinusoid_ref.opt",
+    ),
+]
+
+
+@pytest.mark.parametrize(
+    "what, name, edit, expect", REFERENCE_CASES, ids=[c[0] for c in REFERENCE_CASES]
+)
+def test_damaged_reference_is_refused_before_running(
+    what, name, edit, expect, reference_copy, tmp_path
+):
+    """A damaged reference folder is refused with the file named, before the (long) run:
+    cache=None would build FMUs, so reaching the run would take minutes, not milliseconds."""
+    ref = _damaged(tmp_path, reference_copy, name, edit)
+    with pytest.raises(ValueError, match=expect):
+        regress.check(builtin("sinusoid"), ref, cache=tmp_path / "no_cache")
+    assert not (tmp_path / "no_cache").exists()
+
+
+def test_record_refuses_an_existing_reference(tmp_path, reference_copy):
+    """regress record --into a folder holding a reference refuses without --force (and
+    without running)."""
+    into = tmp_path / "ref"
+    shutil.copytree(reference_copy, into)
+    before = sorted(p.name for p in into.iterdir())
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "curvetrack",
+            "regress",
+            "record",
+            "--scenario",
+            "sinusoid",
+            "--into",
+            str(into),
+            "--cache",
+            str(tmp_path / "no_cache"),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert proc.returncode == 2 and "--force" in proc.stderr
+    assert sorted(p.name for p in into.iterdir()) == before
+    assert not (tmp_path / "no_cache").exists()
+
+
+def test_refusal_storm_then_clean_cosimulation(track_fmu, native_fmu, tmp_path):
+    """One process refuses thousands of bad FMU calls of every kind (NaN/inf inputs,
+    outputs and build parameters set, unknown value references, bad steps and times, calls
+    out of sequence, double close) in 10 fresh instances of each FMU, then co-simulates:
+    the forces equal a clean run made before, exactly for the pythonfmu track (same
+    arithmetic) and within 1e-6 N for the native one (the runtimes agree to 1e-12 relative
+    of ~60 kN). Run in a child process so that a crash fails this test only."""
+    from vehicle_demo import fmu_cache
+
+    sc = load(builtin("sinusoid"))
+    vehicle = fmu_cache.vehicle_fmu_for(sc, tmp_path)
+    script = os.path.join(os.path.dirname(__file__), "refusal_storm.py")
+    proc = subprocess.run(
+        [sys.executable, script, str(track_fmu), str(vehicle), str(native_fmu)],
+        capture_output=True,
+        text=True,
+        timeout=900,
+    )
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    import json
+
+    result = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert result["refused"] >= 3 * 10 * 10 * 14
+    python_diff, native_diff = result["max_force_difference_N"]
+    assert python_diff == 0.0
+    assert native_diff < 1e-6
