@@ -19,12 +19,14 @@ positive outward (away from the centre of curvature) at the rail head.
 from .decay import DecayRates, decay_rate, third_octave_centres
 from .moving import (
     LoadPointHarmonics,
+    MovingHarmonics,
     MovingHistory,
     MovingLoad,
     history_grid,
     load_point_harmonics,
     moving_history,
     moving_response,
+    moving_transfer_harmonics,
 )
 from .params import Track
 from .presets import ang_dai, kostovasilis, metro_gb60, preset
@@ -44,6 +46,7 @@ __all__ = [
     "DecayRates",
     "LoadPointHarmonics",
     "MovingHistory",
+    "MovingHarmonics",
     "MovingLoad",
     "RationalModel",
     "ReceptanceTable",
@@ -56,6 +59,7 @@ __all__ = [
     "history_grid",
     "kostovasilis",
     "load_point_harmonics",
+    "moving_transfer_harmonics",
     "metro_gb60",
     "mobility",
     "moving_history",

@@ -24,11 +24,12 @@ from pathlib import Path
 import numpy as np
 
 from .beam import PLANES, free_waves, plane_operator
+from .channels import channel_names
 from .csvfile import track_lines, write_csv
 from .params import Track
 from .periodic import moving_load_point, moving_transfer
-from .railhead import check_direction, railhead_vectors
-from .receptance import check_position, finite_result
+from .railhead import DIRECTIONS, check_direction, railhead_vectors
+from .receptance import F_MAX_HZ, as_float_array, check_position, check_positions, finite_result
 
 #: Default number of frequency points of a time history.
 DEFAULT_N_FREQ = 4096
@@ -378,46 +379,148 @@ def load_point_harmonics(
     rtol: float = 1e-4,
     kappa_max: float | None = None,
 ) -> LoadPointHarmonics:
-    """Sleeper-passing harmonics of the response at the moving load point (m/N).
+    """Sleeper-passing harmonics of the response at the moving load point (m/N): the
+    one-contact, one-frequency case of `moving_transfer_harmonics` (see there for the
+    quadrature), for the ``load`` and ``response`` directions."""
+    check_direction(load, "load")
+    check_direction(response, "response")
+    res = moving_transfer_harmonics(
+        track,
+        [check_load_frequency(f_load)],
+        speed=speed,
+        contacts=[check_position(z0, name="z0")],
+        n_harmonics=n_harmonics,
+        rtol=rtol,
+        kappa_max=kappa_max,
+    )
+    i, j = DIRECTIONS.index(response), DIRECTIONS.index(load)
+    return LoadPointHarmonics(
+        k=res.n, A=res.A[0, :, i, j], Omega=res.Omega, kappa_points=res.kappa_points
+    )
 
-    ``A_k = (1/2π) ∫ F_k(κ) dκ`` (`periodic.moving_load_point`) by the trapezoidal rule on
-    ``|κ| ≤ κ_max``; the step is halved until every ``A_k`` changes by less than
-    ``rtol·max|A|``. The ``1/κ²`` tail of the k = 0 term beyond ``κ_max`` (the Timoshenko
-    shear kink under the load) is added in closed form to leading order. ``κ_max`` defaults
-    to the larger of ``2π(n + 8)/L`` and 300 rad/m.
+
+@dataclass(frozen=True)
+class MovingHarmonics:
+    """Harmonic transfer of wheels moving together along the track (m/N).
+
+    Contacts ``j`` move at ``speed``, contact j at ``contacts[j] + v t``. For forces
+    ``F_b(t) = e^{iωt}`` on channel b the displacement on channel a (at its moving contact)
+    is ``u_a(t) = Σ_n A[f, n, a, b] e^{i(ω + nΩ)t}``, ``Ω = 2πv/L``, ``ω = 2π freqs[f]``.
+    Channels are ``channels.channel_names(len(contacts))``: vertical at A (positive
+    downward), lateral at B (positive outward), per contact.
+
+    Attributes
+    ----------
+    freqs : (F,) load frequencies (Hz, >= 0); for ``−ω`` use ``A_n(−ω) = conj(A_{−n}(ω))``.
+    n : (2N+1,) harmonic orders −N..N.
+    A : (F, 2N+1, m, m) complex transfer coefficients (m/N).
+    channels, contacts (m), speed (m/s), Omega (rad/s), kappa_points (largest quadrature).
     """
-    ml = MovingLoad(f_load, speed, load, response, z0)
-    v, fF, z0 = ml.speed, ml.f_load, ml.z0
+
+    freqs: np.ndarray
+    n: np.ndarray
+    A: np.ndarray
+    channels: list[str]
+    contacts: np.ndarray
+    speed: float
+    Omega: float
+    kappa_points: int
+
+
+def moving_transfer_harmonics(
+    track: Track,
+    freqs: object,
+    *,
+    speed: float,
+    contacts: object,
+    n_harmonics: int,
+    rtol: float = 1e-4,
+    kappa_max: float | None = None,
+) -> MovingHarmonics:
+    """Harmonic transfer coefficients ``A[f, n, a, b]`` between moving contacts (m/N).
+
+    ``A_n = (1/2π) ∫ F_n(κ) dκ`` (`periodic.moving_load_point`, with the offset ``z_a − z_b``
+    between the response and the load contact) by the trapezoidal rule on ``|κ| ≤ κ_max``
+    for each load frequency; the step is halved until every coefficient changes by less
+    than ``rtol·max|A|`` at that frequency. The ``1/κ²`` tail of the n = 0 point terms
+    beyond ``κ_max`` (the Timoshenko shear kink under the load) is added in closed form to
+    leading order; for the terms between two contacts the tail oscillates as ``e^{−iκd}``
+    and is smaller by ``1/(κ_max d)`` (below 1e-3 of it for d ≥ 2.5 m), so it is left out.
+    ``κ_max`` defaults to the larger of ``2π(N + 8)/L`` and 300 rad/m. Vertical and lateral
+    channels, contacts and planes are all coupled (cross terms included).
+    """
+    f = as_float_array(freqs, "freqs", "a frequency or 1-D array of frequencies in Hz")
+    if f.ndim != 1 or f.size == 0 or not np.all(np.isfinite(f)) or f.min() < 0:
+        raise ValueError("freqs must be a non-empty 1-D array of finite frequencies >= 0 Hz")
+    if f.max() > F_MAX_HZ:
+        raise ValueError(f"freqs must be <= {F_MAX_HZ:g} Hz, got {f.max():g} Hz")
+    v = check_speed(speed)
+    z = check_positions(contacts, name="contacts")
     if isinstance(n_harmonics, bool) or int(n_harmonics) != n_harmonics or n_harmonics < 0:
         raise ValueError(f"n_harmonics must be an integer >= 0, got {n_harmonics!r}")
     if not 1e-10 <= rtol <= 1e-1:
         raise ValueError(f"rtol must be between 1e-10 and 0.1, got {rtol!r}")
-    n = int(n_harmonics)
-    kmax = max(2 * np.pi * (n + 8) / track.L, 300.0) if kappa_max is None else float(kappa_max)
-    harmonics = np.arange(-n, n + 1)
-    wF = 2 * np.pi * fF
-    planes = _planes(track, ml)
+    N = int(n_harmonics)
+    kmax = max(2 * np.pi * (N + 8) / track.L, 300.0) if kappa_max is None else float(kappa_max)
+    if not (math.isfinite(kmax) and kmax > 0):
+        raise ValueError(f"kappa_max must be finite and > 0 rad/m, got {kappa_max!r}")
+    harmonics = np.arange(-N, N + 1)
+    vec = {d: railhead_vectors(track, d) for d in DIRECTIONS}
+    planes = []
+    for plane in PLANES:
+        vecs = np.column_stack([vec[d][plane] for d in DIRECTIONS])  # (3, 2)
+        if np.any(vecs):
+            planes.append((plane_operator(track, plane), vecs))
+    m = 2 * z.size
+    A = np.zeros((f.size, harmonics.size, m, m), dtype=complex)
+    most = 0
+    with np.errstate(all="ignore"):  # overflow shows as a non-finite result, refused below
+        for q, fq in enumerate(f):
+            A[q], used = _harmonics_at(2 * np.pi * fq, v, z, harmonics, planes, kmax, rtol)
+            most = max(most, used)
+    return MovingHarmonics(
+        freqs=f,
+        n=harmonics,
+        A=finite_result(A, track, "the moving-load harmonics"),
+        channels=channel_names(z.size),
+        contacts=z,
+        speed=v,
+        Omega=2 * np.pi * v / track.L,
+        kappa_points=most,
+    )
+
+
+def _harmonics_at(wF, v, z, harmonics, planes, kmax, rtol):
+    """(A[n, a, b], κ points used) at one load frequency (rad/s)."""
+    m = 2 * z.size
 
     def integrand(kappa: np.ndarray) -> np.ndarray:
         omega = wF + v * kappa
-        out = np.zeros((kappa.size, harmonics.size), dtype=complex)
-        for plane, fr, fl in planes:
-            op = plane_operator(track, plane)
+        out = np.zeros((kappa.size, harmonics.size, m, m), dtype=complex)
+        for op, vecs in planes:
             for s in range(0, kappa.size, 2048):
                 sl = slice(s, s + 2048)
-                out[sl] += moving_load_point(
-                    op, omega[sl], kappa[sl], harmonics, z0, left=fr[:, None], right=fl[:, None]
-                )[..., 0, 0]
+                for j, zj in enumerate(z):  # load contact
+                    for i, zi in enumerate(z):  # response contact
+                        out[sl, :, 2 * i : 2 * i + 2, 2 * j : 2 * j + 2] += moving_load_point(
+                            op,
+                            omega[sl],
+                            kappa[sl],
+                            harmonics,
+                            float(zj),
+                            left=vecs,
+                            right=vecs,
+                            offset=float(zi - zj),
+                        )
         return out
 
-    # Leading-order tail of the k = 0 term: D(−κ)⁻¹ ≈ [κ² (d± D2 − v² M)]⁻¹ for |κ| → ∞.
-    tail = 0.0 + 0.0j
-    for plane, fr, fl in planes:
-        op = plane_operator(track, plane)
+    # Leading-order tail of the n = 0 point terms: D(−κ)⁻¹ ≈ [κ² (d± D2 − v² M)]⁻¹.
+    tail = np.zeros((2, 2), dtype=complex)
+    for op, vecs in planes:
         for sgn in (1.0, -1.0):
             d = op.damping(np.array([wF + sgn * v * kmax]))[0]
             lead = d * op.D2 - v**2 * np.diag(op.M)
-            tail += fr @ np.linalg.solve(lead, fl) / kmax
+            tail += vecs.T @ np.linalg.solve(lead, vecs) / kmax
     tail /= 2 * np.pi
 
     M = 512
@@ -426,7 +529,7 @@ def load_point_harmonics(
     vals = integrand(kappa)
     weights = np.full(M + 1, dk)
     weights[[0, -1]] *= 0.5
-    est = weights @ vals / (2 * np.pi)
+    est = np.einsum("k,k...->...", weights, vals) / (2 * np.pi)
     while True:
         mids = kappa[:-1] + dk / 2
         mid_vals = integrand(mids)
@@ -439,13 +542,12 @@ def load_point_harmonics(
             break
         if kappa.size > 2**22:
             warnings.warn(
-                f"load-point harmonics did not converge to rtol={rtol}",
+                f"moving-load harmonics did not converge to rtol={rtol} at {wF / (2 * np.pi):g} Hz",
                 RuntimeWarning,
-                stacklevel=2,
+                stacklevel=3,
             )
             break
-    A = est.copy()
-    A[harmonics == 0] += tail
-    return LoadPointHarmonics(
-        k=harmonics, A=A, Omega=2 * np.pi * v / track.L, kappa_points=kappa.size
-    )
+    zero = harmonics == 0
+    for i in range(z.size):
+        est[zero, 2 * i : 2 * i + 2, 2 * i : 2 * i + 2] += tail
+    return est, kappa.size

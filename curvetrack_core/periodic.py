@@ -345,6 +345,7 @@ def moving_load_point(
     *,
     left: np.ndarray,
     right: np.ndarray,
+    offset: float = 0.0,
 ) -> np.ndarray:
     """κ-integrand of the response at the moving load point, per sleeper-passing harmonic.
 
@@ -353,7 +354,10 @@ def moving_load_point(
 
         F_k(κ) = δ_k0 D(−κ)⁻¹ − (1/L) e^{2πik z0/L} D(k_k)⁻¹ P K (I + Pᵀ G(0) P K)⁻¹ Pᵀ D(−κ)⁻¹,
 
-    all at ``ω = ω_F + vκ``. Returns ``leftᵀ F_k right`` of shape (F, K, r, c).
+    all at ``ω = ω_F + vκ``. With ``offset`` d the response is taken at the point that
+    moves ``d`` ahead of the load (another wheel of the same vehicle): the field at
+    ``z_L(t) + d`` multiplies the integrand by ``e^{−iκd}`` and the phase becomes
+    ``e^{2πik(z0 + d)/L}``. Returns ``leftᵀ F_k right`` of shape (F, K, r, c).
     """
     omega = np.asarray(omega, dtype=float)
     kappa = np.asarray(kappa, dtype=float)
@@ -361,8 +365,9 @@ def moving_load_point(
     Dinv = np.linalg.inv(op.D(-kappa[:, None], omega)[:, 0])
     F_k = np.zeros((omega.size, harmonics.size, left.shape[1], right.shape[1]), dtype=complex)
     F_k[:, harmonics == 0] = (left.T @ Dinv @ right)[:, None]
+    shift = np.exp(-1j * kappa * offset)[:, None, None, None]
     if op.continuous:
-        return F_k
+        return F_k * shift
     eye = np.eye(3)
     P = eye[:, SUP]
     waves = free_waves(op, omega)
@@ -372,6 +377,6 @@ def moving_load_point(
     src = W @ (P.T @ Dinv @ right)  # (F, 2, c)
     k_h = -kappa[:, None] + 2 * np.pi * harmonics[None, :] / op.L  # (F, K)
     Dh = np.linalg.inv(op.D(k_h, omega))  # (F, K, 3, 3)
-    phase = np.exp(2j * np.pi * harmonics * z0 / op.L)
+    phase = np.exp(2j * np.pi * harmonics * (z0 + offset) / op.L)
     F_k -= phase[None, :, None, None] * (left.T @ Dh @ P) @ src[:, None] / op.L
-    return F_k
+    return F_k * shift

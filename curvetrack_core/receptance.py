@@ -27,7 +27,8 @@ F_MIN_HZ = 1e-3
 F_MAX_HZ = 1e6
 
 
-def _float_array(value: object, name: str, what: str) -> np.ndarray:
+def as_float_array(value: object, name: str, what: str) -> np.ndarray:
+    """``value`` as a float array; ValueError naming ``name`` (``what`` it must be)."""
     try:
         return np.atleast_1d(np.asarray(value, dtype=float))
     except (TypeError, ValueError):
@@ -39,7 +40,7 @@ def check_freqs(freqs: object, *, name: str = "freqs") -> np.ndarray:
 
     Frequencies must be finite and in [F_MIN_HZ, F_MAX_HZ] = [1e-3, 1e6] Hz.
     """
-    f = _float_array(freqs, name, "a frequency or 1-D array of frequencies in Hz")
+    f = as_float_array(freqs, name, "a frequency or 1-D array of frequencies in Hz")
     allowed = f"allowed: {F_MIN_HZ:g} to {F_MAX_HZ:g} Hz"
     if f.ndim != 1 or f.size == 0:
         raise ValueError(f"{name} must be a non-empty 1-D array of frequencies in Hz")
@@ -55,7 +56,7 @@ def check_freqs(freqs: object, *, name: str = "freqs") -> np.ndarray:
 
 def check_positions(z: object, *, name: str) -> np.ndarray:
     """Return positions as a 1-D float array (m); NaN or infinite values raise ValueError."""
-    arr = _float_array(z, name, "a position or 1-D array of positions in m")
+    arr = as_float_array(z, name, "a position or 1-D array of positions in m")
     if arr.ndim != 1 or arr.size == 0:
         raise ValueError(f"{name} must be a position or a non-empty 1-D array of positions (m)")
     if not np.all(np.isfinite(arr)):

@@ -92,6 +92,11 @@ class Stepper:
             self._remember(h, c)
         return c
 
+    @property
+    def cached_discretisations(self) -> int:
+        """Number of discretisations kept (at most CACHE_SIZE, whatever the master does)."""
+        return len(self._cache)
+
     def _remember(self, key, value) -> None:
         """Cache a discretisation; variable-step masters keep constant memory."""
         if len(self._cache) >= CACHE_SIZE:

@@ -4,6 +4,7 @@ long work. Cases that already behaved are kept so that they stay that way."""
 
 from __future__ import annotations
 
+import math
 import os
 import shutil
 import subprocess
@@ -296,3 +297,222 @@ def test_refusal_storm_then_clean_cosimulation(track_fmu, native_fmu, tmp_path):
     python_diff, native_diff = result["max_force_difference_N"]
     assert python_diff == 0.0
     assert native_diff < 1e-6
+
+
+def _seeded_cache(tmp_path, track_fmu, scenario_file):
+    from vehicle_demo import fmu_cache
+
+    cache = tmp_path / "cache"
+    cache.mkdir()
+    shutil.copy2(track_fmu, fmu_cache.track_fmu_path(load(scenario_file), cache))
+    return cache
+
+
+SHORT = """name = "short"
+duration = {duration}
+[roughness]
+type = "sinusoid"
+amplitude = 2e-5
+wavelength = 0.05
+"""
+
+
+def test_demo_leaves_nothing_in_the_temp_folder(tmp_path, track_fmu):
+    """A demo run extracts FMUs into the temp folder and removes them when done."""
+    scenario = tmp_path / "short.toml"
+    scenario.write_text(SHORT.format(duration=0.002))
+    cache = _seeded_cache(tmp_path, track_fmu, scenario)
+    tmp = tmp_path / "tmp"
+    tmp.mkdir()
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "curvetrack",
+            "demo",
+            "--scenario",
+            str(scenario),
+            "--cache",
+            str(cache),
+            "--out",
+            str(tmp_path / "out"),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env=os.environ | {"TMPDIR": str(tmp)},
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert (tmp_path / "out" / "forces.csv").exists()
+    assert list(tmp.iterdir()) == []
+
+
+def test_ctrl_c_keeps_the_results_so_far(tmp_path, track_fmu):
+    """SIGINT during a long demo: exit status 130, a one-line message (no traceback), and
+    forces.csv holding the communication points computed before the interrupt."""
+    import signal
+    import time
+
+    scenario = tmp_path / "long.toml"
+    scenario.write_text(SHORT.format(duration=5.0))
+    cache = _seeded_cache(tmp_path, track_fmu, scenario)
+    out = tmp_path / "out"
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "curvetrack",
+            "demo",
+            "--scenario",
+            str(scenario),
+            "--cache",
+            str(cache),
+            "--out",
+            str(out),
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    # The progress bar (on stderr, "\r  [###   ]  12.0 %", after 2 s of stepping) shows the
+    # run is under way.
+    seen = ""
+    while proc.poll() is None and "%" not in seen:
+        seen += proc.stderr.read(1)
+    time.sleep(1.0)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert "interrupted at t =" in seen + err and "Traceback" not in err
+    rows = (out / "forces.csv").read_text().splitlines()
+    header = [r for r in rows if not r[:1].isdigit()]
+    assert 100 < len(rows) - len(header) < 5.0 / 2e-5
+
+
+# FMU refusals: (case, call on an initialised instance at t = 0, native status, pythonfmu
+# status). "error"/"discard": the call itself returns that status; "then-discard": the call
+# returns OK with an error-level message and the next doStep returns fmi2Discard (pythonfmu
+# cannot return fmi2Error without crashing the host; see fmu_src.guard).
+NAN = float("nan")
+FMU_CASES = [
+    (
+        "NaN force",
+        lambda s, vr: s.setReal([vr["force_vertical_1"]], [NAN]),
+        "error",
+        "then-discard",
+    ),
+    (
+        "inf among good forces",
+        lambda s, vr: s.setReal(
+            [vr["force_vertical_1"], vr["force_lateral_1"]], [7e4, float("inf")]
+        ),
+        "error",
+        "then-discard",
+    ),
+    (
+        "set an output",
+        lambda s, vr: s.setReal([vr["disp_vertical_1"]], [0.0]),
+        "error",
+        "then-discard",
+    ),
+    (
+        "set a build parameter",
+        lambda s, vr: s.setReal([vr["radius_m"]], [5.0]),
+        "error",
+        "then-discard",
+    ),
+    ("unknown valueReference", lambda s, vr: s.setReal([99999], [1.0]), "error", "then-discard"),
+    (
+        "start_in_equilibrium after init",
+        lambda s, vr: s.setBoolean([vr["start_in_equilibrium"]], [False]),
+        "error",
+        "then-discard",
+    ),
+    ("h = 0", lambda s, vr: s.doStep(0.0, 0.0), "discard", "discard"),
+    ("h = 5e-324", lambda s, vr: s.doStep(0.0, 5e-324), "discard", "discard"),
+    ("h NaN", lambda s, vr: s.doStep(0.0, NAN), "discard", "discard"),
+    ("time backwards", lambda s, vr: s.doStep(-1e-3, 2e-5), "error", "discard"),
+    ("time NaN", lambda s, vr: s.doStep(NAN, 2e-5), "error", "discard"),
+]
+STATUS = {"discard": 2, "error": 3}
+
+
+@pytest.mark.parametrize("runtime", ["native", "pythonfmu"])
+@pytest.mark.parametrize("case, call, native, python", FMU_CASES, ids=[c[0] for c in FMU_CASES])
+def test_fmu_refusal_status_and_nothing_changed(request, runtime, case, call, native, python):
+    """Each bad call gets the documented status and a logged message, changes nothing
+    (same displacement before and after), and the instance then steps normally."""
+    from fmpy.fmi1 import FMICallException
+
+    from fmu_src.fmi import FmuInstance
+
+    fmu = request.getfixturevalue("native_fmu" if runtime == "native" else "track_fmu")
+    expect = native if runtime == "native" else python
+    with FmuInstance(fmu, "refusal") as f:
+        s, vr = f.slave, f.vr
+        forces = [vr[f"force_{c}"] for c in ("vertical_1", "lateral_1", "vertical_2", "lateral_2")]
+        s.setupExperiment(startTime=0.0)
+        s.enterInitializationMode()
+        s.setReal(forces, [6e4, 1e4, 6e4, 1e4])
+        s.exitInitializationMode()
+        before = s.getReal([vr["disp_vertical_1"], vr["disp_lateral_1"]])
+        n_messages = len(f.messages)
+        if expect == "then-discard":
+            call(s, vr)
+            with pytest.raises(FMICallException) as info:
+                s.doStep(0.0, 2e-5)
+            assert info.value.status == STATUS["discard"]
+        else:
+            with pytest.raises(FMICallException) as info:
+                call(s, vr)
+            assert info.value.status == STATUS[expect]
+        assert len(f.messages) > n_messages  # the reason was logged
+        assert s.getReal([vr["disp_vertical_1"], vr["disp_lateral_1"]]) == before
+        s.setReal(forces, [6e4, 1e4, 6e4, 1e4])
+        s.doStep(0.0, 2e-5)
+        assert all(math.isfinite(v) for v in s.getReal([vr["disp_vertical_1"]]))
+
+
+@pytest.mark.parametrize("runtime", ["native", "pythonfmu"])
+def test_fmu_calls_out_of_sequence(request, runtime):
+    """doStep before initialisation and after terminate are refused (fmi2Error native,
+    fmi2Discard pythonfmu); freeing twice through our wrapper is harmless."""
+    from fmpy.fmi1 import FMICallException
+
+    from fmu_src.fmi import FmuInstance
+
+    fmu = request.getfixturevalue("native_fmu" if runtime == "native" else "track_fmu")
+    status = STATUS["error" if runtime == "native" else "discard"]
+    f = FmuInstance(fmu, "sequence")
+    s = f.slave
+    with pytest.raises(FMICallException) as info:
+        s.doStep(0.0, 2e-5)
+    assert info.value.status == status
+    s.setupExperiment(startTime=0.0)
+    s.enterInitializationMode()
+    s.exitInitializationMode()
+    s.doStep(0.0, 2e-5)
+    s.terminate()
+    with pytest.raises(FMICallException) as info:
+        s.doStep(2e-5, 2e-5)
+    assert info.value.status == status
+    f.close()
+    f.close()
+
+
+def test_variable_step_master_keeps_constant_memory(gb60_table):
+    """1000 distinct step sizes: the stepper keeps at most CACHE_SIZE discretisations (it
+    used to keep every size: 237 MiB for 40,000 sizes), and the state stays finite."""
+    from fmu_src.build import build_description
+    from fmu_src.model_file import model_text, read_model
+    from fmu_src.stepper import CACHE_SIZE, Stepper
+
+    table, model = gb60_table
+    st = Stepper(read_model(model_text(model.to_dict(), build_description(table, model))))
+    st.reset(np.array([6e4, 1e4, 6e4, 1e4]))
+    rng = np.random.default_rng(1)
+    for h in 1e-5 * (1 + rng.random(1000)):
+        st.set_input(np.array([6e4, 1e4, 6e4, 1e4]))
+        st.step(float(h))
+        assert st.cached_discretisations <= CACHE_SIZE
+    assert np.all(np.isfinite(st.outputs()[0]))

@@ -76,5 +76,5 @@ def test_decay_rate_bad_input(gb60):
         decay_rate(gb60, direction="axial")
     with pytest.raises(ValueError, match="points_per_band"):
         decay_rate(gb60, direction="vertical", points_per_band=0)
-    with pytest.raises(ValueError, match="bands must be > 0"):
+    with pytest.raises(ValueError, match="bands spans .* allowed"):
         decay_rate(gb60, direction="vertical", bands=[-100.0])

@@ -15,8 +15,8 @@ from curvetrack_core import centroid_response, mobility, receptance
 @pytest.mark.parametrize(
     "kwargs, message",
     [
-        (dict(freqs=[-10.0]), "freqs must be > 0 Hz"),
-        (dict(freqs=[0.0, 10.0]), "freqs must be > 0 Hz"),
+        (dict(freqs=[-10.0]), "freqs spans .* allowed: 0.001 to 1e\\+06 Hz"),
+        (dict(freqs=[0.0, 10.0]), "freqs spans"),
         (dict(freqs=[np.nan]), "NaN"),
         (dict(freqs=[]), "non-empty"),
         (dict(load="axial"), "load must be one of"),

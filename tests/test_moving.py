@@ -6,13 +6,14 @@ import numpy as np
 import pytest
 from scipy.signal import find_peaks
 
-from curvetrack_core import metro_gb60, receptance
+from curvetrack_core import metro_gb60, receptance, receptance_matrix
 from curvetrack_core.direct import DirectRail
 from curvetrack_core.moving import (
     history_grid,
     load_point_harmonics,
     moving_history,
     moving_response,
+    moving_transfer_harmonics,
 )
 
 V100 = 100 / 3.6
@@ -265,3 +266,50 @@ def test_history_window_error(gb60):
             t=[0.0, 100.0],
             n_freq=256,
         )
+
+
+def test_slow_transfer_harmonics_between_contacts_are_cell_fourier_coefficients(gb60):
+    """Two contacts 2.5 m apart moving at 1 km/h: every A_n[a, b] (both directions, both
+    contacts, cross terms) tends to the Fourier coefficients over one cell of the
+    stationary receptance between the two moving points, (1/L) ∫_0^L H(z_a + s, z_b + s)
+    e^{−2πins/L} ds (48-point periodic trapezoid on `receptance_matrix`, an independent
+    path: no κ integral of the moving load). Within 0.5 % of the largest |A_0| (the issue's
+    v → 0 criterion; the Doppler shift v·n/ω is ~3e-4)."""
+    v = 1 / 3.6
+    z = np.array([0.3, 2.8])
+    res = moving_transfer_harmonics(gb60, [300.0], speed=v, contacts=z, n_harmonics=2)
+    assert res.A.shape == (1, 5, 4, 4)
+    assert res.channels == ["vertical_1", "lateral_1", "vertical_2", "lateral_2"]
+    ss = np.arange(48) * gb60.L / 48
+    H = np.array([receptance_matrix(gb60, [300.0], positions=z + s)[0] for s in ss])
+    ref = np.array(
+        [np.mean(H * np.exp(-2j * np.pi * n * ss / gb60.L)[:, None, None], axis=0) for n in res.n]
+    )
+    scale = np.max(np.abs(ref[res.n == 0]))
+    assert np.max(np.abs(res.A[0] - ref)) < 5e-3 * scale
+    # Transfer terms between the contacts are there and are not the point terms.
+    assert np.abs(res.A[0, 2, 0, 2]) > 1e-3 * scale
+
+
+def test_transfer_harmonics_special_cases(gb60):
+    """One contact: `load_point_harmonics` is the (response, load) entry of the general
+    function. Continuous support: only n = 0 is non-zero, for every channel pair."""
+    one = moving_transfer_harmonics(gb60, [200.0], speed=V100, contacts=[0.1], n_harmonics=2)
+    lp = load_point_harmonics(
+        gb60,
+        f_load=200.0,
+        speed=V100,
+        load="lateral",
+        response="vertical",
+        n_harmonics=2,
+        z0=0.1,
+    )
+    assert np.array_equal(lp.A, one.A[0, :, 0, 1])
+    cont = moving_transfer_harmonics(
+        gb60.replace(support="continuous"),
+        [200.0],
+        speed=V100,
+        contacts=[0.3, 2.8],
+        n_harmonics=2,
+    )
+    assert np.all(cont.A[:, cont.n != 0] == 0) and np.all(np.abs(cont.A[0, 2].diagonal()) > 0)
