@@ -27,7 +27,7 @@ from .beam import PLANES, free_waves, plane_operator
 from .channels import channel_names
 from .csvfile import track_lines, write_csv
 from .params import Track
-from .periodic import moving_load_point, moving_transfer
+from .periodic import moving_pairs, moving_transfer
 from .railhead import DIRECTIONS, check_direction, railhead_vectors
 from .receptance import F_MAX_HZ, as_float_array, check_position, check_positions, finite_result
 
@@ -493,6 +493,9 @@ def moving_transfer_harmonics(
 def _harmonics_at(wF, v, z, harmonics, planes, kmax, rtol):
     """(A[n, a, b], κ points used) at one load frequency (rad/s)."""
     m = 2 * z.size
+    # (load contact j at z_j, response contact i at the offset z_i − z_j) for every i, j.
+    index = [(i, j) for j in range(z.size) for i in range(z.size)]
+    pairs = np.array([[z[j], z[i] - z[j]] for i, j in index])
 
     def integrand(kappa: np.ndarray) -> np.ndarray:
         omega = wF + v * kappa
@@ -500,18 +503,11 @@ def _harmonics_at(wF, v, z, harmonics, planes, kmax, rtol):
         for op, vecs in planes:
             for s in range(0, kappa.size, 2048):
                 sl = slice(s, s + 2048)
-                for j, zj in enumerate(z):  # load contact
-                    for i, zi in enumerate(z):  # response contact
-                        out[sl, :, 2 * i : 2 * i + 2, 2 * j : 2 * j + 2] += moving_load_point(
-                            op,
-                            omega[sl],
-                            kappa[sl],
-                            harmonics,
-                            float(zj),
-                            left=vecs,
-                            right=vecs,
-                            offset=float(zi - zj),
-                        )
+                vals = moving_pairs(
+                    op, omega[sl], kappa[sl], harmonics, pairs, left=vecs, right=vecs
+                )  # (F, P, K, 2, 2), pair p = (i, j) as below
+                for p, (i, j) in enumerate(index):
+                    out[sl, :, 2 * i : 2 * i + 2, 2 * j : 2 * j + 2] += vals[:, p]
         return out
 
     # Leading-order tail of the n = 0 point terms: D(−κ)⁻¹ ≈ [κ² (d± D2 − v² M)]⁻¹.

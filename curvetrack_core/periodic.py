@@ -359,24 +359,50 @@ def moving_load_point(
     ``z_L(t) + d`` multiplies the integrand by ``e^{−iκd}`` and the phase becomes
     ``e^{2πik(z0 + d)/L}``. Returns ``leftᵀ F_k right`` of shape (F, K, r, c).
     """
+    return moving_pairs(
+        op, omega, kappa, harmonics, np.array([[z0, offset]]), left=left, right=right
+    )[:, 0]
+
+
+def moving_pairs(
+    op: PlaneOperator,
+    omega: np.ndarray,
+    kappa: np.ndarray,
+    harmonics: np.ndarray,
+    pairs: np.ndarray,
+    *,
+    left: np.ndarray,
+    right: np.ndarray,
+) -> np.ndarray:
+    """`moving_load_point` for several (load position z0, response offset d) pairs at once.
+
+    Everything but two phase factors is common to the pairs (the free waves, the Woodbury
+    solve, the harmonic inverses), so it is computed once. ``pairs``: (P, 2) rows ``(z0,
+    d)`` in m. Returns (F, P, K, r, c).
+    """
     omega = np.asarray(omega, dtype=float)
     kappa = np.asarray(kappa, dtype=float)
     harmonics = np.asarray(harmonics)
+    pairs = np.asarray(pairs, dtype=float).reshape(-1, 2)
+    z0, d = pairs[:, 0], pairs[:, 1]
     Dinv = np.linalg.inv(op.D(-kappa[:, None], omega)[:, 0])
-    F_k = np.zeros((omega.size, harmonics.size, left.shape[1], right.shape[1]), dtype=complex)
-    F_k[:, harmonics == 0] = (left.T @ Dinv @ right)[:, None]
-    shift = np.exp(-1j * kappa * offset)[:, None, None, None]
-    if op.continuous:
-        return F_k * shift
-    eye = np.eye(3)
-    P = eye[:, SUP]
-    waves = free_waves(op, omega)
-    lam = np.exp(-1j * kappa * op.L)[:, None]
-    G_0 = lattice_green(waves, op.L, np.zeros(1), lam, P, P)[:, 0, 0]
-    W = _woodbury(G_0, op.support_stiffness(omega))
-    src = W @ (P.T @ Dinv @ right)  # (F, 2, c)
-    k_h = -kappa[:, None] + 2 * np.pi * harmonics[None, :] / op.L  # (F, K)
-    Dh = np.linalg.inv(op.D(k_h, omega))  # (F, K, 3, 3)
-    phase = np.exp(2j * np.pi * harmonics * (z0 + offset) / op.L)
-    F_k -= phase[None, :, None, None] * (left.T @ Dh @ P) @ src[:, None] / op.L
-    return F_k * shift
+    shift = np.exp(-1j * kappa[:, None] * d[None, :])  # (F, P)
+    F_k = np.zeros(
+        (omega.size, pairs.shape[0], harmonics.size, left.shape[1], right.shape[1]),
+        dtype=complex,
+    )
+    F_k[:, :, harmonics == 0] = (left.T @ Dinv @ right)[:, None, None]
+    if not op.continuous:
+        eye = np.eye(3)
+        P = eye[:, SUP]
+        waves = free_waves(op, omega)
+        lam = np.exp(-1j * kappa * op.L)[:, None]
+        G_0 = lattice_green(waves, op.L, np.zeros(1), lam, P, P)[:, 0, 0]
+        W = _woodbury(G_0, op.support_stiffness(omega))
+        src = W @ (P.T @ Dinv @ right)  # (F, 2, c)
+        k_h = -kappa[:, None] + 2 * np.pi * harmonics[None, :] / op.L  # (F, K)
+        Dh = np.linalg.inv(op.D(k_h, omega))  # (F, K, 3, 3)
+        term = (left.T @ Dh @ P) @ src[:, None] / op.L  # (F, K, r, c)
+        phase = np.exp(2j * np.pi * harmonics[None, :] * (z0 + d)[:, None] / op.L)  # (P, K)
+        F_k -= phase[None, :, :, None, None] * term[:, None]
+    return F_k * shift[:, :, None, None, None]
