@@ -439,7 +439,7 @@ def moving_transfer_harmonics(
 ) -> MovingHarmonics:
     """Harmonic transfer coefficients ``A[f, n, a, b]`` between moving contacts (m/N).
 
-    ``A_n = (1/2π) ∫ F_n(κ) dκ`` (`periodic.moving_load_point`, with the offset ``z_a − z_b``
+    ``A_n = (1/2π) ∫ F_n(κ) dκ`` (`periodic.moving_pairs`, with the offset ``z_a − z_b``
     between the response and the load contact) by the trapezoidal rule on ``|κ| ≤ κ_max``
     for each load frequency; the step is halved until every coefficient changes by less
     than ``rtol·max|A|`` at that frequency. The ``1/κ²`` tail of the n = 0 point terms

@@ -336,34 +336,6 @@ def moving_transfer(
     return direct - G_z @ src[:, None]
 
 
-def moving_load_point(
-    op: PlaneOperator,
-    omega: np.ndarray,
-    kappa: np.ndarray,
-    harmonics: np.ndarray,
-    z0: float,
-    *,
-    left: np.ndarray,
-    right: np.ndarray,
-    offset: float = 0.0,
-) -> np.ndarray:
-    """κ-integrand of the response at the moving load point, per sleeper-passing harmonic.
-
-    With ``Ω = 2πv/L`` the load-point response is ``e^{iω_F t} Σ_k A_k e^{ikΩt}`` and
-    ``A_k = (1/2π) ∫ F_k(κ) dκ`` over the real line, where (``k_k = −κ + 2πk/L``)
-
-        F_k(κ) = δ_k0 D(−κ)⁻¹ − (1/L) e^{2πik z0/L} D(k_k)⁻¹ P K (I + Pᵀ G(0) P K)⁻¹ Pᵀ D(−κ)⁻¹,
-
-    all at ``ω = ω_F + vκ``. With ``offset`` d the response is taken at the point that
-    moves ``d`` ahead of the load (another wheel of the same vehicle): the field at
-    ``z_L(t) + d`` multiplies the integrand by ``e^{−iκd}`` and the phase becomes
-    ``e^{2πik(z0 + d)/L}``. Returns ``leftᵀ F_k right`` of shape (F, K, r, c).
-    """
-    return moving_pairs(
-        op, omega, kappa, harmonics, np.array([[z0, offset]]), left=left, right=right
-    )[:, 0]
-
-
 def moving_pairs(
     op: PlaneOperator,
     omega: np.ndarray,
@@ -374,11 +346,22 @@ def moving_pairs(
     left: np.ndarray,
     right: np.ndarray,
 ) -> np.ndarray:
-    """`moving_load_point` for several (load position z0, response offset d) pairs at once.
+    """κ-integrand of the response at points moving with a load, per sleeper-passing
+    harmonic, for several (load position z0, response offset d) pairs.
+
+    With ``Ω = 2πv/L`` the load-point response is ``e^{iω_F t} Σ_k A_k e^{ikΩt}`` and
+    ``A_k = (1/2π) ∫ F_k(κ) dκ`` over the real line, where (``k_k = −κ + 2πk/L``)
+
+        F_k(κ) = δ_k0 D(−κ)⁻¹ − (1/L) e^{2πik z0/L} D(k_k)⁻¹ P K (I + Pᵀ G(0) P K)⁻¹ Pᵀ D(−κ)⁻¹,
+
+    all at ``ω = ω_F + vκ``. With an offset d the response is taken at the point that
+    moves ``d`` ahead of the load (another wheel of the same vehicle): the field at
+    ``z_L(t) + d`` multiplies the integrand by ``e^{−iκd}`` and the phase becomes
+    ``e^{2πik(z0 + d)/L}``.
 
     Everything but two phase factors is common to the pairs (the free waves, the Woodbury
     solve, the harmonic inverses), so it is computed once. ``pairs``: (P, 2) rows ``(z0,
-    d)`` in m. Returns (F, P, K, r, c).
+    d)`` in m. Returns ``leftᵀ F_k right`` of shape (F, P, K, r, c).
     """
     omega = np.asarray(omega, dtype=float)
     kappa = np.asarray(kappa, dtype=float)
