@@ -308,6 +308,15 @@ def _seeded_cache(tmp_path, track_fmu, scenario_file):
     return cache
 
 
+def _demo_command(scenario, cache, out):
+    return [sys.executable, "-m", "curvetrack", "demo", "--scenario", str(scenario)] + [
+        "--cache",
+        str(cache),
+        "--out",
+        str(out),
+    ]
+
+
 SHORT = """name = "short"
 duration = {duration}
 [roughness]
@@ -325,18 +334,7 @@ def test_demo_leaves_nothing_in_the_temp_folder(tmp_path, track_fmu):
     tmp = tmp_path / "tmp"
     tmp.mkdir()
     proc = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "curvetrack",
-            "demo",
-            "--scenario",
-            str(scenario),
-            "--cache",
-            str(cache),
-            "--out",
-            str(tmp_path / "out"),
-        ],
+        _demo_command(scenario, cache, tmp_path / "out"),
         capture_output=True,
         text=True,
         timeout=300,
@@ -358,18 +356,7 @@ def test_ctrl_c_keeps_the_results_so_far(tmp_path, track_fmu):
     cache = _seeded_cache(tmp_path, track_fmu, scenario)
     out = tmp_path / "out"
     proc = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "curvetrack",
-            "demo",
-            "--scenario",
-            str(scenario),
-            "--cache",
-            str(cache),
-            "--out",
-            str(out),
-        ],
+        _demo_command(scenario, cache, out),
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,

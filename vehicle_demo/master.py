@@ -24,7 +24,10 @@ process without FMUs (the monolithic reference).
 
 from __future__ import annotations
 
+import contextlib
+import signal
 import sys
+import threading
 import time
 from dataclasses import dataclass
 
@@ -77,6 +80,30 @@ class Progress:
             sys.stderr.write("\n")
 
 
+@contextlib.contextmanager
+def _deferred_interrupt():
+    """Turn Ctrl-C (SIGINT) into a flag the loop checks between steps.
+
+    A KeyboardInterrupt raised while Python code runs inside a pythonfmu FMU would pass
+    through pythonfmu's C++ layer, which crashes the process; deferring it to the master's
+    own code keeps the run, and its partial results, intact. Only the main thread can own
+    the handler; elsewhere SIGINT keeps its default behaviour.
+    """
+    flag = {"set": False}
+    if threading.current_thread() is not threading.main_thread():
+        yield flag
+        return
+
+    def handler(signum, frame):
+        flag["set"] = True
+
+    previous = signal.signal(signal.SIGINT, handler)
+    try:
+        yield flag
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
 def run(
     sc: Scenario,
     track: TrackParticipant | list[TrackParticipant],
@@ -108,59 +135,21 @@ def run(
     track.init(u)
     y = track.displacement(u)
     vehicle.init(y)
-    C = None
     bar = Progress(n, progress)
-    k = 0
-    tol = sc.tolerance
-    u_prev = u.copy()
+    state = {"k": 0}  # the point being computed, for the partial results
     try:
-        for k in range(n):
-            t = k * h
-            if C is None or k == 1:
-                C = track.compliance()  # constant for a fixed step after the first step
-            y = track.current_displacement()  # for the forces of the last point
-            b = y - C @ u
-            # Predictor: linear extrapolation of the forces of the last two points.
-            guess = 2 * u - u_prev if k > 1 else u.copy()
-            u_prev = u
-            u = guess
-            Jinv = None
-            for it in range(1, sc.max_iterations + 1):
-                y = b + C @ u
-                F, dF, wheel = vehicle.evaluate(y)
-                if Jinv is None or it > 2:
-                    # Newton with the Jacobian I − diag(∂F/∂y) C (fresh each step; refreshed
-                    # again if the iteration is slow).
-                    Jinv = np.linalg.inv(np.eye(m) - dF[:, None] * C)
-                du = Jinv @ (F - u)
-                u = u + du
-                n_iter = it
-                if abs(du).max() <= tol:
-                    break
-            else:
-                raise CosimError(
-                    f"contact loop did not converge at t = {t:.6g} s "
-                    f"(last correction {np.max(np.abs(du)):.3g} N)"
-                )
-            y = b + C @ u
-            vehicle.set_rail(y)  # the vehicle steps from the converged rail state
-            track.set_forces(u)  # the track is linear at the point: y = b + C u
-            out["force"][k] = u
-            out["rail_disp"][k] = y
-            out["wheel_disp"][k] = wheel
-            out["iterations"][k] = n_iter
-            if k < n - 1:
-                vehicle.step(t, h)
-                track.step(t, h)
-            bar.update(k)
-    except CosimError as exc:
-        exc.partial = _truncate(out, k)
-        raise
+        with _deferred_interrupt() as interrupt:
+            _loop(sc, track, vehicle, out, u, bar, interrupt, state)
     except KeyboardInterrupt:
         raise CosimInterrupted(
-            f"interrupted at t = {k * h:.6g} s of {sc.duration:g} s", _truncate(out, k)
+            f"interrupted at t = {state['k'] * h:.6g} s of {sc.duration:g} s",
+            _truncate(out, state["k"]),
         ) from None
+    except CosimError as exc:
+        exc.partial = _truncate(out, state["k"])
+        raise
     except Exception as exc:  # an FMU returned an error status, or a local step failed
+        k = state["k"]
         msgs = [m for m in (track.last_message(), vehicle.last_message()) if m]
         raise CosimError(
             f"{exc} at t = {k * h:.6g} s: {'; '.join(msgs) or 'no FMU message'}", _truncate(out, k)
@@ -168,6 +157,57 @@ def run(
     finally:
         bar.close()
     return out
+
+
+def _loop(sc, track, vehicle, out: dict, u: np.ndarray, bar, interrupt, state) -> None:
+    """The time loop of `run`, filling ``out``; an interrupt request ends it between two
+    points with KeyboardInterrupt."""
+    h, n, m = sc.step, out["time_s"].size, u.size
+    C = None
+    tol = sc.tolerance
+    u_prev = u.copy()
+    for k in range(n):
+        state["k"] = k
+        if interrupt["set"]:
+            raise KeyboardInterrupt
+        t = k * h
+        if C is None or k == 1:
+            C = track.compliance()  # constant for a fixed step after the first step
+        y = track.current_displacement()  # for the forces of the last point
+        b = y - C @ u
+        # Predictor: linear extrapolation of the forces of the last two points.
+        guess = 2 * u - u_prev if k > 1 else u.copy()
+        u_prev = u
+        u = guess
+        Jinv = None
+        for it in range(1, sc.max_iterations + 1):
+            y = b + C @ u
+            F, dF, wheel = vehicle.evaluate(y)
+            if Jinv is None or it > 2:
+                # Newton with the Jacobian I − diag(∂F/∂y) C (fresh each step; refreshed
+                # again if the iteration is slow).
+                Jinv = np.linalg.inv(np.eye(m) - dF[:, None] * C)
+            du = Jinv @ (F - u)
+            u = u + du
+            n_iter = it
+            if abs(du).max() <= tol:
+                break
+        else:
+            raise CosimError(
+                f"contact loop did not converge at t = {t:.6g} s "
+                f"(last correction {np.max(np.abs(du)):.3g} N)"
+            )
+        y = b + C @ u
+        vehicle.set_rail(y)  # the vehicle steps from the converged rail state
+        track.set_forces(u)  # the track is linear at the point: y = b + C u
+        out["force"][k] = u
+        out["rail_disp"][k] = y
+        out["wheel_disp"][k] = wheel
+        out["iterations"][k] = n_iter
+        if k < n - 1:
+            vehicle.step(t, h)
+            track.step(t, h)
+        bar.update(k)
 
 
 def _truncate(out: dict, k: int) -> dict:
