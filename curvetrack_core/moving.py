@@ -29,7 +29,14 @@ from .csvfile import track_lines, write_csv
 from .params import Track
 from .periodic import moving_pairs, moving_transfer
 from .railhead import DIRECTIONS, check_direction, railhead_vectors
-from .receptance import F_MAX_HZ, as_float_array, check_position, check_positions, finite_result
+from .receptance import (
+    F_MAX_HZ,
+    F_MIN_HZ,
+    as_float_array,
+    check_position,
+    check_positions,
+    finite_result,
+)
 
 #: Default number of frequency points of a time history.
 DEFAULT_N_FREQ = 4096
@@ -440,9 +447,9 @@ def moving_transfer_harmonics(
     """Harmonic transfer coefficients ``A[f, n, a, b]`` between moving contacts (m/N).
 
     ``A_n = (1/2π) ∫ F_n(κ) dκ`` (`periodic.moving_pairs`, with the offset ``z_a − z_b``
-    between the response and the load contact) by the trapezoidal rule on ``|κ| ≤ κ_max``
-    for each load frequency; the step is halved until every coefficient changes by less
-    than ``rtol·max|A|`` at that frequency. The ``1/κ²`` tail of the n = 0 point terms
+    between the response and the load contact) by adaptive Gauss–Kronrod quadrature on
+    ``|κ| ≤ κ_max``, all frequencies in one batch, to ``rtol·max|A|`` at each frequency
+    (``_harmonics_all``). The ``1/κ²`` tail of the n = 0 point terms
     beyond ``κ_max`` (the Timoshenko shear kink under the load) is added in closed form to
     leading order; for the terms between two contacts the tail oscillates as ``e^{−iκd}``
     and is smaller by ``1/(κ_max d)`` (below 1e-3 of it for d ≥ 2.5 m), so it is left out.
@@ -471,13 +478,8 @@ def moving_transfer_harmonics(
         vecs = np.column_stack([vec[d][plane] for d in DIRECTIONS])  # (3, 2)
         if np.any(vecs):
             planes.append((plane_operator(track, plane), vecs))
-    m = 2 * z.size
-    A = np.zeros((f.size, harmonics.size, m, m), dtype=complex)
-    most = 0
     with np.errstate(all="ignore"):  # overflow shows as a non-finite result, refused below
-        for q, fq in enumerate(f):
-            A[q], used = _harmonics_at(2 * np.pi * fq, v, z, harmonics, planes, kmax, rtol)
-            most = max(most, used)
+        A, used = _harmonics_all(2 * np.pi * f, v, z, harmonics, planes, kmax, rtol)
     return MovingHarmonics(
         freqs=f,
         n=harmonics,
@@ -486,64 +488,135 @@ def moving_transfer_harmonics(
         contacts=z,
         speed=v,
         Omega=2 * np.pi * v / track.L,
-        kappa_points=most,
+        kappa_points=int(used.max()),
     )
 
 
-def _harmonics_at(wF, v, z, harmonics, planes, kmax, rtol):
-    """(A[n, a, b], κ points used) at one load frequency (rad/s)."""
+# Gauss–Kronrod 7/15 nodes and weights on [−1, 1] (QUADPACK, Piessens et al. 1983):
+# the Kronrod nodes, and the Gauss weights at the odd ones.
+_XGK = np.array(
+    [
+        0.991455371120812639206854697526329,
+        0.949107912342758524526189684047851,
+        0.864864423359769072789712788640926,
+        0.741531185599394439863864773280788,
+        0.586087235467691130294144845693013,
+        0.405845151377397166906606412076961,
+        0.207784955007898467600689403773245,
+        0.0,
+    ]
+)
+_WGK = np.array(
+    [
+        0.022935322010529224963732008058970,
+        0.063092092629978553290700663189204,
+        0.104790010322250183839876322541518,
+        0.140653259715525918745189590510238,
+        0.169004726639267902826583426598550,
+        0.190350578064785409913256402421014,
+        0.204432940075298892414161999234649,
+        0.209482141084727828012999174891714,
+    ]
+)
+_WG = np.array(
+    [
+        0.129484966168869693270611432679082,
+        0.279705391489276667901467771423780,
+        0.381830050505118944950369775488975,
+        0.417959183673469387755102040816327,
+    ]
+)
+GK_NODES = np.concatenate([-_XGK[:-1], _XGK[::-1]])  # 15 nodes, ascending
+GK_WEIGHTS = np.concatenate([_WGK[:-1], _WGK[::-1]])
+G_WEIGHTS = np.zeros(15)
+G_WEIGHTS[1::2] = np.concatenate([_WG[:-1], _WG[::-1]])
+#: Initial κ intervals on [−κ_max, κ_max] and the most a frequency may use.
+GK_START, GK_MAX_INTERVALS = 32, 8192
+
+
+def _harmonics_all(wF, v, z, harmonics, planes, kmax, rtol):
+    """(A[f, n, a, b], κ points used per frequency) for load frequencies ``wF`` (rad/s).
+
+    Adaptive Gauss–Kronrod (7/15) on ``[−κ_max, κ_max]``, all frequencies in one batch: an
+    interval is accepted when its Kronrod–Gauss difference is below its share (by length) of
+    ``rtol·max|A|`` at its frequency, else halved. The integrand is sharp only where the
+    line ``ω = ω_F + vκ`` crosses a free-wave branch, so the intervals concentrate there.
+    """
     m = 2 * z.size
     # (load contact j at z_j, response contact i at the offset z_i − z_j) for every i, j.
     index = [(i, j) for j in range(z.size) for i in range(z.size)]
     pairs = np.array([[z[j], z[i] - z[j]] for i, j in index])
+    shape = (harmonics.size, m, m)
 
-    def integrand(kappa: np.ndarray) -> np.ndarray:
-        omega = wF + v * kappa
-        out = np.zeros((kappa.size, harmonics.size, m, m), dtype=complex)
+    def integrand(omega: np.ndarray, kappa: np.ndarray) -> np.ndarray:
+        out = np.zeros((kappa.size, *shape), dtype=complex)
         for op, vecs in planes:
             for s in range(0, kappa.size, 2048):
                 sl = slice(s, s + 2048)
                 vals = moving_pairs(
                     op, omega[sl], kappa[sl], harmonics, pairs, left=vecs, right=vecs
-                )  # (F, P, K, 2, 2), pair p = (i, j) as below
+                )  # (F, P, K, 2, 2), pair p = (i, j) as above
                 for p, (i, j) in enumerate(index):
                     out[sl, :, 2 * i : 2 * i + 2, 2 * j : 2 * j + 2] += vals[:, p]
         return out
 
-    # Leading-order tail of the n = 0 point terms: D(−κ)⁻¹ ≈ [κ² (d± D2 − v² M)]⁻¹.
-    tail = np.zeros((2, 2), dtype=complex)
-    for op, vecs in planes:
-        for sgn in (1.0, -1.0):
-            d = op.damping(np.array([wF + sgn * v * kmax]))[0]
-            lead = d * op.D2 - v**2 * np.diag(op.M)
-            tail += vecs.T @ np.linalg.solve(lead, vecs) / kmax
-    tail /= 2 * np.pi
-
-    M = 512
-    dk = 2 * kmax / M
-    kappa = -kmax + dk * np.arange(M + 1)
-    vals = integrand(kappa)
-    weights = np.full(M + 1, dk)
-    weights[[0, -1]] *= 0.5
-    est = np.einsum("k,k...->...", weights, vals) / (2 * np.pi)
-    while True:
-        mids = kappa[:-1] + dk / 2
-        mid_vals = integrand(mids)
-        kappa = np.sort(np.concatenate([kappa, mids]))
-        new = 0.5 * est + (dk / 2) * mid_vals.sum(axis=0) / (2 * np.pi)
-        dk /= 2
-        converged = np.max(np.abs(new - est)) <= rtol * np.max(np.abs(new))
-        est = new
-        if converged:
-            break
-        if kappa.size > 2**22:
+    F = wF.size
+    # Equal intervals, plus an edge where ω = ω_F + vκ = 0: the hysteretic loss factor
+    # changes sign there, so the integrand jumps.
+    q, lo, hi = [], [], []
+    for f_i, w in enumerate(wF):
+        edges = np.linspace(-kmax, kmax, GK_START + 1)
+        k0 = -w / v
+        if -kmax < k0 < kmax and not np.any(np.isclose(edges, k0)):
+            edges = np.sort(np.append(edges, k0))
+        q += [f_i] * (edges.size - 1)
+        lo.append(edges[:-1])
+        hi.append(edges[1:])
+    q, lo, hi = np.array(q), np.concatenate(lo), np.concatenate(hi)
+    total = np.zeros((F, *shape), dtype=complex)  # accepted intervals
+    points = np.zeros(F, dtype=int)
+    while q.size:
+        mid, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
+        kappa = (mid[:, None] + half[:, None] * GK_NODES[None, :]).ravel()
+        omega = np.repeat(wF[q], GK_NODES.size) + v * kappa
+        # Free waves are singular at ω = 0 itself (an interval edge, never a node); nodes
+        # closer than the solver's lowest frequency are evaluated there.
+        floor = 2 * np.pi * F_MIN_HZ
+        omega = np.where(np.abs(omega) < floor, np.where(omega < 0, -floor, floor), omega)
+        vals = integrand(omega, kappa).reshape(q.size, GK_NODES.size, *shape)
+        K = half[:, None, None, None] * np.einsum("g,ig...->i...", GK_WEIGHTS, vals)
+        G = half[:, None, None, None] * np.einsum("g,ig...->i...", G_WEIGHTS, vals)
+        err = np.abs(K - G).reshape(q.size, -1).max(axis=1)
+        np.add.at(points, q, GK_NODES.size)
+        estimate = total.copy()
+        np.add.at(estimate, q, K)
+        scale = np.abs(estimate).reshape(F, -1).max(axis=1)
+        ok = err <= rtol * scale[q] * half / kmax
+        capped = ~ok & (points[q] >= GK_MAX_INTERVALS * GK_NODES.size)
+        if np.any(capped):
             warnings.warn(
-                f"moving-load harmonics did not converge to rtol={rtol} at {wF / (2 * np.pi):g} Hz",
+                f"moving-load harmonics did not converge to rtol={rtol} at "
+                f"{np.unique(wF[q[capped]]) / (2 * np.pi)} Hz",
                 RuntimeWarning,
                 stacklevel=3,
             )
-            break
+        done = ok | capped
+        np.add.at(total, q[done], K[done])
+        q, lo, hi = q[~done], lo[~done], hi[~done]
+        mids = 0.5 * (lo + hi)
+        q = np.repeat(q, 2)
+        lo, hi = np.stack([lo, mids], 1).ravel(), np.stack([mids, hi], 1).ravel()
+    A = total / (2 * np.pi)
+
+    # Leading-order tail of the n = 0 point terms: D(−κ)⁻¹ ≈ [κ² (d± D2 − v² M)]⁻¹.
     zero = harmonics == 0
-    for i in range(z.size):
-        est[zero, 2 * i : 2 * i + 2, 2 * i : 2 * i + 2] += tail
-    return est, kappa.size
+    for f_i, w in enumerate(wF):
+        tail = np.zeros((2, 2), dtype=complex)
+        for op, vecs in planes:
+            for sgn in (1.0, -1.0):
+                d = op.damping(np.array([w + sgn * v * kmax]))[0]
+                lead = d * op.D2 - v**2 * np.diag(op.M)
+                tail += vecs.T @ np.linalg.solve(lead, vecs) / kmax
+        for i in range(z.size):
+            A[f_i, zero, 2 * i : 2 * i + 2, 2 * i : 2 * i + 2] += tail / (2 * np.pi)
+    return A, points

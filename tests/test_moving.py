@@ -313,3 +313,17 @@ def test_transfer_harmonics_special_cases(gb60):
         n_harmonics=2,
     )
     assert np.all(cont.A[:, cont.n != 0] == 0) and np.all(np.abs(cont.A[0, 2].diagonal()) > 0)
+
+
+def test_transfer_harmonics_quadrature_converges(gb60):
+    """The default tolerance (rtol = 1e-4) against a 100× tighter one, at a low and a high
+    load frequency, two contacts at 80 km/h: every coefficient within 1e-3 of max |A_0|
+    (the accuracy the moving table needs, 1 % of the point scale, with margin)."""
+    kw = dict(speed=80 / 3.6, contacts=[0.3, 2.8], n_harmonics=3)
+    freqs = [40.0, 1500.0]
+    a = moving_transfer_harmonics(gb60, freqs, **kw)
+    b = moving_transfer_harmonics(gb60, freqs, rtol=1e-6, **kw)
+    for q in range(len(freqs)):
+        scale = np.max(np.abs(b.A[q, b.n == 0]))
+        assert np.max(np.abs(a.A[q] - b.A[q])) < 1e-3 * scale
+    assert b.kappa_points > a.kappa_points
