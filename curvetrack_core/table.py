@@ -243,3 +243,74 @@ def build_table(track: Track, contacts: object, freqs: object = None) -> Recepta
     S = static_receptance_matrix(track, positions=z)
     S = 0.5 * (S + S.T)
     return ReceptanceTable(freqs=f, H=H, static=S, track=track, contacts=z)
+
+
+#: Harmonics whose peak is below this fraction of the A_0 peak are dropped (issue rule).
+HARMONIC_THRESHOLD = 0.005
+
+
+@dataclass(frozen=True)
+class MovingTable:
+    """Harmonic transfer of contacts rolling together at ``speed`` (m/s), sampled at load
+    frequencies ``freqs`` (Hz, >= 0): ``A[f, k, a, b]`` for the harmonic orders ``n[k]``
+    (m/N, `moving.moving_transfer_harmonics`), channels ordered as `ReceptanceTable`."""
+
+    freqs: np.ndarray
+    n: np.ndarray
+    A: np.ndarray
+    track: Track
+    contacts: np.ndarray
+    speed: float
+
+    def harmonic(self, n: int) -> np.ndarray:
+        """``A_n`` at the table frequencies, (F, m, m)."""
+        k = np.flatnonzero(self.n == n)
+        if k.size == 0:
+            raise ValueError(f"harmonic {n} is not in the table (orders {self.n.tolist()})")
+        return self.A[:, k[0]]
+
+    def point_scale(self) -> np.ndarray:
+        """``√(|A0_aa| |A0_bb|)`` (F, m, m): the accuracy scale of every entry (m/N)."""
+        d = np.abs(np.einsum("faa->fa", self.harmonic(0)))
+        return np.sqrt(d[:, :, None] * d[:, None, :])
+
+    def signed(self, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(ω, ĥ_n(ω), scale)`` on negative and positive frequencies (rad/s), with
+        ``ĥ_n(−ω) = conj(A_{−n}(ω))``: the data a causal fit of harmonic n needs."""
+        w = 2 * np.pi * self.freqs
+        pos = self.freqs > 0
+        neg = np.conj(self.harmonic(-n))[pos][::-1]
+        omega = np.concatenate([-w[pos][::-1], w])
+        H = np.concatenate([neg, self.harmonic(n)])
+        scale = np.concatenate([self.point_scale()[pos][::-1], self.point_scale()])
+        return omega, H, scale
+
+    def kept_harmonics(self, threshold: float = HARMONIC_THRESHOLD) -> list[int]:
+        """Orders n >= 1 whose peak ``max |A_{±n}|`` is at least ``threshold`` times the
+        peak of ``|A_0|``: the harmonics a rolling model keeps (n and −n together)."""
+        peak0 = np.max(np.abs(self.harmonic(0)))
+        return [
+            int(n)
+            for n in self.n[self.n > 0]
+            if max(np.max(np.abs(self.harmonic(n))), np.max(np.abs(self.harmonic(-n))))
+            >= threshold * peak0
+        ]
+
+
+def build_moving_table(
+    track: Track, contacts: object, *, speed: float, freqs: object, n_harmonics: int
+) -> MovingTable:
+    """The moving table of ``contacts`` (m from a fastener at t = 0) rolling at ``speed``
+    (m/s), at load frequencies ``freqs`` (Hz, >= 0, increasing; include 0 Hz for the
+    constant part of a wheel load)."""
+    from .moving import moving_transfer_harmonics
+
+    f = np.atleast_1d(np.asarray(freqs, dtype=float))
+    if f.ndim != 1 or f.size < 2 or np.any(np.diff(f) <= 0):
+        raise ValueError("freqs must be at least two increasing frequencies (Hz)")
+    res = moving_transfer_harmonics(
+        track, f, speed=speed, contacts=contacts, n_harmonics=n_harmonics
+    )
+    return MovingTable(
+        freqs=res.freqs, n=res.n, A=res.A, track=track, contacts=res.contacts, speed=res.speed
+    )

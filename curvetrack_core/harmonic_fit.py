@@ -1,0 +1,128 @@
+"""Causal, stable rational fit of a non-Hermitian transfer function (the moving-load
+harmonics n ≠ 0).
+
+A harmonic transfer function of rolling contacts, ``ĥ_n(ω) = A_n(ω)`` (m/N), has a complex
+impulse response: ``ĥ_n(−ω) = conj(A_{−n}(ω)) ≠ conj(ĥ_n(ω))``. It is therefore fitted on
+negative and positive frequencies with general complex poles (no conjugate pairing):
+
+    ĥ(ω) = Σ_k R_k / (iω − p_k),   Re p_k < 0,   R_k complex (m × m),
+
+whose impulse response ``h(t) = Σ_k R_k e^{p_k t}`` (t ≥ 0) is causal and stable, and which
+the first-order-hold recursion of the FMU steps exactly. There is no direct term (the
+receptance tends to zero at high frequency, as for the stationary fit of `rational`).
+
+Fitting: relaxed vector fitting (Gustavsen & Semlyen 1999; Gustavsen 2006) with common
+poles for all entries, unstable poles reflected into the left half plane, then residues by
+linear least squares. Each entry is weighted by ``1/scale`` where ``scale`` is the point
+scale of the stationary part, ``√(|A0_aa||A0_bb|)``, so the accuracy criterion is the one of
+the stationary table: ``|fit − A_n| ≤ tol·scale`` at every fitted frequency. The order is
+raised until it holds. Deterministic (fixed initial poles).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class HarmonicModel:
+    """``ĥ(ω) = Σ_k R_k/(iω − p_k)`` (m/N): ``poles`` (K,) in 1/s, ``residues`` (K, m, m) in
+    m/(N·s); ``info`` holds the fit's errors (relative to the point scale) and order."""
+
+    poles: np.ndarray
+    residues: np.ndarray
+    info: dict
+
+    def __call__(self, omega: np.ndarray) -> np.ndarray:
+        """The model at circular frequencies ``omega`` (rad/s, any sign): (W, m, m)."""
+        s = 1j * np.asarray(omega, dtype=float)
+        return np.einsum("wk,kab->wab", 1.0 / (s[:, None] - self.poles[None, :]), self.residues)
+
+
+def _initial_poles(w_min: float, w_max: float, n: int) -> np.ndarray:
+    # Spread over the whole (signed) band, lightly damped, as for the stationary fit.
+    im = np.linspace(w_min, w_max, n)
+    return -np.maximum(np.abs(im), 0.02 * max(abs(w_min), abs(w_max))) / 100.0 + 1j * im
+
+
+def _relocate(s: np.ndarray, Hw: np.ndarray, w: np.ndarray, poles: np.ndarray) -> np.ndarray:
+    """One vector-fitting pole relocation; ``Hw`` (W, E) data, ``w`` (W, E) weights."""
+    Phi = 1.0 / (s[:, None] - poles[None, :])  # (W, K)
+    K = poles.size
+    rows, rhs = [], []
+    for e in range(Hw.shape[1]):
+        # Unknowns: residues of the entry (K), σ's residues c (K, shared); relaxed: σ has
+        # a free constant d too (K + 1 shared unknowns), fixed by the mean condition below.
+        A = np.hstack(
+            [
+                w[:, e, None] * Phi,
+                -(w[:, e] * Hw[:, e])[:, None] * np.hstack([Phi, np.ones((s.size, 1))]),
+            ]
+        )
+        Q, R = np.linalg.qr(A)
+        rows.append(R[K:, K:])
+        rhs.append(np.zeros(K + 1, dtype=complex))
+    # Relaxation (Gustavsen 2006): Re Σ_w (Σ_k c_k Φ_k + d) = W avoids the trivial solution.
+    relax = np.concatenate([Phi.sum(axis=0), [s.size]]) * np.sqrt(Hw.shape[1]) / s.size
+    M = np.vstack(rows + [relax[None, :]])
+    b = np.concatenate(rhs + [[np.sqrt(Hw.shape[1])]])
+    cd = np.linalg.lstsq(M, b, rcond=None)[0]
+    c, d = cd[:K], cd[K]
+    if abs(d) < 1e-8:
+        d = 1e-8
+    # Zeros of σ(s) = d + Σ c_k/(s − p_k): eigenvalues of diag(p) − 1 cᵀ/d.
+    new = np.linalg.eigvals(np.diag(poles) - np.outer(np.ones(K), c) / d)
+    return np.where(new.real > 0, -new.real + 1j * new.imag, new)
+
+
+def _residues(s: np.ndarray, Hw: np.ndarray, w: np.ndarray, poles: np.ndarray) -> np.ndarray:
+    Phi = 1.0 / (s[:, None] - poles[None, :])
+    return np.stack(
+        [
+            np.linalg.lstsq(w[:, e, None] * Phi, w[:, e] * Hw[:, e], rcond=None)[0]
+            for e in range(Hw.shape[1])
+        ],
+        axis=1,
+    )  # (K, E)
+
+
+def fit_harmonic(
+    omega: np.ndarray,
+    H: np.ndarray,
+    scale: np.ndarray,
+    *,
+    tol: float = 0.01,
+    orders: tuple[int, ...] = (8, 12, 16, 24, 32, 48, 64, 96),
+    iterations: int = 8,
+) -> HarmonicModel:
+    """Fit ``H`` (W, m, m) at the signed circular frequencies ``omega`` (rad/s).
+
+    ``scale`` (W, m, m): the accuracy scale of each entry (m/N); the lowest order in
+    ``orders`` whose fit is within ``tol·scale`` everywhere is returned (the last one, with
+    its errors in ``info``, if none is).
+    """
+    omega = np.asarray(omega, dtype=float)
+    H = np.asarray(H, dtype=complex)
+    if omega.ndim != 1 or H.shape[0] != omega.size or H.shape[1] != H.shape[2]:
+        raise ValueError("H must have shape (len(omega), m, m)")
+    if not (np.all(np.isfinite(omega)) and np.all(np.isfinite(H))):
+        raise ValueError("omega and H must be finite")
+    m = H.shape[1]
+    s = 1j * omega
+    Hw = H.reshape(omega.size, m * m)
+    w = 1.0 / np.asarray(scale, dtype=float).reshape(omega.size, m * m)
+    best = None
+    for order in orders:
+        poles = _initial_poles(omega.min(), omega.max(), order)
+        for _ in range(iterations):
+            poles = _relocate(s, Hw, w, poles)
+        R = _residues(s, Hw, w, poles)
+        model = HarmonicModel(poles, R.reshape(order, m, m), {})
+        err = np.abs(model(omega) - H) / np.asarray(scale).reshape(H.shape)
+        info = {"order": order, "max_error": float(err.max()), "tol": tol}
+        best = HarmonicModel(poles, R.reshape(order, m, m), info)
+        if info["max_error"] <= tol:
+            break
+    return best
