@@ -126,3 +126,16 @@ def fit_harmonic(
         if info["max_error"] <= tol:
             break
     return best
+
+
+def fit_moving_table(table, *, tol: float = 0.01, threshold: float | None = None) -> list:
+    """``[(n, HarmonicModel), ...]`` for n = 0 and every harmonic the table keeps
+    (`table.MovingTable.kept_harmonics`), each fitted on ±ω within ``tol`` of the point
+    scale. n = 0 is fitted the same way (its data are Hermitian, so its poles come in
+    conjugate pairs up to rounding and a model stepping it takes the real part)."""
+    kept = table.kept_harmonics() if threshold is None else table.kept_harmonics(threshold)
+    out = []
+    for n in [0, *kept]:
+        omega, H, scale = table.signed(n)
+        out.append((n, fit_harmonic(omega, H, scale, tol=tol)))
+    return out

@@ -47,7 +47,11 @@ class Stepper:
     `compliance`, then call `step` with the step to the next point.
     """
 
-    def __init__(self, model: dict) -> None:
+    def __init__(self, model: dict, *, complex_output: bool = False) -> None:
+        """``model``: ``poles`` (K,), ``weights`` (K, m, m), ``D`` (m, m) as read by
+        ``model_file.read_model``. ``complex_output``: return ``Σ_k W_k x_k + D u`` itself
+        (complex) instead of its real part; the model of one moving-load harmonic is a
+        complex transfer function (`fmu_src.rolling`)."""
         p = np.asarray(model["poles"], dtype=complex).reshape(-1)
         W = np.asarray(model["weights"], dtype=complex)
         D = np.asarray(model["D"], dtype=float)
@@ -57,6 +61,7 @@ class Stepper:
         if np.any(p.real >= 0):
             raise ValueError("model has poles with Re p >= 0 (unstable)")
         self.m = m
+        self._part = (lambda a: a) if complex_output else np.real
         # State x[k, j]: pole k, force channel j.
         self._p = p
         # y = Re(C · x.ravel()) with C[i, (k, j)] = W_k[i, j].
@@ -64,7 +69,7 @@ class Stepper:
         self._Cp = np.ascontiguousarray(
             np.transpose(W * p[:, None, None], (1, 0, 2)).reshape(m, -1)
         )
-        self._Csum = W.sum(axis=0).real  # Re Σ_k W_k: the u term of the velocity
+        self._Csum = self._part(W.sum(axis=0))  # Re Σ_k W_k: the u term of the velocity
         self._CC = np.vstack([self._C, self._Cp])  # displacement and velocity in one product
         self._F0 = np.vstack([D, self._Csum])  # feedthrough before the first step
         self._D = D
@@ -82,9 +87,9 @@ class Stepper:
             beta = (h * phi2)[:, None]
             alpha = (h * phi1)[:, None] - beta
             # Feedthrough of the input at the end of the step, for y and for v.
-            G = np.einsum("ikj,k->ij", self._C.reshape(m, -1, m), beta[:, 0]).real + self._D
+            G = self._part(np.einsum("ikj,k->ij", self._C.reshape(m, -1, m), beta[:, 0])) + self._D
             Gv = (
-                np.einsum("ikj,k->ij", self._Cp.reshape(m, -1, m), beta[:, 0]).real
+                self._part(np.einsum("ikj,k->ij", self._Cp.reshape(m, -1, m), beta[:, 0]))
                 + self._Csum
                 + self._D / h
             )
@@ -107,7 +112,7 @@ class Stepper:
         """Output terms that do not depend on the input at the current point:
         ``[y; v] = base + F u`` with the feedthrough ``F`` of the pending interval."""
         m = self.m
-        base = (self._CC @ self._x.ravel()).real
+        base = self._part(self._CC @ self._x.ravel())
         if self._h > 0:
             _, _, _, F, Dh = self._coefficients(self._h)
             base[m:] -= Dh @ self._u_prev
@@ -173,7 +178,7 @@ class Stepper:
         x += gamma * u
         self._u_prev = u
         self._h = h
-        self._base = (self._CC @ x.ravel()).real - Dv @ u
+        self._base = self._part(self._CC @ x.ravel()) - Dv @ u
         self._F = F
 
     # ------------------------------------------------------------------ state access

@@ -1,0 +1,63 @@
+"""Rolling contacts in the time domain (fmu_src.rolling): the modulated causal models
+reproduce the moving-load harmonics they were fitted to."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from curvetrack_core.harmonic_fit import fit_moving_table
+from curvetrack_core.moving import moving_transfer_harmonics
+from curvetrack_core.table import build_moving_table
+from fmu_src.rolling import RollingStepper
+
+V = 80 / 3.6
+CONTACTS = [0.3, 2.8]
+
+
+@pytest.fixture(scope="module")
+def rolling(gb60):
+    """A moving table 1–600 Hz (28 frequencies) of two contacts at 80 km/h, its fits and
+    the rolling stepper."""
+    freqs = np.concatenate([[1.0, 2.0], np.geomspace(4.0, 600.0, 26)])
+    mt = build_moving_table(gb60, CONTACTS, speed=V, freqs=freqs, n_harmonics=4)
+    fits = fit_moving_table(mt)
+    parts = [(n, f.poles, f.residues) for n, f in fits]
+    return mt, fits, RollingStepper(parts, Omega=2 * np.pi * V / gb60.L)
+
+
+def test_harmonic_force_gives_the_harmonic_lines(gb60, rolling):
+    """A force cos(ωt) on vertical_1 at 150 Hz (not a table frequency), stepped at
+    h = 2e-5 s: the displacement's lines at ω + nΩ (least squares on the steady state)
+    equal ½ A_n(ω) of `moving_transfer_harmonics` computed there, for the point
+    (vertical_1) and the transfer (vertical_2) channel: within 2 % of the point scale
+    √(|A0_aa||A0_bb|) (fit 1 %, interpolation between table points and the hold's
+    (ωh)²/12 = 1e-4 inside it), and within 2° in phase for n = 0."""
+    mt, fits, st = rolling
+    f0 = 150.0
+    ref = moving_transfer_harmonics(gb60, [f0], speed=V, contacts=CONTACTS, n_harmonics=4)
+    kept = [n for n, _ in fits]
+    h = 2e-5
+    t = np.arange(int(0.4 / h)) * h
+    w = 2 * np.pi * f0
+    st.reset(np.zeros(4))
+    y = np.empty((t.size, 4))
+    for k, tk in enumerate(t):
+        st.set_input(np.array([np.cos(w * tk), 0.0, 0.0, 0.0]))
+        y[k] = st.outputs()[0]
+        st.step(h)
+    late = t > 0.2
+    lines = sorted({n for n in kept} | {-n for n in kept})
+    freqs = [w + n * st.Omega for n in lines]
+    basis = np.column_stack(
+        [np.exp(1j * f * t[late]) for f in freqs] + [np.exp(-1j * f * t[late]) for f in freqs]
+    )
+    d = np.abs(np.einsum("faa->fa", ref.A[:, ref.n == 0][:, 0]))[0]
+    for a in (0, 2):
+        c = np.linalg.lstsq(basis, y[late, a].astype(complex), rcond=None)[0][: len(lines)]
+        scale = np.sqrt(d[a] * d[0])
+        for n, cn in zip(lines, c, strict=True):
+            A = ref.A[0, ref.n == n, a, 0][0]
+            assert abs(2 * cn - A) < 0.02 * scale, (a, n, abs(2 * cn - A) / scale)
+            if n == 0 and a == 0:
+                assert abs(np.degrees(np.angle(2 * cn / A))) < 2.0
