@@ -61,9 +61,9 @@ def _relocate(s: np.ndarray, Hw: np.ndarray, w: np.ndarray, poles: np.ndarray) -
                 -(w[:, e] * Hw[:, e])[:, None] * np.hstack([Phi, np.ones((s.size, 1))]),
             ]
         )
-        Q, R = np.linalg.qr(A)
+        R = np.linalg.qr(A, mode="r")
         rows.append(R[K:, K:])
-        rhs.append(np.zeros(K + 1, dtype=complex))
+        rhs.append(np.zeros(R.shape[0] - K, dtype=complex))
     # Relaxation (Gustavsen 2006): Re Σ_w (Σ_k c_k Φ_k + d) = W avoids the trivial solution.
     relax = np.concatenate([Phi.sum(axis=0), [s.size]]) * np.sqrt(Hw.shape[1]) / s.size
     M = np.vstack(rows + [relax[None, :]])
@@ -96,12 +96,14 @@ def fit_harmonic(
     tol: float = 0.01,
     orders: tuple[int, ...] = (8, 12, 16, 24, 32, 48, 64, 96),
     iterations: int = 8,
+    static: np.ndarray | None = None,
 ) -> HarmonicModel:
     """Fit ``H`` (W, m, m) at the signed circular frequencies ``omega`` (rad/s).
 
     ``scale`` (W, m, m): the accuracy scale of each entry (m/N); the lowest order in
     ``orders`` whose fit is within ``tol·scale`` everywhere is returned (the last one, with
-    its errors in ``info``, if none is).
+    its errors in ``info``, if none is). ``static`` (m, m), if given, is the value at
+    ω = 0, imposed as a heavily weighted equation (as `rational` imposes H(0)).
     """
     omega = np.asarray(omega, dtype=float)
     H = np.asarray(H, dtype=complex)
@@ -110,17 +112,27 @@ def fit_harmonic(
     if not (np.all(np.isfinite(omega)) and np.all(np.isfinite(H))):
         raise ValueError("omega and H must be finite")
     m = H.shape[1]
+    scale = np.asarray(scale, dtype=float).reshape(omega.size, m, m)
+    if static is not None:
+        # ω = 0 as one more data point, weighted as 100 points (the table's constraint).
+        at = np.searchsorted(omega, 0.0)
+        omega = np.insert(omega, at, 0.0)
+        H = np.insert(H, at, np.asarray(static, dtype=complex)[None], axis=0)
+        scale = np.insert(scale, at, scale[max(at - 1, 0)][None] / 100.0, axis=0)
     s = 1j * omega
     Hw = H.reshape(omega.size, m * m)
-    w = 1.0 / np.asarray(scale, dtype=float).reshape(omega.size, m * m)
+    w = 1.0 / scale.reshape(omega.size, m * m)
     best = None
-    for order in orders:
+    usable = [k for k in orders if 2 * k + 1 <= omega.size] or [min(orders)]
+    for order in usable:
         poles = _initial_poles(omega.min(), omega.max(), order)
         for _ in range(iterations):
             poles = _relocate(s, Hw, w, poles)
         R = _residues(s, Hw, w, poles)
         model = HarmonicModel(poles, R.reshape(order, m, m), {})
-        err = np.abs(model(omega) - H) / np.asarray(scale).reshape(H.shape)
+        err = np.abs(model(omega) - H) / scale
+        if static is not None:
+            err[at] /= 100.0  # judged on the point scale like every other point
         info = {"order": order, "max_error": float(err.max()), "tol": tol}
         best = HarmonicModel(poles, R.reshape(order, m, m), info)
         if info["max_error"] <= tol:
@@ -137,5 +149,9 @@ def fit_moving_table(table, *, tol: float = 0.01, threshold: float | None = None
     out = []
     for n in [0, *kept]:
         omega, H, scale = table.signed(n)
-        out.append((n, fit_harmonic(omega, H, scale, tol=tol)))
+        static = table.harmonic(n)[0]
+        if n == 0:
+            static = static.real  # the constant-loss-factor Im part is not static
+        # The table's lowest frequency stands for ω = 0 (it must be quasi-static: a few Hz).
+        out.append((n, fit_harmonic(omega, H, scale, tol=tol, static=static)))
     return out

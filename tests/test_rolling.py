@@ -61,3 +61,40 @@ def test_harmonic_force_gives_the_harmonic_lines(gb60, rolling):
             assert abs(2 * cn - A) < 0.02 * scale, (a, n, abs(2 * cn - A) / scale)
             if n == 0 and a == 0:
                 assert abs(np.degrees(np.angle(2 * cn / A))) < 2.0
+
+
+# The quasi-static influence line has kinks over the fasteners, so its harmonics decay only
+# as 1/n²: 1 % needs n up to 6 and the n = 0 fit within 0.3 % at 0 Hz.
+TOL_STATIC, THRESHOLD_STATIC = 0.003, 1e-4
+
+
+def test_constant_force_at_low_speed_follows_the_static_influence(gb60):
+    """100 kN rolling at 5 km/h over one fastener span, from equilibrium: the displacement
+    under the wheel equals the static point compliance at the wheel's position times the
+    force (`static_receptance_matrix`, an independent path: no moving load, no fit) within
+    1 % of the mean deflection; largest near mid-span, smallest over a fastener.
+    Low speed: dynamic amplification ~ (v/v_crit)² is negligible."""
+    from curvetrack_core.receptance import static_receptance_matrix
+
+    v = 5 / 3.6
+    z0 = 0.0  # the wheel starts over a fastener
+    freqs = np.concatenate([[2.0], np.geomspace(4.0, 400.0, 18)])
+    mt = build_moving_table(gb60, [z0], speed=v, freqs=freqs, n_harmonics=6)
+    fits = fit_moving_table(mt, tol=TOL_STATIC, threshold=THRESHOLD_STATIC)
+    st = RollingStepper([(n, f.poles, f.residues) for n, f in fits], 2 * np.pi * v / gb60.L)
+    F0 = np.array([1e5, 0.0])
+    st.reset(F0)
+    h = 2e-4
+    T = gb60.L / v
+    n_steps = int(round(T / h))
+    y = np.empty(n_steps + 1)
+    for k in range(n_steps + 1):
+        st.set_input(F0)
+        y[k] = st.outputs()[0][0]
+        st.step(h)
+    zs = z0 + v * h * np.arange(0, n_steps + 1, n_steps // 24)
+    static = np.array([static_receptance_matrix(gb60, positions=[z])[0, 0] for z in zs]) * F0[0]
+    got = y[:: n_steps // 24][: zs.size]
+    assert np.max(np.abs(got - static)) < 0.01 * static.mean()
+    assert abs(zs[np.argmax(got)] - gb60.L / 2) <= gb60.L / 12
+    assert min(abs(zs[np.argmin(got)] - z0), abs(zs[np.argmin(got)] - z0 - gb60.L)) <= gb60.L / 12
