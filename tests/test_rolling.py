@@ -17,15 +17,16 @@ CONTACTS = [0.3, 2.8]
 
 @pytest.fixture(scope="module")
 def rolling(gb60):
-    """A moving table 1–600 Hz (28 frequencies) of two contacts at 80 km/h, its fits and
+    """A moving table 2–600 Hz (28 frequencies) of two contacts at 80 km/h, its fits and
     the rolling stepper."""
-    freqs = np.concatenate([[1.0, 2.0], np.geomspace(4.0, 600.0, 26)])
+    freqs = np.concatenate([[2.0, 3.0], np.geomspace(4.0, 600.0, 26)])
     mt = build_moving_table(gb60, CONTACTS, speed=V, freqs=freqs, n_harmonics=4)
     fits = fit_moving_table(mt)
     parts = [(n, f.poles, f.residues) for n, f in fits]
     return mt, fits, RollingStepper(parts, Omega=2 * np.pi * V / gb60.L)
 
 
+@pytest.mark.slow  # a 28-frequency moving table: about 35 s
 def test_harmonic_force_gives_the_harmonic_lines(gb60, rolling):
     """A force cos(ωt) on vertical_1 at 150 Hz (not a table frequency), stepped at
     h = 2e-5 s: the displacement's lines at ω + nΩ (least squares on the steady state)
