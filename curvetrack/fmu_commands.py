@@ -16,6 +16,7 @@ from .options import (
     add_runtime_option,
     add_track_options,
     contacts_from_args,
+    parse_speed,
     track_from_args,
 )
 
@@ -48,9 +49,27 @@ def cmd_table(args: argparse.Namespace) -> int:
 
 
 def cmd_build_fmu(args: argparse.Namespace) -> int:
-    from fmu_src.build import build_fmu
+    from fmu_src.build import build_fmu, build_rolling_fmu
 
     t0 = time.perf_counter()
+    if args.speed is not None:
+        speed = parse_speed(args.speed)
+        if args.table is not None:
+            raise CliError("--table is a stationary table; with --speed the moving table is built")
+        if args.runtime != "pythonfmu":
+            raise CliError(
+                "--speed (rolling contacts) is available with --runtime pythonfmu only so far"
+            )
+        track = track_from_args(args)
+        print(
+            f"building the moving table of {track.R:g} m curve at {3.6 * speed:.0f} km/h "
+            "(about 0.5 s per load frequency, 122 frequencies) ..."
+        )
+        path = build_rolling_fmu(
+            track, args.out, speed=speed, contacts=contacts_from_args(args.contacts, track)
+        )
+        print(f"wrote {path} (rolling contacts) in {time.perf_counter() - t0:.1f} s")
+        return 0
     if args.table is not None:
         if args.track is not None or args.overrides or args.contacts is not None:
             raise CliError(
@@ -110,6 +129,13 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="use this receptance table (.npz from 'curvetrack table')",
     )
     add_runtime_option(bf)
+    bf.add_argument(
+        "--speed",
+        default=None,
+        help="contacts roll at this speed (m/s, or e.g. 80km/h): sleeper-passing excitation "
+        "from the moving-load harmonics; the contact positions are those at t = 0. Without "
+        "it the contacts are fixed (the stationary build)",
+    )
     add_out_option(bf, "CurvedTrack.fmu", "FMU file to write")
     bf.set_defaults(func=cmd_build_fmu)
 

@@ -18,13 +18,15 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+import numpy as np
+
 import curvetrack_core.channels
 from curvetrack_core.params import Track
 from curvetrack_core.rational import RationalModel, fit_table
 from curvetrack_core.table import ReceptanceTable, build_table
 
 from .description import TRACK_STEP
-from .model_file import model_text, read_model
+from .model_file import model_text, read_model, rolling_text
 from .packaging import build_pythonfmu
 
 CHANNELS_SOURCE = Path(curvetrack_core.channels.__file__)
@@ -38,6 +40,7 @@ RUNTIME_MODULES = {
     "model_file.py": HERE / "model_file.py",
     "channels.py": CHANNELS_SOURCE,
     "guard.py": HERE / "guard.py",
+    "rolling.py": HERE / "rolling.py",
 }
 MODEL_FILE = "curvetrack_model.txt"
 MODEL_IDENTIFIER = "CurvedTrack"
@@ -98,6 +101,61 @@ def build_fmu(
         from .native_build import build_native_fmu
 
         return build_native_fmu(text, out)
+    return build_pythonfmu(
+        SLAVE,
+        out,
+        package=RUNTIME_PACKAGE,
+        modules=RUNTIME_MODULES,
+        data={MODEL_FILE: text},
+        canGetAndSetFMUstate=True,
+        canSerializeFMUstate=True,
+        canHandleVariableCommunicationStepSize=True,
+        needsExecutionTool=True,
+        step_size=TRACK_STEP,
+    )
+
+
+def default_moving_freqs() -> np.ndarray:
+    """Default load frequencies of a moving table (Hz): two quasi-static points, then 120
+    log-spaced to 3 kHz (about 0.5 s each on a 2-core machine)."""
+    return np.concatenate([[2.0, 3.0], np.geomspace(4.0, 3000.0, 120)])
+
+
+def build_rolling_fmu(
+    track: Track,
+    out: str | Path,
+    *,
+    speed: float,
+    contacts: list[float] | None = None,
+    table=None,
+    n_harmonics: int = 6,
+    runtime: str = "pythonfmu",
+) -> Path:
+    """Build a CurvedTrack FMU whose contacts roll at ``speed`` (m/s) from ``contacts``
+    (their positions at t = 0, m from a fastener): the moving table (``table``, a
+    `curvetrack_core.table.MovingTable`, or built on `default_moving_freqs`), the kept
+    harmonics fitted (`curvetrack_core.harmonic_fit`), the model file of schema 2.
+    ``runtime``: only ``"pythonfmu"`` so far (the native runtime refuses schema 2)."""
+    from curvetrack_core.harmonic_fit import fit_moving_table
+    from curvetrack_core.table import build_moving_table
+
+    if runtime != "pythonfmu":
+        raise ValueError("rolling contacts are built for the pythonfmu runtime only so far")
+    if table is None:
+        z = default_contacts(track) if contacts is None else contacts
+        table = build_moving_table(
+            track, z, speed=speed, freqs=default_moving_freqs(), n_harmonics=n_harmonics
+        )
+    fits = fit_moving_table(table)
+    t = table.track
+    R = t.R if math.isfinite(t.R) else 1e300
+    build = {
+        "contacts_m": [float(z) for z in table.contacts],
+        "R_m": R,
+        "L_m": t.L,
+        "track": t.as_dict() | {"R": R},
+    }
+    text = rolling_text([(n, f.poles, f.residues) for n, f in fits], build, table.speed)
     return build_pythonfmu(
         SLAVE,
         out,

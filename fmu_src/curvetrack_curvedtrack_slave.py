@@ -36,10 +36,11 @@ def _import_runtime(resources: Path):
         channels,
         guard,
         model_file,
+        rolling,
         stepper,
     )
 
-    return channels, guard, model_file, stepper
+    return channels, guard, model_file, rolling, stepper
 
 
 class CurvedTrack(Fmi2Slave):
@@ -63,11 +64,15 @@ class CurvedTrack(Fmi2Slave):
             text = path.read_text(encoding="utf-8")
         except OSError as exc:
             raise RuntimeError(f"CurvedTrack: cannot read resource {path}: {exc}") from None
-        channels, guard, model_file, stepper = _import_runtime(res)
+        channels, guard, model_file, rolling, stepper = _import_runtime(res)
         self._guard = guard.Guard("CurvedTrack", lambda msg: self.log(msg, Fmi2Status.error))
         try:
             build = model_file.read_model(text)
-            self._stepper = stepper.Stepper(build)
+            self._speed = build.get("speed_m_per_s")  # None: contacts at fixed positions
+            if self._speed is None:
+                self._stepper = stepper.Stepper(build)
+            else:
+                self._stepper = rolling.RollingStepper.from_model(build)
         except ValueError as exc:
             raise RuntimeError(f"CurvedTrack: resource {path} is invalid: {exc}") from None
         contacts = build["contacts_m"]
@@ -146,6 +151,14 @@ class CurvedTrack(Fmi2Slave):
                     "set, for an implicit contact solve",
                     **out_kw,
                 )
+        if self._speed is not None:
+            real(
+                "travelled_m",
+                Fmi2Causality.output,
+                "Distance the contacts have rolled since the start [m]: contact i is at "
+                "contact_position_i_m + travelled_m along the rail",
+                **out_kw,
+            )
         # Build description: parameters that can be read but not changed (a different value
         # needs a new table and fit, i.e. `curvetrack build-fmu`).
         fixed = dict(variability=Fmi2Variability.fixed, initial=Fmi2Initial.calculated)
@@ -178,6 +191,14 @@ class CurvedTrack(Fmi2Slave):
             start=float(build["fit_order"]),
             **fixed,
         )
+        if self._speed is not None:
+            real(
+                "speed_m_per_s",
+                Fmi2Causality.calculatedParameter,
+                "Speed at which the contacts roll along the rail [m/s]; fixed by the build",
+                start=float(self._speed),
+                **fixed,
+            )
         self.register_variable(
             Boolean(
                 "start_in_equilibrium",
@@ -192,7 +213,7 @@ class CurvedTrack(Fmi2Slave):
             if var.name in self._real_names:
                 self._index[vr] = self._real_names.index(var.name)
         self._n_in = m
-        self._first_parameter = 3 * m + m * m
+        self._first_parameter = 3 * m + m * m + (self._speed is not None)
         self._values = np.array([getattr(self, k) for k in self._real_names], dtype=float)
         # valueReference → position in self._values (-1 marks a non-Real variable, which
         # numpy indexing turns into an IndexError only when it is out of range, so map it
@@ -217,6 +238,8 @@ class CurvedTrack(Fmi2Slave):
             v[m : 2 * m] = y
             v[2 * m : 3 * m] = vel
             v[3 * m : 3 * m + m * m] = st.compliance().ravel()
+            if self._speed is not None:
+                v[3 * m + m * m] = self._speed * st.t
             self._out = True
 
     def get_real(self, vrs):

@@ -20,8 +20,16 @@ runtime (``native/curvetrack_model.c``) parses the same text. Schema
 
 The model is ``H(s) = D + Σ_k W_k/(s − p_k)`` read as ``y = Re Σ_k W_k x_k + D u`` with
 ``ẋ_k = p_k x_k + u``: a complex pole pair of the fit appears once with ``W = 2R``, a real
-pole with ``W = r`` (imaginary parts zero). A file that fails its checksum, is truncated
-or has inconsistent counts is refused with `ModelError` naming the problem.
+pole with ``W = r`` (imaginary parts zero).
+
+Rolling contacts (schema ``curvetrack-model/2``, `rolling_text`): the same records, where
+``poles``/``weights`` hold harmonic 0 (all its poles, conjugates explicit, so ``Re`` changes
+nothing), plus ``speed_m_per_s <v>`` and, per kept harmonic n ≥ 1, ``harmonic <n>`` followed
+by its ``poles`` and ``weights`` blocks (complex transfer function, `fmu_src.rolling`). A
+runtime that knows only schema 1 refuses such a file by its first line.
+
+A file that fails its checksum, is truncated or has inconsistent counts is refused with
+`ModelError` naming the problem.
 """
 
 from __future__ import annotations
@@ -32,6 +40,7 @@ import zlib
 import numpy as np
 
 SCHEMA = "curvetrack-model/1"
+ROLLING_SCHEMA = "curvetrack-model/2"
 
 
 class ModelError(ValueError):
@@ -68,16 +77,55 @@ def model_text(fit: dict, build: dict) -> str:
         f"track {k} {v}" if isinstance(v, str) else f"track {k} {float(v)!r}"
         for k, v in build["track"].items()
     ]
-    lines.append(f"poles {p.size}")
+    lines += _pole_block(p, W)
+    lines.append("feedthrough")
+    lines += [" ".join(repr(float(v)) for v in row) for row in D]
+    return _sealed(lines)
+
+
+def _pole_block(p: np.ndarray, W: np.ndarray) -> list[str]:
+    m = W.shape[1]
+    lines = [f"poles {p.size}"]
     lines += [f"{float(z.real)!r} {float(z.imag)!r}" for z in p]
     lines.append("weights")
     for k in range(p.size):
         for i in range(m):
             lines.append(" ".join(f"{float(w.real)!r} {float(w.imag)!r}" for w in W[k, i]))
-    lines.append("feedthrough")
-    lines += [" ".join(repr(float(v)) for v in row) for row in D]
+    return lines
+
+
+def _sealed(lines: list[str]) -> str:
     body = "\n".join(lines) + "\n"
     return body + f"crc32 {zlib.crc32(body.encode('ascii')):08x}\n"
+
+
+def rolling_text(parts: list, build: dict, speed: float) -> str:
+    """The model file of rolling contacts: ``parts`` ``[(n, poles, residues), ...]`` with
+    n = 0 first (`fmu_src.rolling`), the build description as for `model_text`, and the
+    speed (m/s)."""
+    if not parts or parts[0][0] != 0:
+        raise ValueError("parts must start with harmonic 0")
+    m = np.asarray(parts[0][2]).shape[1]
+    lines = [
+        ROLLING_SCHEMA,
+        f"channels {m}",
+        "contacts " + " ".join(repr(float(z)) for z in build["contacts_m"]),
+        f"radius_m {float(build['R_m'])!r}",
+        f"fastener_spacing_m {float(build['L_m'])!r}",
+        f"fit_order {sum(int(np.size(p)) for _, p, _ in parts)}",
+    ]
+    lines += [
+        f"track {k} {v}" if isinstance(v, str) else f"track {k} {float(v)!r}"
+        for k, v in build["track"].items()
+    ]
+    lines.append(f"speed_m_per_s {float(speed)!r}")
+    lines += _pole_block(np.asarray(parts[0][1]), np.asarray(parts[0][2]))
+    lines.append("feedthrough")
+    lines += [" ".join("0.0" for _ in range(m)) for _ in range(m)]
+    for n, poles, residues in parts[1:]:
+        lines.append(f"harmonic {int(n)}")
+        lines += _pole_block(np.asarray(poles), np.asarray(residues))
+    return _sealed(lines)
 
 
 def read_model(text: str) -> dict:
@@ -94,9 +142,10 @@ def read_model(text: str) -> dict:
     if zlib.crc32(head.encode("ascii", errors="replace")) != crc:
         raise ModelError("model checksum mismatch: the resource file is corrupted or edited")
     lines = head.splitlines()
-    if not lines or lines[0] != SCHEMA:
-        raise ModelError(f"model schema must be {SCHEMA!r}")
+    if not lines or lines[0] not in (SCHEMA, ROLLING_SCHEMA):
+        raise ModelError(f"model schema must be {SCHEMA!r} or {ROLLING_SCHEMA!r}")
     out: dict = {"track": {}}
+    harmonic = None  # the harmonic whose blocks follow (rolling files)
     it = iter(lines[1:])
     try:
         for line in it:
@@ -115,11 +164,25 @@ def read_model(text: str) -> dict:
             elif key == "poles":
                 K = int(rest)
                 rows = [next(it).split() for _ in range(K)]
-                out["poles"] = np.array([float(a) + 1j * float(b) for a, b in rows])
+                poles = np.array([float(a) + 1j * float(b) for a, b in rows])
+                if harmonic is None:
+                    out["poles"] = poles
+                else:
+                    harmonic["poles"] = poles
             elif key == "weights":
-                m, K = out["channels"], out["poles"].size
+                m = out["channels"]
+                K = (out["poles"] if harmonic is None else harmonic["poles"]).size
                 vals = np.array([[float(v) for v in next(it).split()] for _ in range(K * m)])
-                out["weights"] = (vals[:, 0::2] + 1j * vals[:, 1::2]).reshape(K, m, m)
+                W = (vals[:, 0::2] + 1j * vals[:, 1::2]).reshape(K, m, m)
+                if harmonic is None:
+                    out["weights"] = W
+                else:
+                    harmonic["weights"] = W
+            elif key == "speed_m_per_s" and lines[0] == ROLLING_SCHEMA:
+                out["speed_m_per_s"] = float(rest)
+            elif key == "harmonic" and lines[0] == ROLLING_SCHEMA:
+                harmonic = {"n": int(rest)}
+                out.setdefault("harmonics", []).append(harmonic)
             elif key == "feedthrough":
                 m = out["channels"]
                 out["D"] = np.array([[float(v) for v in next(it).split()] for _ in range(m)])
@@ -141,4 +204,23 @@ def read_model(text: str) -> dict:
         raise ModelError("model has poles with Re p >= 0 (unstable)")
     if not math.isfinite(out.get("radius_m", 0.0)):
         raise ModelError("model radius is not finite")
+    if lines[0] == ROLLING_SCHEMA:
+        _check_rolling(out)
     return out
+
+
+def _check_rolling(out: dict) -> None:
+    v = out.get("speed_m_per_s")
+    if v is None or not (math.isfinite(v) and v > 0):
+        raise ModelError("rolling model file needs a finite speed_m_per_s > 0")
+    m = out["channels"]
+    orders = []
+    for h in out.get("harmonics", []):
+        p, W = h.get("poles"), h.get("weights")
+        if p is None or W is None or W.shape != (p.size, m, m):
+            raise ModelError(f"harmonic {h['n']} has no or inconsistent poles/weights")
+        if not (np.all(np.isfinite(p)) and np.all(np.isfinite(W))) or np.any(p.real >= 0):
+            raise ModelError(f"harmonic {h['n']} is not finite and stable")
+        orders.append(h["n"])
+    if len(set(orders)) != len(orders) or any(n < 1 for n in orders):
+        raise ModelError(f"harmonic orders must be distinct and >= 1, got {orders}")

@@ -84,3 +84,23 @@ class RollingStepper:
         for _, st in self._parts:
             st.step(h)
         self.t += h
+
+    # ------------------------------------------------------------------ model file, state
+    @classmethod
+    def from_model(cls, model: dict) -> RollingStepper:
+        """The stepper of a rolling model file (`model_file.read_model`, schema 2)."""
+        parts = [(0, model["poles"], model["weights"])]
+        parts += [(h["n"], h["poles"], h["weights"]) for h in model.get("harmonics", [])]
+        return cls(parts, 2 * np.pi * model["speed_m_per_s"] / model["fastener_spacing_m"])
+
+    def get_state(self) -> dict:
+        """Complete state, JSON-compatible (for FMU get/set state)."""
+        return {"t": self.t, "parts": [st.get_state() for _, st in self._parts]}
+
+    def set_state(self, state: dict) -> None:
+        """Restore a state from `get_state` exactly."""
+        if len(state["parts"]) != len(self._parts):
+            raise ValueError("state does not match this model")
+        for (_, st), s in zip(self._parts, state["parts"], strict=True):
+            st.set_state(s)
+        self.t = float(state["t"])

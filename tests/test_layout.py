@@ -21,6 +21,9 @@ STAGES = ["curvetrack_core", "fmu_src", "vehicle_demo", "curvetrack"]
 #: library, numpy and each other (relative imports).
 FMU_RUNTIME = {
     "fmu_src/stepper.py",
+    "fmu_src/rolling.py",
+    "fmu_src/guard.py",
+    "fmu_src/model_file.py",
     "curvetrack_core/channels.py",
     "vehicle_demo/vehicle.py",
     "vehicle_demo/two_rail.py",

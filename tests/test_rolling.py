@@ -99,3 +99,51 @@ def test_constant_force_at_low_speed_follows_the_static_influence(gb60):
     assert np.max(np.abs(got - static)) < 0.01 * static.mean()
     assert abs(zs[np.argmax(got)] - gb60.L / 2) <= gb60.L / 12
     assert min(abs(zs[np.argmin(got)] - z0), abs(zs[np.argmin(got)] - z0 - gb60.L)) <= gb60.L / 12
+
+
+def test_rolling_fmu_steps_the_rolling_model(gb60, tmp_path):
+    """The pythonfmu CurvedTrack built for rolling contacts (model file schema 2) gives the
+    outputs of `RollingStepper` on the same forces to 1e-12 (the same arithmetic behind
+    the FMI layer), reports travelled_m = v t, declares its speed, and validates."""
+    from fmpy import read_model_description
+    from fmpy.validation import validate_fmu
+
+    from fmu_src.build import build_rolling_fmu, read_fmu_model
+    from fmu_src.fmi import FmuInstance
+
+    mt = build_moving_table(
+        gb60,
+        CONTACTS,
+        speed=V,
+        freqs=np.concatenate([[2.0], np.geomspace(4.0, 400.0, 12)]),
+        n_harmonics=3,
+    )
+    fmu = build_rolling_fmu(gb60, tmp_path / "Rolling.fmu", speed=V, table=mt)
+    assert validate_fmu(str(fmu)) == []
+    md = read_model_description(fmu)
+    speed = next(v for v in md.modelVariables if v.name == "speed_m_per_s")
+    assert speed.causality == "calculatedParameter" and speed.unit == "m/s"
+    ref = RollingStepper.from_model(read_fmu_model(fmu))
+    h, n = 2e-5, 2000
+    rng = np.random.default_rng(3)
+    u = 6e4 + 2e3 * rng.standard_normal((n, 4))
+    u[:, 1::2] = 1e4 + 5e2 * rng.standard_normal((n, 2))
+    ref.reset(u[0])
+    with FmuInstance(fmu, "rolling") as f:
+        s, vr = f.slave, f.vr
+        ins = [vr[f"force_{c}"] for c in ("vertical_1", "lateral_1", "vertical_2", "lateral_2")]
+        outs = [vr[f"disp_{c}"] for c in ("vertical_1", "lateral_1", "vertical_2", "lateral_2")]
+        s.setupExperiment(startTime=0.0)
+        s.enterInitializationMode()
+        s.setReal(ins, u[0].tolist())
+        s.exitInitializationMode()
+        for k in range(n):
+            s.setReal(ins, u[k].tolist())
+            ref.set_input(u[k])
+            y = np.array(s.getReal(outs))
+            y_ref = ref.outputs()[0]
+            assert np.max(np.abs(y - y_ref)) <= 1e-12 * np.max(np.abs(y_ref)), k
+            (travelled,) = s.getReal([vr["travelled_m"]])
+            assert travelled == pytest.approx(V * k * h, rel=1e-12, abs=1e-15)
+            s.doStep(k * h, h)
+            ref.step(h)
