@@ -503,3 +503,20 @@ def test_variable_step_master_keeps_constant_memory(gb60_table):
         st.step(float(h))
         assert st.cached_discretisations <= CACHE_SIZE
     assert np.all(np.isfinite(st.outputs()[0]))
+
+
+@pytest.mark.parametrize(
+    "argv, expect",
+    [
+        (["build-fmu", "--speed", "80km/h", "--runtime", "native"], "pythonfmu only"),
+        (["build-fmu", "--speed", "80km/h", "--table", "t.npz"], "--table"),
+        (["build-fmu", "--speed", "-5"], "speed"),
+        (["build-fmu", "--speed", "fast"], "speed"),
+    ],
+    ids=["native", "with-table", "negative", "not-a-number"],
+)
+def test_rolling_build_options_are_checked_first(argv, expect, tmp_path, capsys):
+    """build-fmu --speed refuses what it cannot build before the (minutes-long) moving
+    table: exit 2 naming the option."""
+    assert _cli(*argv, "-o", str(tmp_path / "r.fmu")) == 2
+    assert expect in capsys.readouterr().err
