@@ -147,3 +147,42 @@ def test_rolling_fmu_steps_the_rolling_model(gb60, tmp_path):
             assert travelled == pytest.approx(V * k * h, rel=1e-12, abs=1e-15)
             s.doStep(k * h, h)
             ref.step(h)
+
+
+def test_smooth_rail_cosimulation_shows_fastener_passing(gb60, tmp_path):
+    """The shipped smooth_rail scenario (rolling contacts, no roughness), shortened to
+    0.25 s, co-simulated with a rolling track FMU built from a 13-frequency moving table:
+    the vertical contact force oscillates at the fastener-passing frequency v/L (the
+    largest line of its spectrum, within the 4 Hz resolution) and its mean
+    is the static wheel load within 0.5 % (the vehicle's mean force balances its weight;
+    the start transient is part of the window)."""
+    import shutil
+
+    from fmu_src.build import build_rolling_fmu
+    from vehicle_demo import cosim, fmu_cache
+    from vehicle_demo.scenario import builtin, from_mapping, load
+
+    sc = from_mapping(dict(load(builtin("smooth_rail")).source, duration=0.25))
+    assert sc.contact == "rolling"
+    mt = build_moving_table(
+        gb60,
+        sc.contacts,
+        speed=sc.speed,
+        freqs=np.concatenate([[2.0], np.geomspace(4.0, 400.0, 12)]),
+        n_harmonics=3,
+    )
+    cache = tmp_path / "cache"
+    cache.mkdir()
+    built = build_rolling_fmu(gb60, tmp_path / "Rolling.fmu", speed=sc.speed, table=mt)
+    shutil.copy2(built, fmu_cache.track_fmu_path(sc, cache))
+    res = cosim.run_fmus(
+        sc, fmu_cache.track_fmu_path(sc, cache), fmu_cache.vehicle_fmu_for(sc, cache)
+    )
+    t, F = res["time_s"], res["force"][:, 0]
+    W = sc.vehicle.static_wheel_load
+    assert abs(F.mean() / W - 1) < 5e-3
+    spec = np.abs(np.fft.rfft(F - F.mean()))
+    f = np.fft.rfftfreq(F.size, sc.step)
+    fp = sc.speed / gb60.L
+    assert abs(f[np.argmax(spec[1:]) + 1] - fp) <= 1.0 / (t[-1] - t[0]) + 1e-9
+    assert np.ptp(F[t > 0.05]) > 10.0  # N: the wheel feels the fasteners pass

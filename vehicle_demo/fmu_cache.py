@@ -18,7 +18,7 @@ from pathlib import Path
 import curvetrack_core
 import fmu_src
 from curvetrack_core.params import Track
-from fmu_src.build import RUNTIMES, build_fmu
+from fmu_src.build import RUNTIMES, build_fmu, build_rolling_fmu
 
 from .fmu import build_vehicle_fmu, vehicle_config
 from .scenario import Scenario
@@ -46,7 +46,9 @@ def source_fingerprint() -> str:
     return digest.hexdigest()
 
 
-def _track_path(track: Track, contacts: list[float], cache: Path, runtime: str) -> Path:
+def _track_path(
+    track: Track, contacts: list[float], cache: Path, runtime: str, speed: float | None
+) -> Path:
     if runtime not in RUNTIMES:
         raise ValueError(f"runtime must be one of {', '.join(RUNTIMES)}, got {runtime!r}")
     key = cache_key(
@@ -54,11 +56,22 @@ def _track_path(track: Track, contacts: list[float], cache: Path, runtime: str) 
             "track": track.as_dict(),
             "contacts": contacts,
             "runtime": runtime,
+            "rolling_speed": speed,
             "sources": source_fingerprint(),
         }
     )
-    suffix = "" if runtime == "pythonfmu" else f"-{runtime}"
+    suffix = ("" if runtime == "pythonfmu" else f"-{runtime}") + ("-rolling" if speed else "")
     return Path(cache) / f"CurvedTrack{suffix}-{key}.fmu"
+
+
+def _speed(sc: Scenario) -> float | None:
+    return sc.speed if sc.contact == "rolling" else None
+
+
+def _build_track(track: Track, path: Path, sc: Scenario, runtime: str) -> Path:
+    if sc.contact == "rolling":
+        return build_rolling_fmu(track, path, speed=sc.speed, contacts=sc.contacts, runtime=runtime)
+    return build_fmu(track, path, contacts=sc.contacts, runtime=runtime)
 
 
 def _cached(path: Path, build) -> Path:
@@ -69,7 +82,7 @@ def _cached(path: Path, build) -> Path:
 
 def track_fmu_path(sc: Scenario, cache: Path, runtime: str = "pythonfmu") -> Path:
     """Where `track_fmu_for` keeps the track FMU of the scenario's (outer) rail."""
-    return _track_path(sc.rail_tracks()[0][1], sc.contacts, cache, runtime)
+    return _track_path(sc.rail_tracks()[0][1], sc.contacts, cache, runtime, _speed(sc))
 
 
 def track_fmus_for(sc: Scenario, cache: Path, runtime: str = "pythonfmu") -> list[Path]:
@@ -77,8 +90,8 @@ def track_fmus_for(sc: Scenario, cache: Path, runtime: str = "pythonfmu") -> lis
     ``runtime`` as in `fmu_src.build.build_fmu`."""
     return [
         _cached(
-            _track_path(t, sc.contacts, cache, runtime),
-            lambda p, t=t: build_fmu(t, p, contacts=sc.contacts, runtime=runtime),
+            _track_path(t, sc.contacts, cache, runtime, _speed(sc)),
+            lambda p, t=t: _build_track(t, p, sc, runtime),
         )
         for _, t in sc.rail_tracks()
     ]

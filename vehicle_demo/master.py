@@ -171,8 +171,9 @@ def _loop(sc, track, vehicle, out: dict, u: np.ndarray, bar, interrupt, state) -
         if interrupt["set"]:
             raise KeyboardInterrupt
         t = k * h
-        if C is None or k == 1:
-            C = track.compliance()  # constant for a fixed step after the first step
+        if C is None or k == 1 or track.time_varying:
+            # Constant for a fixed step after the first step, unless the contacts roll.
+            C = track.compliance()
         y = track.current_displacement()  # for the forces of the last point
         b = y - C @ u
         # Predictor: linear extrapolation of the forces of the last two points.

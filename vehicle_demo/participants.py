@@ -19,6 +19,7 @@ import numpy as np
 
 from curvetrack_core.channels import channel_names
 from fmu_src.fmi import FmuInstance
+from fmu_src.rolling import RollingStepper
 from fmu_src.stepper import Stepper
 
 from .simulator import VehicleSimulator
@@ -44,6 +45,11 @@ class TrackParticipant(Protocol):
 
     def compliance(self) -> np.ndarray:
         """One-step compliance ∂y/∂u (m/N), square in the channels."""
+
+    @property
+    def time_varying(self) -> bool:
+        """Whether the compliance changes from step to step at a fixed step size (rolling
+        contacts: the stiffness under a wheel varies along a fastener span)."""
 
     def step(self, t: float, h: float) -> None: ...
 
@@ -98,6 +104,7 @@ class FmuTrack(_FmuParticipant):
         self._comp = [
             self.vr[f"compliance_{a}__{b}"] for a in TRACK_CHANNELS for b in TRACK_CHANNELS
         ]
+        self.time_varying = "travelled_m" in self.vr  # a rolling-contact build
 
     def init(self, forces) -> None:
         s = self.slave
@@ -170,7 +177,9 @@ class LocalTrack(_LocalParticipant):
     """The fitted track model (the dict stored in the FMU) stepped in-process."""
 
     def __init__(self, model: dict) -> None:
-        self.st = Stepper(model)
+        rolling = "speed_m_per_s" in model
+        self.st = RollingStepper.from_model(model) if rolling else Stepper(model)
+        self.time_varying = rolling
 
     def init(self, forces) -> None:
         self.st.reset(np.asarray(forces, dtype=float))
@@ -222,6 +231,7 @@ class TrackGroup:
     def __init__(self, tracks: list[TrackParticipant]) -> None:
         self.tracks = list(tracks)
         self._m = len(TRACK_CHANNELS)
+        self.time_varying = any(t.time_varying for t in self.tracks)
 
     def _split(self, values):
         m = self._m

@@ -25,6 +25,12 @@ FIELDS = {
     "step": ("s", 2e-5, "fixed communication step"),
     "speed": ("m/s", 80 / 3.6, "vehicle speed"),
     "rails": ("", 1, "1: the outer rail only; 2: both rails, wheelsets roll"),
+    "contact": (
+        "",
+        "fixed",
+        "fixed: contacts at fixed track positions (roughness pulled through); rolling: "
+        "the contacts roll over the fasteners (sleeper-passing excitation)",
+    ),
     "track": ("", {}, "table: preset (name) and any Track field overrides"),
     "curve": ("", {}, "table: cant (m, 0.12), rail_distance (m, 1.5)"),
     "vehicle": ("", {}, "table: overrides of the VehicleParams fields"),
@@ -35,6 +41,7 @@ FIELDS = {
     ),
     "solver": ("", {}, "table: tolerance (N, 1e-3), max_iterations (20)"),
 }
+CONTACTS = ("fixed", "rolling")
 ROUGHNESS_FIELDS = {
     "none": set(),
     "sinusoid": {"amplitude", "wavelength"},
@@ -57,6 +64,7 @@ class Scenario:
     tolerance: float = 1e-3
     max_iterations: int = 20
     rails: int = 1
+    contact: str = "fixed"
     source: dict = field(default_factory=dict)
 
     def rail_tracks(self) -> list[tuple[str, Track]]:
@@ -258,6 +266,9 @@ def from_mapping(data: dict, *, source: str = "<mapping>") -> Scenario:
     rails = data.get("rails", 1)
     if rails not in (1, 2) or isinstance(rails, bool):
         raise ValueError(f"{source}: rails must be 1 or 2, got {rails!r}")
+    contact = data.get("contact", FIELDS["contact"][1])
+    if contact not in CONTACTS:
+        raise ValueError(f"{source}: contact must be one of {CONTACTS}, got {contact!r}")
     sc = Scenario(
         name=name,
         duration=duration,
@@ -271,6 +282,7 @@ def from_mapping(data: dict, *, source: str = "<mapping>") -> Scenario:
         tolerance=_positive("solver.tolerance", solver.get("tolerance", 1e-3), "N"),
         max_iterations=max_iter,
         rails=rails,
+        contact=contact,
         source=data,
     )
     try:
