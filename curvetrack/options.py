@@ -158,7 +158,8 @@ def add_scenario_option(p: argparse.ArgumentParser, *, required: bool = True) ->
         "--scenario",
         required=required,
         default=None,
-        help="scenario TOML file, or a built-in name (default, dipped_joint, sinusoid)",
+        help="scenario TOML file, or a built-in name (default, dipped_joint, sinusoid, "
+        "smooth_rail)",
     )
 
 

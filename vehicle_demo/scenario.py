@@ -306,7 +306,8 @@ def load(path: str | Path) -> Scenario:
 
 
 def builtin(name: str) -> Path:
-    """Path of a shipped scenario (``default``, ``dipped_joint``, ``sinusoid``)."""
+    """Path of a shipped scenario (``default``, ``dipped_joint``, ``sinusoid``,
+    ``smooth_rail``)."""
     path = SCENARIO_DIR / f"{name}.toml"
     if not path.exists():
         names = sorted(p.stem for p in SCENARIO_DIR.glob("*.toml"))
