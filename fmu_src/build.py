@@ -55,15 +55,17 @@ def default_contacts(track: Track) -> list[float]:
     return [track.L / 2, track.L / 2 + DEFAULT_WHEELBASE]
 
 
-def build_description(table: ReceptanceTable, model: RationalModel) -> dict:
-    """What the FMU's model file records about the build (`model_file.model_text`)."""
+def build_description(table, model: RationalModel | None = None) -> dict:
+    """What the FMU's model file records about the build (`model_file.model_text`): the
+    track and contacts of ``table`` (a receptance or moving table) and the order of
+    ``model`` (0 without one; `model_file.rolling_text` counts its own poles)."""
     t = table.track
     R = t.R if math.isfinite(t.R) else 1e300
     return {
         "contacts_m": [float(z) for z in table.contacts],
         "R_m": R,
         "L_m": t.L,
-        "order": model.order,
+        "order": 0 if model is None else model.order,
         "track": t.as_dict() | {"R": R},
     }
 
@@ -101,6 +103,11 @@ def build_fmu(
         from .native_build import build_native_fmu
 
         return build_native_fmu(text, out)
+    return _pythonfmu_track(text, out)
+
+
+def _pythonfmu_track(text: str, out: str | Path) -> Path:
+    """The pythonfmu CurvedTrack FMU of the model file ``text`` (either schema)."""
     return build_pythonfmu(
         SLAVE,
         out,
@@ -147,27 +154,9 @@ def build_rolling_fmu(
             track, z, speed=speed, freqs=default_moving_freqs(), n_harmonics=n_harmonics
         )
     fits = fit_moving_table(table)
-    t = table.track
-    R = t.R if math.isfinite(t.R) else 1e300
-    build = {
-        "contacts_m": [float(z) for z in table.contacts],
-        "R_m": R,
-        "L_m": t.L,
-        "track": t.as_dict() | {"R": R},
-    }
+    build = build_description(table)
     text = rolling_text([(n, f.poles, f.residues) for n, f in fits], build, table.speed)
-    return build_pythonfmu(
-        SLAVE,
-        out,
-        package=RUNTIME_PACKAGE,
-        modules=RUNTIME_MODULES,
-        data={MODEL_FILE: text},
-        canGetAndSetFMUstate=True,
-        canSerializeFMUstate=True,
-        canHandleVariableCommunicationStepSize=True,
-        needsExecutionTool=True,
-        step_size=TRACK_STEP,
-    )
+    return _pythonfmu_track(text, out)
 
 
 def read_fmu_model(fmu: str | Path) -> dict:

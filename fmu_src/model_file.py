@@ -64,23 +64,27 @@ def model_text(fit: dict, build: dict) -> str:
     """The model file for the fitted model ``fit`` and the build description ``build``
     (``contacts_m``, ``R_m``, ``L_m``, ``track``)."""
     p, W, D = runtime_arrays(fit)
-    m = D.shape[0]
-    lines = [
-        SCHEMA,
-        f"channels {m}",
-        "contacts " + " ".join(repr(float(z)) for z in build["contacts_m"]),
-        f"radius_m {float(build['R_m'])!r}",
-        f"fastener_spacing_m {float(build['L_m'])!r}",
-        f"fit_order {int(build['order'])}",
-    ]
-    lines += [
-        f"track {k} {v}" if isinstance(v, str) else f"track {k} {float(v)!r}"
-        for k, v in build["track"].items()
-    ]
+    lines = _header(SCHEMA, D.shape[0], build, int(build["order"]))
     lines += _pole_block(p, W)
     lines.append("feedthrough")
     lines += [" ".join(repr(float(v)) for v in row) for row in D]
     return _sealed(lines)
+
+
+def _header(schema: str, m: int, build: dict, order: int) -> list[str]:
+    """Schema, channels, contacts, radius, spacing, order and track lines."""
+    lines = [
+        schema,
+        f"channels {m}",
+        "contacts " + " ".join(repr(float(z)) for z in build["contacts_m"]),
+        f"radius_m {float(build['R_m'])!r}",
+        f"fastener_spacing_m {float(build['L_m'])!r}",
+        f"fit_order {order}",
+    ]
+    return lines + [
+        f"track {k} {v}" if isinstance(v, str) else f"track {k} {float(v)!r}"
+        for k, v in build["track"].items()
+    ]
 
 
 def _pole_block(p: np.ndarray, W: np.ndarray) -> list[str]:
@@ -106,18 +110,7 @@ def rolling_text(parts: list, build: dict, speed: float) -> str:
     if not parts or parts[0][0] != 0:
         raise ValueError("parts must start with harmonic 0")
     m = np.asarray(parts[0][2]).shape[1]
-    lines = [
-        ROLLING_SCHEMA,
-        f"channels {m}",
-        "contacts " + " ".join(repr(float(z)) for z in build["contacts_m"]),
-        f"radius_m {float(build['R_m'])!r}",
-        f"fastener_spacing_m {float(build['L_m'])!r}",
-        f"fit_order {sum(int(np.size(p)) for _, p, _ in parts)}",
-    ]
-    lines += [
-        f"track {k} {v}" if isinstance(v, str) else f"track {k} {float(v)!r}"
-        for k, v in build["track"].items()
-    ]
+    lines = _header(ROLLING_SCHEMA, m, build, sum(int(np.size(p)) for _, p, _ in parts))
     lines.append(f"speed_m_per_s {float(speed)!r}")
     lines += _pole_block(np.asarray(parts[0][1]), np.asarray(parts[0][2]))
     lines.append("feedthrough")
