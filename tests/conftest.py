@@ -64,15 +64,11 @@ def track_fmu(gb60, gb60_table, tmp_path_factory):
 
 @pytest.fixture(scope="session")
 def native_fmu(gb60, gb60_table, tmp_path_factory):
-    """The same model as `track_fmu` with the native (C) runtime; skipped without a C
-    compiler."""
-    import os
-    import shutil
-
+    """The same model as `track_fmu` with the native (C) runtime. The native runtime is part
+    of the product, so a machine without a C compiler fails here (with the build's message
+    naming $CC) rather than skipping its tests."""
     from fmu_src.build import build_fmu
 
-    if shutil.which(os.environ.get("CC", "cc")) is None:
-        pytest.skip("no C compiler")
     table, _ = gb60_table
     return build_fmu(
         gb60, tmp_path_factory.mktemp("native") / "CurvedTrack.fmu", table=table, runtime="native"

@@ -4,7 +4,6 @@ co-simulation and model exchange, equality with the pythonfmu runtime."""
 from __future__ import annotations
 
 import os
-import shutil
 import subprocess
 import zipfile
 
@@ -17,7 +16,6 @@ from fmu_src.description import TRACK_STEP
 
 HOST = os.path.join(os.path.dirname(__file__), "native", "host.c")
 CC = os.environ.get("CC", "cc")
-pytestmark = pytest.mark.skipif(shutil.which(CC) is None, reason="no C compiler")
 
 
 @pytest.fixture(scope="module")

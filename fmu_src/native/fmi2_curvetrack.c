@@ -581,6 +581,21 @@ static fmi2Status me_only(inst_t *c, const char *fn)
     return fmi2OK;
 }
 
+/* A model-exchange call passing one value per continuous state: the array must be there
+   and have the model's length. */
+static fmi2Status me_state_vector(inst_t *c, const char *fn, const void *x, size_t nx)
+{
+    if (me_only(c, fn) != fmi2OK) {
+        return fmi2Error;
+    }
+    if (nx != (size_t)c->model.n_states || x == NULL) {
+        REFUSE(c, fmi2Error, "CurvedTrack: %s with %u values%s; the model has %d continuous "
+               "states", fn, (unsigned)nx, x == NULL ? " and a NULL array" : "",
+               c->model.n_states);
+    }
+    return fmi2OK;
+}
+
 fmi2Status fmi2EnterEventMode(fmi2Component c_)
 {
     inst_t *c = (inst_t *)c_;
@@ -649,12 +664,8 @@ fmi2Status fmi2SetContinuousStates(fmi2Component c_, const fmi2Real x[], size_t 
 {
     inst_t *c = (inst_t *)c_;
     size_t i;
-    if (me_only(c, "fmi2SetContinuousStates") != fmi2OK) {
+    if (me_state_vector(c, "fmi2SetContinuousStates", x, nx) != fmi2OK) {
         return fmi2Error;
-    }
-    if (nx != (size_t)c->model.n_states || x == NULL) {
-        REFUSE(c, fmi2Error, "CurvedTrack: %u continuous states given, the model has %d",
-               (unsigned)nx, c->model.n_states);
     }
     for (i = 0; i < nx; i++) {
         if (!isfinite(x[i])) {
@@ -669,12 +680,8 @@ fmi2Status fmi2SetContinuousStates(fmi2Component c_, const fmi2Real x[], size_t 
 fmi2Status fmi2GetContinuousStates(fmi2Component c_, fmi2Real x[], size_t nx)
 {
     inst_t *c = (inst_t *)c_;
-    if (me_only(c, "fmi2GetContinuousStates") != fmi2OK) {
+    if (me_state_vector(c, "fmi2GetContinuousStates", x, nx) != fmi2OK) {
         return fmi2Error;
-    }
-    if (nx != (size_t)c->model.n_states || x == NULL) {
-        REFUSE(c, fmi2Error, "CurvedTrack: asked for %u continuous states, the model has %d",
-               (unsigned)nx, c->model.n_states);
     }
     equilibrium_preview(c);
     ct_me_get_states(&c->st, x);
@@ -684,12 +691,8 @@ fmi2Status fmi2GetContinuousStates(fmi2Component c_, fmi2Real x[], size_t nx)
 fmi2Status fmi2GetDerivatives(fmi2Component c_, fmi2Real dx[], size_t nx)
 {
     inst_t *c = (inst_t *)c_;
-    if (me_only(c, "fmi2GetDerivatives") != fmi2OK) {
+    if (me_state_vector(c, "fmi2GetDerivatives", dx, nx) != fmi2OK) {
         return fmi2Error;
-    }
-    if (nx != (size_t)c->model.n_states || dx == NULL) {
-        REFUSE(c, fmi2Error, "CurvedTrack: asked for %u derivatives, the model has %d",
-               (unsigned)nx, c->model.n_states);
     }
     ct_me_derivatives(&c->st, dx);
     return fmi2OK;
@@ -707,7 +710,7 @@ fmi2Status fmi2GetEventIndicators(fmi2Component c_, fmi2Real ind[], size_t ni)
 fmi2Status fmi2GetNominalsOfContinuousStates(fmi2Component c_, fmi2Real x[], size_t nx)
 {
     size_t i;
-    if (me_only((inst_t *)c_, "fmi2GetNominalsOfContinuousStates") != fmi2OK) {
+    if (me_state_vector((inst_t *)c_, "fmi2GetNominalsOfContinuousStates", x, nx) != fmi2OK) {
         return fmi2Error;
     }
     for (i = 0; i < nx; i++) {
