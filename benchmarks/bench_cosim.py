@@ -10,8 +10,9 @@ random roughness):
 2. the overhead floor: the same master driving two trivial pythonfmu FMUs with the same
    interfaces that do no work;
 3. the monolithic reference: the same master on the same models in one process, no FMUs;
-4. the co-simulation with the native CurvedTrack (what ``curvetrack demo --runtime native``
-   runs; target: under half the time of [1]).
+4. the co-simulation of the native CurvedTrack and native TwoAxleVehicle (what ``curvetrack
+   demo --runtime native`` runs; target: under half the time of [1]);
+5. the native CurvedTrack with the pythonfmu vehicle: what the Python vehicle costs.
 
 FMUs are built (or taken from results/fmu_cache) before timing.
 """
@@ -43,13 +44,15 @@ def main() -> None:
     cache = Path("results") / "fmu_cache"
     t_fmu, v_fmu = fmu_cache.track_fmu_for(sc, cache), fmu_cache.vehicle_fmu_for(sc, cache)
     n_fmu = fmu_cache.track_fmu_for(sc, cache, "native")
+    nv_fmu = fmu_cache.vehicle_fmu_for(sc, cache, "native")
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         ft = FmuBuilder.build_FMU(HERE / "overhead_floor_track.py", dest=tmp / "FloorTrack.fmu")
         fv = FmuBuilder.build_FMU(HERE / "overhead_floor_vehicle.py", dest=tmp / "FloorVehicle.fmu")
         model = read_fmu_model(t_fmu)
         t_co, res = timed(lambda: cosim.run_fmus(sc, t_fmu, v_fmu))
-        t_nat, res_n = timed(lambda: cosim.run_fmus(sc, n_fmu, v_fmu))
+        t_nat, res_n = timed(lambda: cosim.run_fmus(sc, n_fmu, nv_fmu))
+        t_mix, res_x = timed(lambda: cosim.run_fmus(sc, n_fmu, v_fmu))
         t_floor, res_f = timed(lambda: cosim.run_fmus(sc, Path(ft), Path(fv)))
         t_mono, res_m = timed(
             lambda: master.run(
@@ -77,9 +80,14 @@ def main() -> None:
     )
     dev = abs(res_n["force"] - res["force"]).max()
     print(
-        f"[4] co-simulation, native track   {t_nat * per:6.2f} s per simulated s -> "
+        f"[4] co-simulation, native FMUs    {t_nat * per:6.2f} s per simulated s -> "
         f"{t_nat / t_co:.2f}x of [1] (target < 0.5x: {'met' if t_nat < 0.5 * t_co else 'NOT met'})"
         f"; forces differ from [1] by at most {dev:.2g} N"
+    )
+    dev_x = abs(res_x["force"] - res_n["force"]).max()
+    print(
+        f"[5] native track, Python vehicle  {t_mix * per:6.2f} s per simulated s -> "
+        f"{t_mix / t_co:.2f}x of [1]; forces differ from [4] by at most {dev_x:.2g} N"
     )
 
 

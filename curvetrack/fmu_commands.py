@@ -128,7 +128,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         default=None,
         help="use this receptance table (.npz from 'curvetrack table')",
     )
-    add_runtime_option(bf)
+    add_runtime_option(bf, vehicle=False)
     bf.add_argument(
         "--speed",
         default=None,

@@ -139,17 +139,23 @@ def add_cache_option(p: argparse.ArgumentParser) -> None:
     p.add_argument("--cache", default=str(DEFAULT_CACHE), help="folder for built FMUs")
 
 
-def add_runtime_option(p: argparse.ArgumentParser) -> None:
-    """``--runtime``: which CurvedTrack runtime to build (`fmu_src.build.RUNTIMES`)."""
+def add_runtime_option(p: argparse.ArgumentParser, *, vehicle: bool = True) -> None:
+    """``--runtime``: which FMU runtime to build (`fmu_src.build.RUNTIMES`); with
+    ``vehicle`` the help says that the vehicle FMU follows it."""
     from fmu_src.build import RUNTIMES
 
+    also = (
+        "; the TwoAxleVehicle FMU is built in the same runtime (native: C, co-simulation)"
+        if vehicle
+        else ""
+    )
     p.add_argument(
         "--runtime",
         choices=RUNTIMES,
         default=RUNTIMES[0],
         help="CurvedTrack runtime: pythonfmu (co-simulation, Python on the target; default) "
         "or native (C sources and a binary, co-simulation and model exchange; needs a C "
-        "compiler to build)",
+        f"compiler to build){also}",
     )
 
 

@@ -38,7 +38,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
         f"{3.6 * sc.speed:.0f} km/h, step {sc.step:g} s, R = {sc.track.R:g} m"
     )
     print(
-        f"  building/loading the CurvedTrack ({args.runtime} runtime) and TwoAxleVehicle FMUs "
+        f"  building/loading the CurvedTrack and TwoAxleVehicle FMUs ({args.runtime} runtime) "
         f"(cached in {args.cache}) ..."
     )
     t0 = time.perf_counter()

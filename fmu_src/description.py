@@ -104,6 +104,40 @@ def set_default_experiment(root: ET.Element, *, step_size: float, stop_time: flo
     )
 
 
+def add_variable(
+    variables: ET.Element,
+    name: str,
+    description: str,
+    *,
+    vr: int,
+    causality: str,
+    variability: str,
+    initial: str | None = None,
+    start: str | None = None,
+    derivative: int | None = None,
+    kind: str = "Real",
+) -> int:
+    """Append a ``<ScalarVariable>`` to ``<ModelVariables>`` ``variables``; returns its
+    1-based index (what ``<ModelStructure>`` refers to)."""
+    attrs = dict(
+        name=name,
+        valueReference=str(vr),
+        description=description,
+        causality=causality,
+        variability=variability,
+    )
+    if initial:
+        attrs["initial"] = initial
+    sv = ET.SubElement(variables, "ScalarVariable", attrs)
+    t = {}
+    if start is not None:
+        t["start"] = start
+    if derivative is not None:
+        t["derivative"] = str(derivative)
+    ET.SubElement(sv, kind, t)
+    return len(variables)
+
+
 def add_initial_unknowns(root: ET.Element) -> None:
     """List in ``<ModelStructure><InitialUnknowns>`` what FMI 2.0 requires there (section
     2.2.8): calculated parameters and outputs whose initial value is calculated or approx

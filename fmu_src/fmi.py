@@ -60,6 +60,12 @@ def process_callbacks(echo: bool = True):
     return _CALLBACKS[0]
 
 
+def messages_of(name: str) -> list[str]:
+    """Messages logged under the instance name ``name`` through `process_callbacks` (the
+    last 100)."""
+    return _MESSAGES.get(name, [])
+
+
 class FmuInstance:
     """An FMI 2.0 co-simulation instance of the FMU at ``fmu``.
 
@@ -110,7 +116,7 @@ class FmuInstance:
     @property
     def messages(self) -> list[str]:
         """Messages this instance logged (the last 100)."""
-        return _MESSAGES.get(self.name, [])
+        return messages_of(self.name)
 
     def last_message(self) -> str:
         return self.messages[-1] if self.messages else "(no message logged)"
@@ -138,3 +144,73 @@ class FmuInstance:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+class RealPort:
+    """A fixed list of Real variables of an instance, read and written with the least
+    overhead a Python master can have: preallocated C arrays and direct calls of the FMI
+    functions (fmpy's `getReal`/`setReal` build new arrays and go through its call logger
+    each time, which is most of the cost of a communication-loop call on a native FMU).
+
+    ``values`` is a numpy view of the C array: `get` fills it, `set` copies into it. A
+    status above fmi2Warning raises fmpy's `FMICallException`, as fmpy's calls do.
+    """
+
+    def __init__(self, inst: FmuInstance, names: list[str]) -> None:
+        import ctypes
+
+        import numpy as np
+
+        missing = [n for n in names if n not in inst.vr]
+        if missing:
+            raise ValueError(f"{inst.name}: no variables {missing}")
+        n = len(names)
+        self._n = n
+        self._vr = (ctypes.c_uint * n)(*(inst.vr[name] for name in names))
+        self._buf = (ctypes.c_double * n)()
+        self.values = np.ctypeslib.as_array(self._buf)
+        self._component = inst.slave.component
+        self._get = _function(inst, "fmi2GetReal", ctypes.POINTER(ctypes.c_double))
+        self._set = _function(inst, "fmi2SetReal", ctypes.POINTER(ctypes.c_double))
+
+    def get(self):
+        """The current values (a new numpy array)."""
+        _check("fmi2GetReal", self._get(self._component, self._vr, self._n, self._buf))
+        return self.values.copy()
+
+    def set(self, values) -> None:
+        """Set ``values`` (one per variable)."""
+        self.values[:] = values
+        _check("fmi2SetReal", self._set(self._component, self._vr, self._n, self._buf))
+
+
+def do_step_function(inst: FmuInstance):
+    """``step(t, h)``: fmi2DoStep of ``inst`` called directly (no fmpy call logger), raising
+    `FMICallException` on a status above fmi2Warning."""
+    import ctypes
+
+    fn = inst.slave.dll.fmi2DoStep
+    fn.argtypes = [ctypes.c_void_p, ctypes.c_double, ctypes.c_double, ctypes.c_int]
+    fn.restype = ctypes.c_int
+    component = inst.slave.component
+
+    def step(t: float, h: float) -> None:
+        _check("fmi2DoStep", fn(component, t, h, 1))
+
+    return step
+
+
+def _function(inst: FmuInstance, name: str, values_type):
+    import ctypes
+
+    fn = getattr(inst.slave.dll, name)
+    fn.argtypes = [ctypes.c_void_p, ctypes.POINTER(ctypes.c_uint), ctypes.c_size_t, values_type]
+    fn.restype = ctypes.c_int
+    return fn
+
+
+def _check(function: str, status: int) -> None:
+    if status > 1:  # above fmi2Warning
+        from fmpy.fmi1 import FMICallException
+
+        raise FMICallException(function=function, status=status)

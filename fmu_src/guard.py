@@ -10,8 +10,8 @@ nothing, and `Guard` remembers the refusal; the next doStep then returns fmi2Dis
 the reason logged again) until a call that sets inputs is accepted. A master that ignores
 the log still cannot step past a refused input.
 
-The checks match the native runtime's (``native/fmi2_curvetrack.c``), which returns
-fmi2Error for the same cases.
+The checks match the native runtimes' (``native/fmi2_plumbing.c`` and each model's
+variables file), which return fmi2Error for the same cases.
 """
 
 from __future__ import annotations

@@ -68,7 +68,7 @@ def model_text(fit: dict, build: dict) -> str:
     lines += _pole_block(p, W)
     lines.append("feedthrough")
     lines += [" ".join(repr(float(v)) for v in row) for row in D]
-    return _sealed(lines)
+    return sealed(lines)
 
 
 def _header(schema: str, m: int, build: dict, order: int) -> list[str]:
@@ -98,7 +98,9 @@ def _pole_block(p: np.ndarray, W: np.ndarray) -> list[str]:
     return lines
 
 
-def _sealed(lines: list[str]) -> str:
+def sealed(lines: list[str]) -> str:
+    """``lines`` as a sealed text file: joined, then the ``crc32`` line of the CRC-32
+    (zlib) of every byte before it (read back by ``native/sealed_file.c``)."""
     body = "\n".join(lines) + "\n"
     return body + f"crc32 {zlib.crc32(body.encode('ascii')):08x}\n"
 
@@ -118,7 +120,7 @@ def rolling_text(parts: list, build: dict, speed: float) -> str:
     for n, poles, residues in parts[1:]:
         lines.append(f"harmonic {int(n)}")
         lines += _pole_block(np.asarray(poles), np.asarray(residues))
-    return _sealed(lines)
+    return sealed(lines)
 
 
 def read_model(text: str) -> dict:

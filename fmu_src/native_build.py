@@ -3,17 +3,20 @@
 `build_native_fmu` writes an FMI 2.0 FMU holding
 
 * ``sources/`` — the C runtime (``native/``: ``curvetrack_model.c`` the equations,
-  ``fmi2_curvetrack.c`` the FMI plumbing) and the FMI 2.0 headers, listed in
-  ``<SourceFiles>`` so that an importing tool can compile it for its own platform;
+  ``curvetrack_fmi.c`` the model's variables, ``fmi2_plumbing.c`` the FMI plumbing shared
+  with the vehicle demo's native FMU, ``sealed_file.c`` the checksummed resource reader)
+  and the FMI 2.0 headers, listed in ``<SourceFiles>`` so that an importing tool can
+  compile it for its own platform;
 * ``binaries/<platform>/CurvedTrack.<so|dll|dylib>`` — compiled on the build machine with
   the system C compiler (``$CC``, else ``cc``), ``-std=c99 -O2``; a C compiler is required;
 * ``resources/curvetrack_model.txt`` — the model file (`fmu_src.model_file`), the same file
   the pythonfmu runtime reads; its CRC-32 is part of the GUID and checked at
   instantiation.
 
-The system compiler is called directly rather than through CMake: the runtime is two
+The system compiler is called directly rather than through CMake: the runtime is a few
 files with no dependencies, so one compiler call is the whole build and needs nothing
-beyond a C compiler on PATH.
+beyond a C compiler on PATH. `NativeRuntime`, `compile_runtime` and `write_native_fmu`
+serve any model written against ``native/fmi2_model.h``.
 """
 
 from __future__ import annotations
@@ -24,19 +27,46 @@ import subprocess
 import tempfile
 import xml.etree.ElementTree as ET
 import zipfile
+from dataclasses import dataclass
 from pathlib import Path
 
 from curvetrack_core.channels import channel_names
 
-from .description import TRACK_STEP, add_units, set_default_experiment
+from .description import TRACK_STEP, add_units, add_variable, set_default_experiment
 from .model_file import read_model
 
 NATIVE = Path(__file__).resolve().parent / "native"
-SOURCES = ["curvetrack_model.c", "fmi2_curvetrack.c"]
-HEADERS = ["curvetrack_model.h"]
+#: The FMI plumbing every native model is compiled with (``native/fmi2_model.h``).
+PLUMBING_SOURCES = (NATIVE / "fmi2_plumbing.c", NATIVE / "sealed_file.c")
+PLUMBING_HEADERS = (NATIVE / "fmi2_model.h", NATIVE / "sealed_file.h")
 FMI_HEADERS = ["fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h"]
-MODEL_IDENTIFIER = "CurvedTrack"
 CFLAGS = ["-std=c99", "-O2", "-ffp-contract=off", "-fPIC", "-shared"]
+
+
+@dataclass(frozen=True)
+class NativeRuntime:
+    """A native model: its FMI model identifier and its own C sources and headers (the
+    plumbing is added)."""
+
+    model_identifier: str
+    sources: tuple[Path, ...]
+    headers: tuple[Path, ...]
+
+    @property
+    def all_sources(self) -> tuple[Path, ...]:
+        return self.sources + PLUMBING_SOURCES
+
+    @property
+    def all_headers(self) -> tuple[Path, ...]:
+        return self.headers + PLUMBING_HEADERS
+
+
+TRACK_RUNTIME = NativeRuntime(
+    "CurvedTrack",
+    (NATIVE / "curvetrack_model.c", NATIVE / "curvetrack_fmi.c"),
+    (NATIVE / "curvetrack_model.h",),
+)
+MODEL_IDENTIFIER = TRACK_RUNTIME.model_identifier
 
 
 def fmi_headers_dir() -> Path:
@@ -53,17 +83,58 @@ def platform_dir() -> tuple[str, str]:
     return platform, sharedLibraryExtension
 
 
-def compile_runtime(out: Path, *, extra_flags: list[str] | None = None) -> Path:
-    """Compile the C runtime into the shared library ``out``; raises RuntimeError with the
+def compile_runtime(
+    out: Path, runtime: NativeRuntime = TRACK_RUNTIME, *, extra_flags: list[str] | None = None
+) -> Path:
+    """Compile ``runtime`` into the shared library ``out``; raises RuntimeError with the
     compiler's message when no compiler is found or compilation fails."""
     cc = os.environ.get("CC", "cc")
     if shutil.which(cc) is None:
         raise RuntimeError(f"the native runtime needs a C compiler: {cc!r} is not on PATH (set CC)")
-    cmd = [cc, *CFLAGS, *(extra_flags or []), f"-I{fmi_headers_dir()}", f"-I{NATIVE}"]
-    cmd += [str(NATIVE / s) for s in SOURCES] + ["-o", str(out), "-lm"]
+    dirs = sorted({str(p.parent) for p in runtime.all_headers})
+    cmd = [cc, *CFLAGS, *(extra_flags or []), f"-I{fmi_headers_dir()}", *(f"-I{d}" for d in dirs)]
+    cmd += [str(s) for s in runtime.all_sources] + ["-o", str(out), "-lm"]
     res = subprocess.run(cmd, capture_output=True, text=True)
     if res.returncode != 0:
         raise RuntimeError(f"compiling the native runtime failed:\n{res.stderr}")
+    return out
+
+
+def source_files_element(parent: ET.Element, runtime: NativeRuntime) -> None:
+    """``<SourceFiles>`` listing the runtime's C files, under ``parent``."""
+    files = ET.SubElement(parent, "SourceFiles")
+    for s in runtime.all_sources:
+        ET.SubElement(files, "File", name=s.name)
+
+
+def write_native_fmu(
+    out: str | Path, runtime: NativeRuntime, xml: bytes, resources: dict[str, str]
+) -> Path:
+    """Compile ``runtime`` and write the FMU (description ``xml``, text ``resources`` by
+    file name, the sources and the binary) to ``out`` (``.fmu``), atomically (a temporary
+    file beside ``out``, then a rename)."""
+    out = Path(out)
+    if out.suffix != ".fmu":
+        raise ValueError(f"output file must end in .fmu, got {out}")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    plat, ext = platform_dir()
+    ident = runtime.model_identifier
+    with tempfile.TemporaryDirectory(prefix="curvetrack_native_") as tmp:
+        lib = compile_runtime(Path(tmp) / f"{ident}{ext}", runtime)
+        staged = out.with_name(f".{out.name}.{os.getpid()}.part")
+        try:
+            with zipfile.ZipFile(staged, "w", zipfile.ZIP_DEFLATED) as zf:
+                zf.writestr("modelDescription.xml", xml)
+                zf.write(lib, f"binaries/{plat}/{ident}{ext}")
+                for path in runtime.all_sources + runtime.all_headers:
+                    zf.write(path, f"sources/{path.name}")
+                for name in FMI_HEADERS:
+                    zf.write(fmi_headers_dir() / name, f"sources/{name}")
+                for name, text in resources.items():
+                    zf.writestr(f"resources/{name}", text)
+            os.replace(staged, out)
+        finally:
+            staged.unlink(missing_ok=True)
     return out
 
 
@@ -74,7 +145,7 @@ def guid(crc: int) -> str:
 
 def model_description(text: str) -> bytes:
     """modelDescription.xml for the model file ``text`` (variables as in
-    ``native/fmi2_curvetrack.c``)."""
+    ``native/curvetrack_fmi.c``)."""
     md = read_model(text)
     crc = int(text.rstrip().rsplit(" ", 1)[1], 16)
     m, n = md["channels"], len(md["contacts_m"])
@@ -94,7 +165,6 @@ def model_description(text: str) -> bytes:
         variableNamingConvention="flat",
         numberOfEventIndicators="0",
     )
-    src = [*SOURCES]
     for kind, attrs in (
         ("ModelExchange", {"completedIntegratorStepNotNeeded": "true"}),
         ("CoSimulation", {"canHandleVariableCommunicationStepSize": "true"}),
@@ -108,42 +178,13 @@ def model_description(text: str) -> bytes:
             canNotUseMemoryManagementFunctions="true",
             **attrs,
         )
-        files = ET.SubElement(el, "SourceFiles")
-        for s in src:
-            ET.SubElement(files, "File", name=s)
+        source_files_element(el, TRACK_RUNTIME)
     set_default_experiment(root, step_size=TRACK_STEP, stop_time=1.0)
     mv = ET.SubElement(root, "ModelVariables")
     index: dict[str, int] = {}
 
-    def var(
-        name,
-        desc,
-        *,
-        vr,
-        causality,
-        variability,
-        initial=None,
-        start=None,
-        derivative=None,
-        kind="Real",
-    ):
-        attrs = dict(
-            name=name,
-            valueReference=str(vr),
-            description=desc,
-            causality=causality,
-            variability=variability,
-        )
-        if initial:
-            attrs["initial"] = initial
-        sv = ET.SubElement(mv, "ScalarVariable", attrs)
-        t = {}
-        if start is not None:
-            t["start"] = start
-        if derivative is not None:
-            t["derivative"] = str(derivative)
-        ET.SubElement(sv, kind, t)
-        index[name] = len(index) + 1
+    def var(name, desc, **kw):
+        index[name] = add_variable(mv, name, desc, **kw)
 
     def sign(c):
         return (
@@ -283,23 +324,7 @@ def model_description(text: str) -> bytes:
 
 def build_native_fmu(text: str, out: str | Path) -> Path:
     """Write the native CurvedTrack FMU for the model file ``text`` to ``out`` (``.fmu``),
-    atomically (a temporary file beside ``out``, then a rename)."""
-    out = Path(out)
-    if out.suffix != ".fmu":
-        raise ValueError(f"output file must end in .fmu, got {out}")
-    out.parent.mkdir(parents=True, exist_ok=True)
-    plat, ext = platform_dir()
-    xml = model_description(text)
-    with tempfile.TemporaryDirectory(prefix="curvetrack_native_") as tmp:
-        lib = compile_runtime(Path(tmp) / f"{MODEL_IDENTIFIER}{ext}")
-        staged = out.with_name(f".{out.name}.{os.getpid()}.part")
-        with zipfile.ZipFile(staged, "w", zipfile.ZIP_DEFLATED) as zf:
-            zf.writestr("modelDescription.xml", xml)
-            zf.write(lib, f"binaries/{plat}/{MODEL_IDENTIFIER}{ext}")
-            for name in SOURCES + HEADERS:
-                zf.write(NATIVE / name, f"sources/{name}")
-            for name in FMI_HEADERS:
-                zf.write(fmi_headers_dir() / name, f"sources/{name}")
-            zf.writestr("resources/curvetrack_model.txt", text)
-        os.replace(staged, out)
-    return out
+    atomically."""
+    return write_native_fmu(
+        out, TRACK_RUNTIME, model_description(text), {"curvetrack_model.txt": text}
+    )

@@ -2,7 +2,7 @@
 down): many refused FMU calls of every kind, in fresh and reused instances of each FMU,
 then a co-simulation that must equal a clean run made before them.
 
-usage: python refusal_storm.py <pythonfmu track> <vehicle> <native track or "">
+usage: python refusal_storm.py <pythonfmu track> <vehicle> [<native track> <native vehicle>]
 Prints one JSON line: the number of refused calls and the largest force difference (N).
 """
 
@@ -78,11 +78,12 @@ def storm(fmu: str) -> int:
 
 
 def main() -> None:
-    track, vehicle, native = sys.argv[1:4]
+    track, vehicle = sys.argv[1:3]
+    native, native_vehicle = (sys.argv[3:5] + ["", ""])[:2]
     sc = from_mapping(dict(load(builtin("sinusoid")).source, duration=0.01))
     clean = cosim.run_fmus(sc, Path(track), Path(vehicle))
     refused = 0
-    for fmu in (track, vehicle, native):
+    for fmu in (track, vehicle, native, native_vehicle):
         if fmu:
             refused += storm(fmu)
     diffs = [
@@ -91,7 +92,9 @@ def main() -> None:
     if native:
         diffs.append(
             np.max(
-                np.abs(cosim.run_fmus(sc, Path(native), Path(vehicle))["force"] - clean["force"])
+                np.abs(
+                    cosim.run_fmus(sc, Path(native), Path(native_vehicle))["force"] - clean["force"]
+                )
             )
         )
     print(json.dumps({"refused": refused, "max_force_difference_N": [float(d) for d in diffs]}))

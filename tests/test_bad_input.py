@@ -274,17 +274,19 @@ def test_record_refuses_an_existing_reference(tmp_path, reference_copy):
 def test_refusal_storm_then_clean_cosimulation(track_fmu, native_fmu, tmp_path):
     """One process refuses thousands of bad FMU calls of every kind (NaN/inf inputs,
     outputs and build parameters set, unknown value references, bad steps and times, calls
-    out of sequence, double close) in 10 fresh instances of each FMU, then co-simulates:
-    the forces equal a clean run made before, exactly for the pythonfmu track (same
-    arithmetic) and within 1e-6 N for the native one (the runtimes agree to 1e-12 relative
-    of ~60 kN). Run in a child process so that a crash fails this test only."""
+    out of sequence, double close) in 10 fresh instances of each FMU (both runtimes of the
+    track and of the vehicle), then co-simulates: the forces equal a clean run made
+    before, exactly for the pythonfmu FMUs (same arithmetic) and within 1e-6 N for the
+    native ones (the runtimes agree to 1e-12 relative of ~60 kN). Run in a child process
+    so that a crash fails this test only."""
     from vehicle_demo import fmu_cache
 
     sc = load(builtin("sinusoid"))
     vehicle = fmu_cache.vehicle_fmu_for(sc, tmp_path)
+    native_vehicle = fmu_cache.vehicle_fmu_for(sc, tmp_path, "native")
     script = os.path.join(os.path.dirname(__file__), "refusal_storm.py")
     proc = subprocess.run(
-        [sys.executable, script, str(track_fmu), str(vehicle), str(native_fmu)],
+        [sys.executable, script, *map(str, (track_fmu, vehicle, native_fmu, native_vehicle))],
         capture_output=True,
         text=True,
         timeout=900,
@@ -293,7 +295,7 @@ def test_refusal_storm_then_clean_cosimulation(track_fmu, native_fmu, tmp_path):
     import json
 
     result = json.loads(proc.stdout.strip().splitlines()[-1])
-    assert result["refused"] >= 3 * 10 * 10 * 14
+    assert result["refused"] >= 4 * 10 * 10 * 14
     python_diff, native_diff = result["max_force_difference_N"]
     assert python_diff == 0.0
     assert native_diff < 1e-6

@@ -13,6 +13,7 @@ import pytest
 from fmu_src import native_build
 from fmu_src.build import read_fmu_model
 from fmu_src.description import TRACK_STEP
+from vehicle_demo import native_vehicle
 
 HOST = os.path.join(os.path.dirname(__file__), "native", "host.c")
 CC = os.environ.get("CC", "cc")
@@ -65,8 +66,12 @@ def _run_host(exe, lib, unzipped, guid, steps, every, *extra, env=None):
 
 
 def test_sources_compile_warning_free(tmp_path):
-    """The runtime is C99 and compiles with -Wall -Wextra -pedantic -Werror."""
-    for src in native_build.SOURCES:
+    """The runtimes (track and vehicle, with the shared plumbing) are C99 and compile with
+    -Wall -Wextra -pedantic -Werror."""
+    runtimes = [native_build.TRACK_RUNTIME, native_vehicle.VEHICLE_RUNTIME]
+    sources = {s for r in runtimes for s in r.all_sources}
+    includes = {f"-I{h.parent}" for r in runtimes for h in r.all_headers}
+    for src in sorted(sources):
         subprocess.run(
             [
                 CC,
@@ -77,8 +82,8 @@ def test_sources_compile_warning_free(tmp_path):
                 "-Werror",
                 "-c",
                 f"-I{native_build.fmi_headers_dir()}",
-                f"-I{native_build.NATIVE}",
-                str(native_build.NATIVE / src),
+                *sorted(includes),
+                str(src),
                 "-o",
                 str(tmp_path / "x.o"),
             ],
@@ -93,7 +98,7 @@ def test_fmu_layout_and_validation(native_fmu):
     from fmpy.validation import validate_fmu
 
     names = zipfile.ZipFile(native_fmu).namelist()
-    assert "sources/curvetrack_model.c" in names and "sources/fmi2_curvetrack.c" in names
+    assert {f"sources/{s.name}" for s in native_build.TRACK_RUNTIME.all_sources} <= set(names)
     assert "resources/curvetrack_model.txt" in names
     assert not any(n.endswith(".csv") for n in names)
     assert any(n.startswith("binaries/") for n in names)

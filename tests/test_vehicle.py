@@ -11,6 +11,7 @@ from curvetrack_core.receptance import receptance_matrix, static_receptance_matr
 from fmu_src.build import read_fmu_model
 from vehicle_demo import cosim, master, participants, results
 from vehicle_demo.fmu import build_vehicle_fmu, vehicle_config
+from vehicle_demo.native_vehicle import build_native_vehicle_fmu
 from vehicle_demo.roughness import (
     ISO3095_LIMIT_DB,
     RandomProfile,
@@ -35,10 +36,11 @@ def vehicle_fmus(tmp_path_factory):
     root = tmp_path_factory.mktemp("vehicle")
     cache = {}
 
-    def get(sc):
-        key = json.dumps(sc.source, sort_keys=True, default=str)
+    def get(sc, runtime="pythonfmu"):
+        key = json.dumps([sc.source, runtime], sort_keys=True, default=str)
         if key not in cache:
-            cache[key] = build_vehicle_fmu(sc, root / f"v{len(cache)}.fmu")
+            build = build_vehicle_fmu if runtime == "pythonfmu" else build_native_vehicle_fmu
+            cache[key] = build(sc, root / f"v{len(cache)}.fmu")
         return cache[key]
 
     return get
@@ -197,9 +199,11 @@ def test_missing_fmu_and_fmu_failure_keep_results(track_fmu, vehicle_fmus, tmp_p
     assert (tmp_path / "partial" / "forces.csv").exists()
 
 
-def test_vehicle_fmu_validates(vehicle_fmus):
-    """The vehicle FMU passes fmpy's validation; every Real has the unit its description
-    states (declared in UnitDefinitions); the default experiment is the scenario's; its
+@pytest.mark.parametrize("runtime", ["pythonfmu", "native"])
+def test_vehicle_fmu_validates(vehicle_fmus, runtime):
+    """The vehicle FMU (either runtime) passes fmpy's validation; every Real has the unit
+    its description states (declared in UnitDefinitions); the default experiment is the
+    scenario's; its
     parameters are calculated; it declares state serialisation, and a serialised state
     restores the outputs exactly."""
     from fmpy import read_model_description
@@ -208,7 +212,7 @@ def test_vehicle_fmu_validates(vehicle_fmus):
     from fmu_src.fmi import FmuInstance
 
     sc = scenario(duration=0.05)
-    fmu = vehicle_fmus(sc)
+    fmu = vehicle_fmus(sc, runtime)
     assert validate_fmu(str(fmu)) == []
     md = read_model_description(fmu)
     assert md.coSimulation.modelIdentifier == "TwoAxleVehicle"

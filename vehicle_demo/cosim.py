@@ -47,11 +47,11 @@ def run_scenario(
     runtime: str = "pythonfmu",
 ) -> dict:
     """Build (or reuse) both FMUs, co-simulate, write the outputs; returns the summary.
-    ``runtime``: the CurvedTrack runtime (`fmu_src.build.RUNTIMES`). On an FMU failure the
+    ``runtime``: the runtime of both FMUs (`fmu_src.build.RUNTIMES`). On an FMU failure the
     results so far are written and CosimError is raised."""
     cache = DEFAULT_CACHE if cache is None else Path(cache)
     t_fmus = track_fmus_for(sc, cache, runtime)
-    v_fmu = vehicle_fmu_for(sc, cache)
+    v_fmu = vehicle_fmu_for(sc, cache, runtime)
     try:
         res = run_fmus(sc, t_fmus, v_fmu, progress=progress)
     except CosimError as exc:

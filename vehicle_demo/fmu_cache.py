@@ -21,6 +21,7 @@ from curvetrack_core.params import Track
 from fmu_src.build import RUNTIMES, build_fmu, build_rolling_fmu
 
 from .fmu import build_vehicle_fmu, vehicle_config
+from .native_vehicle import build_native_vehicle_fmu
 from .scenario import Scenario
 
 #: Default cache folder.
@@ -102,8 +103,16 @@ def track_fmu_for(sc: Scenario, cache: Path, runtime: str = "pythonfmu") -> Path
     return track_fmus_for(sc, cache, runtime)[0]
 
 
-def vehicle_fmu_for(sc: Scenario, cache: Path) -> Path:
-    """The TwoAxleVehicle FMU of the scenario (built once, cached)."""
-    key = cache_key({"vehicle": vehicle_config(sc), "sources": source_fingerprint()})
-    path = Path(cache) / f"TwoAxleVehicle-{key}.fmu"
-    return _cached(path, lambda p: build_vehicle_fmu(sc, p))
+def vehicle_fmu_for(sc: Scenario, cache: Path, runtime: str = "pythonfmu") -> Path:
+    """The TwoAxleVehicle FMU of the scenario (built once, cached), in the pythonfmu
+    runtime (`fmu.build_vehicle_fmu`) or the native one
+    (`native_vehicle.build_native_vehicle_fmu`)."""
+    if runtime not in RUNTIMES:
+        raise ValueError(f"runtime must be one of {', '.join(RUNTIMES)}, got {runtime!r}")
+    key = cache_key(
+        {"vehicle": vehicle_config(sc), "runtime": runtime, "sources": source_fingerprint()}
+    )
+    suffix = "" if runtime == "pythonfmu" else f"-{runtime}"
+    path = Path(cache) / f"TwoAxleVehicle{suffix}-{key}.fmu"
+    build = build_vehicle_fmu if runtime == "pythonfmu" else build_native_vehicle_fmu
+    return _cached(path, lambda p: build(sc, p))

@@ -18,7 +18,7 @@ from typing import Protocol
 import numpy as np
 
 from curvetrack_core.channels import channel_names
-from fmu_src.fmi import FmuInstance
+from fmu_src.fmi import FmuInstance, RealPort, do_step_function
 from fmu_src.rolling import RollingStepper
 from fmu_src.stepper import Stepper
 
@@ -83,12 +83,13 @@ class _FmuParticipant:
         self.fmu = FmuInstance(fmu, name)
         self.slave = self.fmu.slave
         self.vr = self.fmu.vr
+        self._do_step = do_step_function(self.fmu)
 
     def last_message(self) -> str:
         return self.fmu.messages[-1] if self.fmu.messages else ""
 
     def step(self, t: float, h: float) -> None:
-        self.slave.doStep(t, h)
+        self._do_step(t, h)
 
     def close(self) -> None:
         self.fmu.close()
@@ -99,11 +100,11 @@ class FmuTrack(_FmuParticipant):
 
     def __init__(self, fmu: Path, name: str = "track") -> None:
         super().__init__(fmu, name)
-        self._in = [self.vr[f"force_{c}"] for c in TRACK_CHANNELS]
-        self._out = [self.vr[f"disp_{c}"] for c in TRACK_CHANNELS]
-        self._comp = [
-            self.vr[f"compliance_{a}__{b}"] for a in TRACK_CHANNELS for b in TRACK_CHANNELS
-        ]
+        self._in = RealPort(self.fmu, [f"force_{c}" for c in TRACK_CHANNELS])
+        self._out = RealPort(self.fmu, [f"disp_{c}" for c in TRACK_CHANNELS])
+        self._comp = RealPort(
+            self.fmu, [f"compliance_{a}__{b}" for a in TRACK_CHANNELS for b in TRACK_CHANNELS]
+        )
         self.time_varying = "travelled_m" in self.vr  # a rolling-contact build
 
     def init(self, forces) -> None:
@@ -111,22 +112,22 @@ class FmuTrack(_FmuParticipant):
         s.setupExperiment(startTime=0.0)
         s.enterInitializationMode()
         s.setBoolean([self.vr["start_in_equilibrium"]], [True])
-        s.setReal(self._in, list(forces))
+        self._in.set(forces)
         s.exitInitializationMode()
 
     def displacement(self, forces) -> np.ndarray:
-        self.slave.setReal(self._in, list(forces))
-        return np.array(self.slave.getReal(self._out))
+        self._in.set(forces)
+        return self._out.get()
 
     def set_forces(self, forces) -> None:
-        self.slave.setReal(self._in, list(forces))
+        self._in.set(forces)
 
     def current_displacement(self) -> np.ndarray:
-        return np.array(self.slave.getReal(self._out))
+        return self._out.get()
 
     def compliance(self) -> np.ndarray:
         m = len(TRACK_CHANNELS)
-        return np.array(self.slave.getReal(self._comp)).reshape(m, m)
+        return self._comp.get().reshape(m, m)
 
 
 class FmuVehicle(_FmuParticipant):
@@ -141,28 +142,29 @@ class FmuVehicle(_FmuParticipant):
         ]
         self.channels = chans
         self._n = len(chans)
-        self._in = [self.vr[f"rail_disp_{c}"] for c in chans]
-        self._out = (
-            [self.vr[f"force_{c}"] for c in chans]
-            + [self.vr[f"dforce_{c}_ddisp"] for c in chans]
-            + [self.vr[f"wheel_disp_{c}"] for c in chans if "vertical" in c]
+        self._in = RealPort(self.fmu, [f"rail_disp_{c}" for c in chans])
+        self._out = RealPort(
+            self.fmu,
+            [f"force_{c}" for c in chans]
+            + [f"dforce_{c}_ddisp" for c in chans]
+            + [f"wheel_disp_{c}" for c in chans if "vertical" in c],
         )
 
     def init(self, rail) -> None:
         s = self.slave
         s.setupExperiment(startTime=0.0)
         s.enterInitializationMode()
-        s.setReal(self._in, list(rail))
+        self._in.set(rail)
         s.exitInitializationMode()
 
     def evaluate(self, rail):
-        self.slave.setReal(self._in, list(rail))
-        v = self.slave.getReal(self._out)
+        self._in.set(rail)
+        v = self._out.get()
         n = self._n
-        return np.array(v[:n]), np.array(v[n : 2 * n]), v[2 * n :]
+        return v[:n], v[n : 2 * n], v[2 * n :]
 
     def set_rail(self, rail) -> None:
-        self.slave.setReal(self._in, list(rail))
+        self._in.set(rail)
 
 
 class _LocalParticipant:

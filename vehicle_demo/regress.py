@@ -67,7 +67,7 @@ def excitation(sc: Scenario, t: np.ndarray) -> np.ndarray:
 
 
 def _simulate(sc: Scenario, cache: Path, runtime: str) -> dict:
-    return run_fmus(sc, track_fmus_for(sc, cache, runtime), vehicle_fmu_for(sc, cache))
+    return run_fmus(sc, track_fmus_for(sc, cache, runtime), vehicle_fmu_for(sc, cache, runtime))
 
 
 def _write_csv(path: Path, names: list[str], t: np.ndarray, data: np.ndarray) -> None:
@@ -133,7 +133,7 @@ def record(
     runtime: str = "pythonfmu",
     force: bool = False,
 ) -> Path:
-    """Run the scenario (CurvedTrack runtime ``runtime``) and write its reference folder;
+    """Run the scenario (both FMUs in runtime ``runtime``) and write its reference folder;
     returns the folder. A folder that already holds files is refused unless ``force``."""
     scenario_path = Path(scenario_path)
     sc = load(scenario_path)

@@ -103,6 +103,11 @@ class RandomProfile:
     def shortest_wavelength(self) -> float:
         return self.lambda_min
 
+    def samples(self) -> tuple[float, float, np.ndarray]:
+        """The sampled profile `height` interpolates: first position (m), spacing (m) and
+        heights (m)."""
+        return self._x0, self._dx, self._r
+
 
 def band_levels(bands: list[float], offset_db: float) -> np.ndarray:
     return np.array([ISO3095_LIMIT_DB[b] for b in bands]) + offset_db

@@ -121,15 +121,18 @@ def _ssd(sc: Scenario, sources: dict[str, str]) -> bytes:
 def export_ssp(
     sc: Scenario, out: str | Path, *, cache: Path | None = None, runtime: str = "pythonfmu"
 ) -> Path:
-    """Write the SSP package of scenario ``sc`` to ``out`` (``.ssp``), with the CurvedTrack
-    FMU of ``runtime`` (`fmu_src.build.RUNTIMES`)."""
+    """Write the SSP package of scenario ``sc`` to ``out`` (``.ssp``), with the FMUs
+    of ``runtime`` (`fmu_src.build.RUNTIMES`)."""
     out = Path(out)
     if out.suffix != ".ssp":
         raise ValueError(f"output file must end in .ssp, got {out}")
     if sc.rails != 1:
         raise ValueError("the SSP export covers the one-rail system (rails = 1)")
     cache = DEFAULT_CACHE if cache is None else Path(cache)
-    fmus = {"track": track_fmu_for(sc, cache, runtime), "vehicle": vehicle_fmu_for(sc, cache)}
+    fmus = {
+        "track": track_fmu_for(sc, cache, runtime),
+        "vehicle": vehicle_fmu_for(sc, cache, runtime),
+    }
     sources = {"track": "resources/CurvedTrack.fmu", "vehicle": "resources/TwoAxleVehicle.fmu"}
     out.parent.mkdir(parents=True, exist_ok=True)
     with zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as zf:

@@ -1,6 +1,7 @@
 /* CurvedTrack native runtime: model file reader and the exact first-order-hold stepper.
  * See curvetrack_model.h. C99, no dependencies beyond libc and libm. */
 #include "curvetrack_model.h"
+#include "sealed_file.h"
 
 #include <errno.h>
 #include <math.h>
@@ -10,69 +11,6 @@
 
 /* ------------------------------------------------------------------ model file */
 
-static unsigned long crc32_of(const char *data, size_t n)
-{
-    /* CRC-32 (IEEE 802.3, reflected polynomial 0xEDB88320), as zlib.crc32. */
-    unsigned long crc = 0xFFFFFFFFUL;
-    size_t i;
-    int b;
-    for (i = 0; i < n; i++) {
-        crc ^= (unsigned char)data[i];
-        for (b = 0; b < 8; b++) {
-            crc = (crc >> 1) ^ (0xEDB88320UL & (0UL - (crc & 1UL)));
-        }
-    }
-    return (crc ^ 0xFFFFFFFFUL) & 0xFFFFFFFFUL;
-}
-
-typedef struct {
-    char *p;   /* current position */
-    char *end; /* end of the checked body */
-    int line;
-} reader;
-
-/* Next line as a NUL-terminated string, or NULL at the end. */
-static char *next_line(reader *r)
-{
-    char *start = r->p, *nl;
-    if (r->p >= r->end) {
-        return NULL;
-    }
-    nl = memchr(r->p, '\n', (size_t)(r->end - r->p));
-    if (nl == NULL) {
-        return NULL;
-    }
-    *nl = '\0';
-    r->p = nl + 1;
-    r->line++;
-    return start;
-}
-
-/* Parse exactly n numbers from a line; returns 0 or -1. */
-static int numbers(char *line, double *out, int n)
-{
-    int i;
-    char *q = line, *e;
-    for (i = 0; i < n; i++) {
-        errno = 0;
-        out[i] = strtod(q, &e);
-        if (e == q || errno == ERANGE || !isfinite(out[i])) {
-            return -1;
-        }
-        q = e;
-    }
-    while (*q == ' ') {
-        q++;
-    }
-    return *q == '\0' ? 0 : -1;
-}
-
-static int starts(const char *line, const char *key)
-{
-    size_t n = strlen(key);
-    return strncmp(line, key, n) == 0 && (line[n] == ' ' || line[n] == '\0');
-}
-
 #define FAIL(...)                                  \
     do {                                           \
         snprintf(err, errlen, __VA_ARGS__);        \
@@ -81,68 +19,24 @@ static int starts(const char *line, const char *key)
 
 int ct_model_load(const char *path, ct_model *md, char *err, size_t errlen)
 {
-    FILE *f;
-    long size;
-    char *buf = NULL, *crcline = NULL, *line, *q;
-    unsigned long crc;
-    reader r;
+    char *line, *q;
+    sf_reader r;
     int k, i, j, have_weights = 0, have_D = 0;
     double tmp[2 * CT_MAX_CHANNELS];
 
     memset(md, 0, sizeof *md);
-    f = fopen(path, "rb");
-    if (f == NULL) {
-        snprintf(err, errlen, "cannot read resource %s: %s", path, strerror(errno));
+    if (sf_open(&r, path, "curvetrack-model/1", err, errlen) != 0) {
         return -1;
     }
-    if (fseek(f, 0, SEEK_END) != 0 || (size = ftell(f)) < 0 || fseek(f, 0, SEEK_SET) != 0) {
-        fclose(f);
-        snprintf(err, errlen, "cannot read resource %s", path);
-        return -1;
-    }
-    buf = malloc((size_t)size + 1);
-    if (buf == NULL || fread(buf, 1, (size_t)size, f) != (size_t)size) {
-        fclose(f);
-        free(buf);
-        snprintf(err, errlen, "cannot read resource %s", path);
-        return -1;
-    }
-    fclose(f);
-    buf[size] = '\0';
-    if (memchr(buf, '\0', (size_t)size) != NULL) {
-        FAIL("resource %s is not a model file (binary data)", path);
-    }
-    /* The checksum line is the last line. */
-    for (q = buf; (q = strstr(q, "\ncrc32 ")) != NULL; q++) {
-        crcline = q + 1;
-    }
-    if (crcline == NULL) {
-        FAIL("resource %s is invalid: model file has no crc32 line (truncated?)", path);
-    }
-    crc = strtoul(crcline + 6, &q, 16);
-    if (q == crcline + 6) {
-        FAIL("resource %s is invalid: model file's crc32 line is malformed", path);
-    }
-    if (crc32_of(buf, (size_t)(crcline - buf)) != crc) {
-        FAIL("resource %s is invalid: model checksum mismatch: the resource file is corrupted "
-             "or edited", path);
-    }
-    md->crc = crc;
-    r.p = buf;
-    r.end = crcline;
-    r.line = 0;
-    line = next_line(&r);
-    if (line == NULL || strcmp(line, "curvetrack-model/1") != 0) {
-        FAIL("resource %s is invalid: model schema must be 'curvetrack-model/1'", path);
-    }
-    while ((line = next_line(&r)) != NULL) {
-        if (starts(line, "channels")) {
+    md->crc = r.crc;
+    while ((line = sf_next_line(&r)) != NULL) {
+        if (sf_starts(line, "channels")) {
             md->m = atoi(line + 9);
             if (md->m < 2 || md->m > CT_MAX_CHANNELS || md->m % 2) {
                 FAIL("resource %s is invalid: channels must be even, 2..%d", path,
                      CT_MAX_CHANNELS);
             }
-        } else if (starts(line, "contacts")) {
+        } else if (sf_starts(line, "contacts")) {
             char *e;
             q = line + 8;
             md->n_contacts = 0;
@@ -157,15 +51,15 @@ int ct_model_load(const char *path, ct_model *md, char *err, size_t errlen)
                 md->contacts[md->n_contacts++] = z;
                 q = e;
             }
-        } else if (starts(line, "radius_m")) {
+        } else if (sf_starts(line, "radius_m")) {
             md->radius = strtod(line + 9, NULL);
-        } else if (starts(line, "fastener_spacing_m")) {
+        } else if (sf_starts(line, "fastener_spacing_m")) {
             md->spacing = strtod(line + 19, NULL);
-        } else if (starts(line, "fit_order")) {
+        } else if (sf_starts(line, "fit_order")) {
             md->fit_order = atoi(line + 10);
-        } else if (starts(line, "track")) {
+        } else if (sf_starts(line, "track")) {
             continue; /* the build's track parameters: for the record only */
-        } else if (starts(line, "poles")) {
+        } else if (sf_starts(line, "poles")) {
             md->K = atoi(line + 6);
             if (md->K < 1 || md->K > 100000 || md->m == 0) {
                 FAIL("resource %s is invalid: bad poles record (line %d)", path, r.line);
@@ -176,8 +70,8 @@ int ct_model_load(const char *path, ct_model *md, char *err, size_t errlen)
                 FAIL("out of memory reading %s", path);
             }
             for (k = 0; k < md->K; k++) {
-                line = next_line(&r);
-                if (line == NULL || numbers(line, tmp, 2) != 0) {
+                line = sf_next_line(&r);
+                if (line == NULL || sf_numbers(line, tmp, 2) != 0) {
                     FAIL("resource %s is invalid: bad pole at line %d", path, r.line);
                 }
                 if (!(tmp[0] < 0)) {
@@ -187,7 +81,7 @@ int ct_model_load(const char *path, ct_model *md, char *err, size_t errlen)
                 md->pr[k] = tmp[0];
                 md->pi[k] = tmp[1];
             }
-        } else if (starts(line, "weights")) {
+        } else if (sf_starts(line, "weights")) {
             size_t n;
             if (md->K == 0) {
                 FAIL("resource %s is invalid: weights before poles", path);
@@ -200,8 +94,8 @@ int ct_model_load(const char *path, ct_model *md, char *err, size_t errlen)
             }
             for (k = 0; k < md->K; k++) {
                 for (i = 0; i < md->m; i++) {
-                    line = next_line(&r);
-                    if (line == NULL || numbers(line, tmp, 2 * md->m) != 0) {
+                    line = sf_next_line(&r);
+                    if (line == NULL || sf_numbers(line, tmp, 2 * md->m) != 0) {
                         FAIL("resource %s is invalid: bad weights at line %d", path, r.line);
                     }
                     for (j = 0; j < md->m; j++) {
@@ -211,7 +105,7 @@ int ct_model_load(const char *path, ct_model *md, char *err, size_t errlen)
                 }
             }
             have_weights = 1;
-        } else if (starts(line, "feedthrough")) {
+        } else if (sf_starts(line, "feedthrough")) {
             if (md->m == 0) {
                 FAIL("resource %s is invalid: feedthrough before channels", path);
             }
@@ -220,8 +114,8 @@ int ct_model_load(const char *path, ct_model *md, char *err, size_t errlen)
                 FAIL("out of memory reading %s", path);
             }
             for (i = 0; i < md->m; i++) {
-                line = next_line(&r);
-                if (line == NULL || numbers(line, md->D + i * md->m, md->m) != 0) {
+                line = sf_next_line(&r);
+                if (line == NULL || sf_numbers(line, md->D + i * md->m, md->m) != 0) {
                     FAIL("resource %s is invalid: bad feedthrough at line %d", path, r.line);
                 }
             }
@@ -237,10 +131,10 @@ int ct_model_load(const char *path, ct_model *md, char *err, size_t errlen)
     for (k = 0; k < md->K; k++) {
         md->n_states += (md->pi[k] != 0.0 ? 2 : 1) * md->m;
     }
-    free(buf);
+    sf_close(&r);
     return 0;
 fail:
-    free(buf);
+    sf_close(&r);
     ct_model_free(md);
     return -1;
 }

@@ -1,4 +1,4 @@
-/* CurvedTrack native runtime: the model equations (no FMI here; see fmi2_curvetrack.c).
+/* CurvedTrack native runtime: the model equations (no FMI here; see curvetrack_fmi.c).
  *
  * The model file (fmu_src/model_file.py, schema curvetrack-model/1) describes
  *     H(s) = D + sum_k W_k / (s - p_k),   y = Re sum_k W_k x_k + D u,   dx_k/dt = p_k x_k + u

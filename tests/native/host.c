@@ -1,9 +1,12 @@
-/* A plain C host for the native CurvedTrack FMU: nothing but libc, libm and libdl.
+/* A plain C host for the native FMUs: nothing but libc, libm and libdl.
  *
- * usage: host <binary.so> <resources URI> <GUID> <steps> <every> [exercise|time]
- * Steps the co-simulation at h = 2e-5 s with forces
- *   vertical_i = 6e4 + 5e3 sin(0.01 k i),  lateral_i = 1e4 + 1e3 cos(0.013 k i)
- * and prints "k disp_1 ... disp_m" every <every> steps (%.17g). With "exercise" it also
+ * usage: host <binary.so> <resources URI> <GUID> <steps> <every> [run|exercise|time] [scale]
+ * Both native models have four inputs at value references 0..3 and four outputs at 4..7
+ * (CurvedTrack: forces in, displacements out; TwoAxleVehicle: rail displacements in,
+ * contact forces out). Steps the co-simulation at h = 2e-5 s with inputs
+ *   u_1,3 = scale (6e4 + 5e3 sin(0.01 k i)),  u_2,4 = scale (1e4 + 1e3 cos(0.013 k i))
+ * (i = 1, 2; scale 1 for the track's forces in N, 1e-9 for the vehicle's rail
+ * displacements in m) and prints "k y_1 ... y_4" every <every> steps (%.17g). With "exercise" it also
  * refuses bad inputs, round-trips the FMU state and runs a second instance, checking that
  * each refusal returns the documented status and changes nothing. With "time" it prints
  * the mean wall time of fmi2Instantiate (+ fmi2FreeInstance) over 50 instances and of one
@@ -63,17 +66,18 @@ int main(int argc, char **argv)
     fmi2Real u[4], y[4], y2[4];
     long k, steps, every;
     int exercise, timing;
-    double t_start = 0.0;
+    double t_start = 0.0, scale;
     const double h = 2e-5;
 
     if (argc < 6) {
-        fprintf(stderr, "usage: host lib uri guid steps every [exercise|time]\n");
+        fprintf(stderr, "usage: host lib uri guid steps every [run|exercise|time] [scale]\n");
         return 2;
     }
     steps = atol(argv[4]);
     every = atol(argv[5]);
     exercise = argc > 6 && strcmp(argv[6], "exercise") == 0;
     timing = argc > 6 && strcmp(argv[6], "time") == 0;
+    scale = argc > 7 ? atof(argv[7]) : 1.0;
     lib = dlopen(argv[1], RTLD_NOW | RTLD_LOCAL);
     if (lib == NULL) {
         fprintf(stderr, "dlopen: %s\n", dlerror());
@@ -116,16 +120,16 @@ int main(int argc, char **argv)
         CHECK(c != NULL);
         CHECK(fmi2SetupExperiment(c, fmi2False, 0.0, 0.0, fmi2False, 0.0) == fmi2OK);
         CHECK(fmi2EnterInitializationMode(c) == fmi2OK);
-        u[0] = u[2] = 6e4;
-        u[1] = u[3] = 1e4 + 1e3;
+        u[0] = u[2] = 6e4 * scale;
+        u[1] = u[3] = (1e4 + 1e3) * scale;
         CHECK(fmi2SetReal(c, in, 4, u) == fmi2OK);
         CHECK(fmi2ExitInitializationMode(c) == fmi2OK);
         t_start = now();
         for (k = 0; k < steps; k++) {
             int i;
             for (i = 0; i < 2; i++) {
-                u[2 * i] = 6e4 + 5e3 * sin(0.01 * (double)k * (i + 1));
-                u[2 * i + 1] = 1e4 + 1e3 * cos(0.013 * (double)k * (i + 1));
+                u[2 * i] = scale * (6e4 + 5e3 * sin(0.01 * (double)k * (i + 1)));
+                u[2 * i + 1] = scale * (1e4 + 1e3 * cos(0.013 * (double)k * (i + 1)));
             }
             CHECK(fmi2SetReal(c, in, 4, u) == fmi2OK);
             CHECK(fmi2GetReal(c, out, 4, y) == fmi2OK);

@@ -1,0 +1,132 @@
+/* Sealed text resources; see sealed_file.h. C99, libc and libm only. */
+#include "sealed_file.h"
+
+#include <errno.h>
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+static unsigned long crc32_of(const char *data, size_t n)
+{
+    /* CRC-32 (IEEE 802.3, reflected polynomial 0xEDB88320), as zlib.crc32. */
+    unsigned long crc = 0xFFFFFFFFUL;
+    size_t i;
+    int b;
+    for (i = 0; i < n; i++) {
+        crc ^= (unsigned char)data[i];
+        for (b = 0; b < 8; b++) {
+            crc = (crc >> 1) ^ (0xEDB88320UL & (0UL - (crc & 1UL)));
+        }
+    }
+    return (crc ^ 0xFFFFFFFFUL) & 0xFFFFFFFFUL;
+}
+
+int sf_open(sf_reader *r, const char *path, const char *schema, char *err, size_t errlen)
+{
+    FILE *f;
+    long size;
+    char *buf, *crcline = NULL, *q, *first;
+    unsigned long crc;
+
+    memset(r, 0, sizeof *r);
+    f = fopen(path, "rb");
+    if (f == NULL) {
+        snprintf(err, errlen, "cannot read resource %s: %s", path, strerror(errno));
+        return -1;
+    }
+    if (fseek(f, 0, SEEK_END) != 0 || (size = ftell(f)) < 0 || fseek(f, 0, SEEK_SET) != 0) {
+        fclose(f);
+        snprintf(err, errlen, "cannot read resource %s", path);
+        return -1;
+    }
+    buf = malloc((size_t)size + 1);
+    if (buf == NULL || fread(buf, 1, (size_t)size, f) != (size_t)size) {
+        fclose(f);
+        free(buf);
+        snprintf(err, errlen, "cannot read resource %s", path);
+        return -1;
+    }
+    fclose(f);
+    buf[size] = '\0';
+    r->buf = buf;
+    if (memchr(buf, '\0', (size_t)size) != NULL) {
+        snprintf(err, errlen, "resource %s is not a %s file (binary data)", path, schema);
+        goto fail;
+    }
+    for (q = buf; (q = strstr(q, "\ncrc32 ")) != NULL; q++) {
+        crcline = q + 1;
+    }
+    if (crcline == NULL) {
+        snprintf(err, errlen, "resource %s is invalid: it has no crc32 line (truncated?)", path);
+        goto fail;
+    }
+    crc = strtoul(crcline + 6, &q, 16);
+    if (q == crcline + 6) {
+        snprintf(err, errlen, "resource %s is invalid: its crc32 line is malformed", path);
+        goto fail;
+    }
+    if (crc32_of(buf, (size_t)(crcline - buf)) != crc) {
+        snprintf(err, errlen, "resource %s is invalid: checksum mismatch: the resource file is "
+                 "corrupted or edited", path);
+        goto fail;
+    }
+    r->crc = crc;
+    r->p = buf;
+    r->end = crcline;
+    first = sf_next_line(r);
+    if (first == NULL || strcmp(first, schema) != 0) {
+        snprintf(err, errlen, "resource %s is invalid: its schema must be '%s'", path, schema);
+        goto fail;
+    }
+    return 0;
+fail:
+    sf_close(r);
+    return -1;
+}
+
+void sf_close(sf_reader *r)
+{
+    free(r->buf);
+    memset(r, 0, sizeof *r);
+}
+
+char *sf_next_line(sf_reader *r)
+{
+    char *start = r->p, *nl;
+    if (r->p == NULL || r->p >= r->end) {
+        return NULL;
+    }
+    nl = memchr(r->p, '\n', (size_t)(r->end - r->p));
+    if (nl == NULL) {
+        return NULL;
+    }
+    *nl = '\0';
+    r->p = nl + 1;
+    r->line++;
+    return start;
+}
+
+int sf_numbers(char *line, double *out, int n)
+{
+    int i;
+    char *q = line, *e;
+    for (i = 0; i < n; i++) {
+        errno = 0;
+        out[i] = strtod(q, &e);
+        if (e == q || errno == ERANGE || !isfinite(out[i])) {
+            return -1;
+        }
+        q = e;
+    }
+    while (*q == ' ') {
+        q++;
+    }
+    return *q == '\0' ? 0 : -1;
+}
+
+int sf_starts(const char *line, const char *key)
+{
+    size_t n = strlen(key);
+    return strncmp(line, key, n) == 0 && (line[n] == ' ' || line[n] == '\0');
+}

@@ -1,0 +1,218 @@
+/* TwoAxleVehicle native runtime: the model's side of the FMI interface (fmi2_model.h, in
+ * fmu_src/native); the equations are in vehicle_model.c. Co-simulation only.
+ *
+ * Variables (value references, all Real), n = 4 channels per rail in the order of
+ * curvetrack_core.channels.rail_channel_names (the pythonfmu vehicle's order):
+ *   0 .. n-1           rail_disp_<c>        input, m
+ *   n .. 2n-1          force_<c>            output, N (wheel on rail)
+ *   2n .. 3n-1         dforce_<c>_ddisp     output, N/m
+ *   3n .. 3n+n/2-1     wheel_disp_<c>       output, m (vertical channels)
+ *   3n+n/2 .. 4n-1     roughness_<wheel>    output, m
+ *   4n .. 4n+2         speed_m_per_s, static_wheel_load_N, lateral_load_N: calculated
+ *                      parameters
+ */
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "fmi2_model.h"
+#include "vehicle_model.h"
+
+const char FM_MODEL_NAME[] = "TwoAxleVehicle";
+const char FM_RESOURCE_FILE[] = "vehicle_config.txt";
+const int FM_MODEL_EXCHANGE = 0;
+
+struct fm_model {
+    vm_config cfg;
+    vm_sim sim;
+};
+
+#define SAY(...) snprintf(err, errlen, __VA_ARGS__)
+
+fm_model *fm_instantiate(const char *path, const char *guid, fmi2Type type, char *err,
+                         size_t errlen)
+{
+    char expect[64];
+    fm_model *c = calloc(1, sizeof *c);
+    (void)type;
+    if (c == NULL) {
+        SAY("out of memory");
+        return NULL;
+    }
+    if (vm_config_load(path, &c->cfg, err, errlen) != 0) {
+        free(c);
+        return NULL;
+    }
+    snprintf(expect, sizeof expect, "{curvetrack-vehicle-%08lx}", c->cfg.crc);
+    if (guid == NULL || strcmp(guid, expect) != 0) {
+        SAY("GUID %s does not match the configuration file (expected %s)",
+            guid ? guid : "(null)", expect);
+        vm_config_free(&c->cfg);
+        free(c);
+        return NULL;
+    }
+    vm_sim_init(&c->sim, &c->cfg);
+    return c;
+}
+
+void fm_free(fm_model *c)
+{
+    if (c == NULL) {
+        return;
+    }
+    vm_config_free(&c->cfg);
+    free(c);
+}
+
+void fm_reset(fm_model *c) { vm_sim_init(&c->sim, &c->cfg); }
+
+void fm_exit_initialization(fm_model *c)
+{
+    char err[256];
+    /* A roughness that cannot be evaluated at t = 0 shows at the first output or step. */
+    (void)vm_sim_start(&c->sim, err, sizeof err);
+}
+
+static fmi2ValueReference n_real(const fm_model *c) { return (fmi2ValueReference)(4 * c->sim.n + 3); }
+
+fmi2Status fm_get_real(fm_model *c, fm_phase ph, const fmi2ValueReference vr[], size_t nvr,
+                       fmi2Real value[], char *err, size_t errlen)
+{
+    double out[4 * VM_MAX_CHANNELS];
+    const fmi2ValueReference n = (fmi2ValueReference)c->sim.n;
+    int have_out = 0;
+    size_t i;
+    for (i = 0; i < nvr; i++) {
+        if (vr[i] >= n_real(c)) {
+            SAY("valueReference %u is not a Real variable (valid: 0..%u)", (unsigned)vr[i],
+                (unsigned)n_real(c) - 1);
+            return fmi2Error;
+        }
+    }
+    /* Outputs read during initialisation show the equilibrium. */
+    if ((ph == FM_INSTANTIATED || ph == FM_INIT) && vm_sim_start(&c->sim, err, errlen) != 0) {
+        return fmi2Error;
+    }
+    for (i = 0; i < nvr; i++) {
+        const fmi2ValueReference r = vr[i];
+        if (r < n) {
+            value[i] = c->sim.u[r];
+        } else if (r < 4 * n) {
+            if (!have_out) {
+                if (!c->sim.started) {
+                    SAY("outputs are only available from fmi2EnterInitializationMode on");
+                    return fmi2Error;
+                }
+                if (vm_sim_outputs(&c->sim, out, err, errlen) != 0) {
+                    return fmi2Error;
+                }
+                have_out = 1;
+            }
+            value[i] = out[r - n];
+        } else if (r == 4 * n) {
+            value[i] = c->cfg.speed;
+        } else if (r == 4 * n + 1) {
+            value[i] = c->cfg.W;
+        } else {
+            value[i] = c->cfg.lateral_load;
+        }
+    }
+    return fmi2OK;
+}
+
+fmi2Status fm_set_real(fm_model *c, fm_phase ph, const fmi2ValueReference vr[], size_t nvr,
+                       const fmi2Real value[], char *err, size_t errlen)
+{
+    static const char *dir[2] = {"vertical", "lateral"};
+    const fmi2ValueReference n = (fmi2ValueReference)c->sim.n;
+    size_t i;
+    (void)ph;
+    for (i = 0; i < nvr; i++) {
+        if (vr[i] >= n) {
+            SAY("valueReference %u cannot be set: only the rail displacements (0..%u) are "
+                "inputs; the parameters describe the build", (unsigned)vr[i], (unsigned)n - 1);
+            return fmi2Error;
+        }
+        if (!isfinite(value[i])) {
+            /* Channel names: curvetrack_core.channels.rail_channel_names. */
+            SAY("input rail_disp_%s%s_%u = %g is not finite; inputs must be finite numbers "
+                "in m (the previous value is kept)",
+                c->cfg.rails == 1 ? "" : (vr[i] < 4 ? "outer_" : "inner_"), dir[vr[i] % 2],
+                (unsigned)((vr[i] % 4) / 2 + 1), value[i]);
+            return fmi2Error;
+        }
+    }
+    for (i = 0; i < nvr; i++) {
+        c->sim.u[vr[i]] = value[i];
+    }
+    return fmi2OK;
+}
+
+static fmi2Status no_booleans(size_t nvr, char *err, size_t errlen)
+{
+    if (nvr == 0) {
+        return fmi2OK;
+    }
+    SAY("the model has no Boolean variables");
+    return fmi2Error;
+}
+
+fmi2Status fm_get_boolean(fm_model *c, const fmi2ValueReference vr[], size_t nvr,
+                          fmi2Boolean value[], char *err, size_t errlen)
+{
+    (void)c;
+    (void)vr;
+    (void)value;
+    return no_booleans(nvr, err, errlen);
+}
+
+fmi2Status fm_set_boolean(fm_model *c, fm_phase ph, const fmi2ValueReference vr[], size_t nvr,
+                          const fmi2Boolean value[], char *err, size_t errlen)
+{
+    (void)c;
+    (void)ph;
+    (void)vr;
+    (void)value;
+    return no_booleans(nvr, err, errlen);
+}
+
+fmi2Status fm_do_step(fm_model *c, double t, double h, char *err, size_t errlen)
+{
+    char why[512];
+    if (vm_sim_step(&c->sim, t, h, why, sizeof why) != 0) {
+        SAY("step at t = %.17g s failed: %s", t, why);
+        return fmi2Error;
+    }
+    return fmi2OK;
+}
+
+size_t fm_state_size(const fm_model *c) { return vm_sim_state_size(&c->sim); }
+void fm_get_state(const fm_model *c, double *buf) { vm_sim_get_state(&c->sim, buf); }
+void fm_set_state(fm_model *c, const double *buf) { vm_sim_set_state(&c->sim, buf); }
+
+/* Co-simulation only (FM_MODEL_EXCHANGE = 0): the plumbing never calls these. */
+size_t fm_n_states(const fm_model *c)
+{
+    (void)c;
+    return 0;
+}
+
+void fm_get_states(fm_model *c, fm_phase ph, double *x)
+{
+    (void)c;
+    (void)ph;
+    (void)x;
+}
+
+void fm_set_states(fm_model *c, const double *x)
+{
+    (void)c;
+    (void)x;
+}
+
+void fm_derivatives(const fm_model *c, double *dx)
+{
+    (void)c;
+    (void)dx;
+}
