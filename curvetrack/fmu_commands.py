@@ -56,17 +56,17 @@ def cmd_build_fmu(args: argparse.Namespace) -> int:
         speed = parse_speed(args.speed)
         if args.table is not None:
             raise CliError("--table is a stationary table; with --speed the moving table is built")
-        if args.runtime != "pythonfmu":
-            raise CliError(
-                "--speed (rolling contacts) is available with --runtime pythonfmu only so far"
-            )
         track = track_from_args(args)
         print(
             f"building the moving table of {track.R:g} m curve at {3.6 * speed:.0f} km/h "
             "(about 0.5 s per load frequency, 122 frequencies) ..."
         )
         path = build_rolling_fmu(
-            track, args.out, speed=speed, contacts=contacts_from_args(args.contacts, track)
+            track,
+            args.out,
+            speed=speed,
+            contacts=contacts_from_args(args.contacts, track),
+            runtime=args.runtime,
         )
         print(f"wrote {path} (rolling contacts) in {time.perf_counter() - t0:.1f} s")
         return 0

@@ -42,6 +42,62 @@ from .receptance import (
 DEFAULT_N_FREQ = 4096
 
 
+def lowest_phase_speed(track: Track) -> float:
+    """The lowest phase speed ``ω/k`` (m/s) of the free waves of the rail on its foundation,
+    over both planes, every branch and every real wavenumber: the critical speed of a load
+    moving along the track (below it no free wave travels with the load, so the moving-load
+    response is a forced, local one).
+
+    The fasteners are smeared into a foundation of ``k/L`` per metre and damping is left
+    out; for a Euler–Bernoulli beam on such a foundation this is the classical
+    ``(4 s EI / m²)^{1/4}`` (s the foundation stiffness per metre, m the mass per metre).
+    Evaluated on 4000 log-spaced wavenumbers from 1e-3 to 1e3 rad/m, which brackets the
+    minimum (at ``k = (s/EI)^{1/4}``, of order 1–10 rad/m) for any physical track.
+    """
+    from .beam import PLANES, SUPPORT_DOFS, plane_operator
+
+    k = np.geomspace(1e-3, 1e3, 4000)
+    best = math.inf
+    for plane in PLANES:
+        op = plane_operator(track, plane)
+        K = (
+            op.K0.real[None]
+            + k[:, None, None] * op.D1[None]
+            + (k**2)[:, None, None] * op.D2.real[None]
+        )
+        for col, dof in enumerate(SUPPORT_DOFS):
+            K[:, dof, dof] += op.k_support[col] / op.L
+        s = 1.0 / np.sqrt(op.M)
+        w2 = np.linalg.eigvalsh(s[None, :, None] * K * s[None, None, :])
+        c = np.sqrt(np.clip(w2, 0.0, None)) / k[:, None]
+        best = min(best, float(c.min()))
+    return best
+
+
+def check_rolling_speed(track: Track, speed: object, top_frequency: float) -> float:
+    """The speed (m/s) of contacts rolling on ``track``, checked for a rolling-contact model
+    whose table ends at ``top_frequency`` (Hz): above 0 and at most 0.8 × the critical
+    speed (`lowest_phase_speed`), where the moving-load harmonics are smooth in frequency
+    and a causal fit of them holds; and the fastener-passing frequency v/L below the top of
+    the table, so that the table holds at least harmonic 1. ValueError naming the limit
+    otherwise."""
+    v = check_speed(speed)
+    limit = 0.8 * lowest_phase_speed(track)
+    if v > limit:
+        raise ValueError(
+            f"speed = {v:g} m/s is above 0.8 x the lowest free-wave phase speed of the track "
+            f"({limit:.4g} m/s); allowed: 0 < speed <= {limit:.4g} m/s"
+        )
+    fp = v / track.L
+    if fp >= top_frequency:
+        raise ValueError(
+            f"speed = {v:g} m/s gives a fastener-passing frequency v/L = {fp:.4g} Hz at or "
+            f"above the table's top frequency {top_frequency:g} Hz; allowed: speed < "
+            f"{top_frequency * track.L:.4g} m/s"
+        )
+    return v
+
+
 def check_speed(speed: object) -> float:
     """Return the load speed (m/s) as a float, or raise ValueError with the allowed range."""
     try:

@@ -301,13 +301,14 @@ def build_moving_table(
     track: Track, contacts: object, *, speed: float, freqs: object, n_harmonics: int
 ) -> MovingTable:
     """The moving table of ``contacts`` (m from a fastener at t = 0) rolling at ``speed``
-    (m/s), at load frequencies ``freqs`` (Hz, >= 0, increasing; include 0 Hz for the
-    constant part of a wheel load)."""
-    from .moving import moving_transfer_harmonics
+    (m/s; checked by `moving.check_rolling_speed`), at load frequencies ``freqs`` (Hz,
+    >= 0, increasing; include 0 Hz for the constant part of a wheel load)."""
+    from .moving import check_rolling_speed, moving_transfer_harmonics
 
     f = np.atleast_1d(np.asarray(freqs, dtype=float))
     if f.ndim != 1 or f.size < 2 or np.any(np.diff(f) <= 0):
         raise ValueError("freqs must be at least two increasing frequencies (Hz)")
+    check_rolling_speed(track, speed, float(f[-1]))
     res = moving_transfer_harmonics(
         track, f, speed=speed, contacts=contacts, n_harmonics=n_harmonics
     )

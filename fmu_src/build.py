@@ -122,6 +122,10 @@ def _pythonfmu_track(text: str, out: str | Path) -> Path:
     )
 
 
+#: Harmonics a rolling build computes (the table keeps those above the 0.5 % rule).
+ROLLING_HARMONICS = 6
+
+
 def default_moving_freqs() -> np.ndarray:
     """Default load frequencies of a moving table (Hz): two quasi-static points, then 120
     log-spaced to 3 kHz (about 0.5 s each on a 2-core machine)."""
@@ -135,19 +139,19 @@ def build_rolling_fmu(
     speed: float,
     contacts: list[float] | None = None,
     table=None,
-    n_harmonics: int = 6,
+    n_harmonics: int = ROLLING_HARMONICS,
     runtime: str = "pythonfmu",
 ) -> Path:
     """Build a CurvedTrack FMU whose contacts roll at ``speed`` (m/s) from ``contacts``
     (their positions at t = 0, m from a fastener): the moving table (``table``, a
     `curvetrack_core.table.MovingTable`, or built on `default_moving_freqs`), the kept
     harmonics fitted (`curvetrack_core.harmonic_fit`), the model file of schema 2.
-    ``runtime``: only ``"pythonfmu"`` so far (the native runtime refuses schema 2)."""
+    ``runtime`` as in `build_fmu`: both runtimes step the same model file."""
     from curvetrack_core.harmonic_fit import fit_moving_table
     from curvetrack_core.table import build_moving_table
 
-    if runtime != "pythonfmu":
-        raise ValueError("rolling contacts are built for the pythonfmu runtime only so far")
+    if runtime not in RUNTIMES:
+        raise ValueError(f"runtime must be one of {RUNTIMES}, got {runtime!r}")
     if table is None:
         z = default_contacts(track) if contacts is None else contacts
         table = build_moving_table(
@@ -156,6 +160,10 @@ def build_rolling_fmu(
     fits = fit_moving_table(table)
     build = build_description(table)
     text = rolling_text([(n, f.poles, f.residues) for n, f in fits], build, table.speed)
+    if runtime == "native":
+        from .native_build import build_native_fmu
+
+        return build_native_fmu(text, out)
     return _pythonfmu_track(text, out)
 
 

@@ -316,6 +316,11 @@ class CurvedTrack(Fmi2Slave):
     def do_step(self, current_time, step_size):
         if not self._guard.begin_step(current_time, step_size):
             return False
+        if self._speed is not None:
+            why = self._stepper.check_step(step_size)
+            if why is not None:
+                self.log(f"CurvedTrack: {why}", Fmi2Status.error)
+                return False
         self._stepper.set_input(self._u)  # the force at the start of this interval
         self._stepper.step(step_size)
         self._guard.stepped(current_time, step_size)

@@ -150,6 +150,7 @@ def model_description(text: str) -> bytes:
     crc = int(text.rstrip().rsplit(" ", 1)[1], 16)
     m, n = md["channels"], len(md["contacts_m"])
     chans = channel_names(n)
+    rolling = "speed_m_per_s" in md
     root = ET.Element(
         "fmiModelDescription",
         fmiVersion="2.0",
@@ -160,6 +161,7 @@ def model_description(text: str) -> bytes:
             "model, causal passive rational fit), native C runtime. Inputs: wheel forces on "
             "the rail [N]; outputs: rail-head displacements [m] and velocities [m/s]. Vertical "
             "positive downward, lateral positive outward (away from the curve centre)."
+            + (" The contacts roll along the rail at speed_m_per_s." if rolling else "")
         ),
         generationTool="curvetrack",
         variableNamingConvention="flat",
@@ -222,6 +224,15 @@ def model_description(text: str) -> bytes:
                 **out,
             )
             vr += 1
+    if rolling:
+        var(
+            "travelled_m",
+            "Distance the contacts have rolled since the start [m]: contact i is at "
+            "contact_position_i_m + travelled_m along the rail",
+            vr=vr,
+            **out,
+        )
+        vr += 1
     calc = dict(causality="calculatedParameter", variability="fixed", initial="calculated")
     var(
         "radius_m",
@@ -241,25 +252,40 @@ def model_description(text: str) -> bytes:
         vr += 1
     var("fit_order", "Number of poles of the rational model [-]", vr=vr, **calc)
     vr += 1
-    states = []
-    p = md["poles"]
-    for k in range(p.size):
-        for c in chans:
-            parts = ("re", "im") if p[k].imag != 0 else ("",)
-            for part in parts:
-                states.append((f"mode_{k + 1}_{c}" + (f"_{part}" if part else ""), c))
+    if rolling:
+        var(
+            "speed_m_per_s",
+            "Speed at which the contacts roll along the rail [m/s]; fixed by the build",
+            vr=vr,
+            **calc,
+        )
+        vr += 1
+    # Continuous states, in the runtime's order: harmonic 0's poles, then each harmonic's.
+    states = []  # (name, force channel, description)
+    sets = [("", "", md["poles"])] + [
+        (f"harmonic_{h['n']}_", f" of harmonic {h['n']}", h["poles"])
+        for h in md.get("harmonics", [])
+    ]
+    for prefix, of, p in sets:
+        for k in range(p.size):
+            for c in chans:
+                parts = ("re", "im") if p[k].imag != 0 else ("",)
+                for part in parts:
+                    name = f"{prefix}mode_{k + 1}_{c}" + (f"_{part}" if part else "")
+                    desc = f"Modal state of pole {k + 1}{of} driven by force_{c} [N.s]"
+                    states.append((name, c, desc))
     first_state = vr
-    for name, c in states:
+    for name, _, desc in states:
         var(
             name,
-            f"Modal state of pole {name.split('_')[1]} driven by force_{c} [N.s]",
+            desc,
             vr=vr,
             causality="local",
             variability="continuous",
             initial="calculated",
         )
         vr += 1
-    for name, _ in states:
+    for name, _, _ in states:
         var(
             f"der({name})",
             f"Time derivative of {name} [N]",
@@ -270,7 +296,7 @@ def model_description(text: str) -> bytes:
             derivative=index[name],
         )
         vr += 1
-    assert first_state == 3 * m + m * m + 3 + n
+    assert first_state == 3 * m + m * m + 3 + n + 2 * rolling
     var(
         "start_in_equilibrium",
         "Start from static equilibrium under the initial forces "
@@ -287,7 +313,7 @@ def model_description(text: str) -> bytes:
     ms = ET.SubElement(root, "ModelStructure")
     outs = ET.SubElement(ms, "Outputs")
     forces = [index[f"force_{c}"] for c in chans]
-    state_idx = [index[s] for s, _ in states]
+    state_idx = [index[s] for s, _, _ in states]
     feed = " ".join(str(i) for i in forces + state_idx)
     for c in chans:
         for pre in ("disp", "vel"):
@@ -297,8 +323,10 @@ def model_description(text: str) -> bytes:
             ET.SubElement(
                 outs, "Unknown", index=str(index[f"compliance_{a}__{b}"]), dependencies=""
             )
+    if rolling:
+        ET.SubElement(outs, "Unknown", index=str(index["travelled_m"]), dependencies="")
     ders = ET.SubElement(ms, "Derivatives")
-    for name, c in states:
+    for name, c, _ in states:
         deps = [index[name], index[f"force_{c}"]]
         if name.endswith("_re"):
             deps.append(index[name[:-3] + "_im"])

@@ -17,6 +17,8 @@ Numpy only, like `stepper`: it is meant to run inside an FMU.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .stepper import Stepper
@@ -44,6 +46,26 @@ class RollingStepper:
             self._parts.append((int(n), Stepper(model, complex_output=True)))
         self.m = self._parts[0][1].m
         self.t = 0.0
+
+    @property
+    def max_step(self) -> float:
+        """The coarsest communication step (s) that resolves the output modulation:
+        ``1/(10 N f_p)``, N the highest kept harmonic and f_p = Ω/2π the fastener-passing
+        frequency (ten points per period of the fastest line; inf with harmonic 0 only)."""
+        top = max(n for n, _ in self._parts)
+        return math.inf if top == 0 else 2 * math.pi / (10 * top * self.Omega)
+
+    def check_step(self, h: float) -> str | None:
+        """Why the step ``h`` (s) is refused, or None if it is allowed."""
+        if h > self.max_step:
+            fp = self.Omega / (2 * math.pi)
+            top = max(n for n, _ in self._parts)
+            return (
+                f"step size {h!r} s is too coarse for the rolling contacts: it must be <= "
+                f"1/(10 N f_p) = {self.max_step:.6g} s (N = {top}, the highest harmonic; "
+                f"f_p = v/L = {fp:.6g} Hz)"
+            )
+        return None
 
     def _factors(self) -> list[complex]:
         return [
@@ -80,7 +102,10 @@ class RollingStepper:
         return C
 
     def step(self, h: float) -> None:
-        """Advance from the current point by ``h`` (s, > 0)."""
+        """Advance from the current point by ``h`` (s, > 0, at most `max_step`)."""
+        why = self.check_step(h)
+        if why is not None:
+            raise ValueError(why)
         for _, st in self._parts:
             st.step(h)
         self.t += h

@@ -19,6 +19,7 @@ from curvetrack_core.decay import decay_rate
 from curvetrack_core.moving import moving_history
 from curvetrack_core.params import Track
 from curvetrack_core.receptance import receptance, receptance_matrix
+from curvetrack_core.table import build_moving_table
 from vehicle_demo import regress
 from vehicle_demo.scenario import builtin, from_mapping, load
 
@@ -61,6 +62,21 @@ API_CASES = [
         "matrix positions NaN",
         lambda: receptance_matrix(T, [100.0], positions=[np.nan]),
         "positions",
+    ),
+    (
+        "rolling speed above 0.8 x the critical speed",
+        lambda: build_moving_table(T, [0.3], speed=400.0, freqs=[2.0, 5.0], n_harmonics=2),
+        "speed",
+    ),
+    (
+        "rolling: v/L above the table's top frequency",
+        lambda: build_moving_table(T, [0.3], speed=30.0, freqs=[2.0, 40.0], n_harmonics=2),
+        "speed",
+    ),
+    (
+        "rolling: negative harmonics",
+        lambda: build_moving_table(T, [0.3], speed=20.0, freqs=[2.0, 50.0], n_harmonics=-1),
+        "n_harmonics",
     ),
 ]
 
@@ -148,6 +164,16 @@ SCENARIO_CASES = [
     ("negative speed", dict(speed=-3.0), "speed"),
     ("rails = 3", dict(rails=3), "rails"),
     ("unknown field", dict(colour="red"), "colour"),
+    (
+        "rolling: step too coarse",
+        dict(contact="rolling", step=1e-3, roughness={"type": "none"}),
+        "step = 0.001 s is too coarse for the fastener-passing",
+    ),
+    (
+        "rolling: speed above 0.8 x the critical speed",
+        dict(contact="rolling", speed=450.0, roughness={"type": "none"}),
+        "speed = 450 m/s is above 0.8 x the lowest free-wave phase speed",
+    ),
 ]
 
 
@@ -510,12 +536,11 @@ def test_variable_step_master_keeps_constant_memory(gb60_table):
 @pytest.mark.parametrize(
     "argv, expect",
     [
-        (["build-fmu", "--speed", "80km/h", "--runtime", "native"], "pythonfmu only"),
         (["build-fmu", "--speed", "80km/h", "--table", "t.npz"], "--table"),
         (["build-fmu", "--speed", "-5"], "speed"),
         (["build-fmu", "--speed", "fast"], "speed"),
     ],
-    ids=["native", "with-table", "negative", "not-a-number"],
+    ids=["with-table", "negative", "not-a-number"],
 )
 def test_rolling_build_options_are_checked_first(argv, expect, tmp_path, capsys):
     """build-fmu --speed refuses what it cannot build before the (minutes-long) moving

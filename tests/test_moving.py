@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 from scipy.signal import find_peaks
@@ -327,3 +329,26 @@ def test_transfer_harmonics_quadrature_converges(gb60):
         scale = np.max(np.abs(b.A[q, b.n == 0]))
         assert np.max(np.abs(a.A[q] - b.A[q])) < 1e-3 * scale
     assert b.kappa_points > a.kappa_points
+
+
+def test_lowest_phase_speed_is_the_beam_on_foundation_minimum(gb60):
+    """On a straight track with a very stiff shear (G × 1e4: the Euler–Bernoulli limit of
+    the Timoshenko beam) the lowest free-wave phase speed equals the minimum over k of the
+    closed-form phase speed of a beam with rotary inertia on a Winkler foundation,
+    c² = (EI k⁴ + s) / (k² (m + ρI k²)), taken over both bending planes (s = k_fastener / L),
+    within 0.05 % (the 4000-point wavenumber grid: c is flat at its minimum, so the grid
+    error is second order, ~1e-5). On the curved Table 3 track it stays within 1 % of that
+    (curvature and shear lower it slightly)."""
+    from curvetrack_core.moving import lowest_phase_speed
+
+    straight = gb60.replace(R=math.inf, G=gb60.G * 1e4)
+    m = gb60.rho * gb60.A
+    k = np.geomspace(1e-2, 1e2, 200001)
+    ref = np.inf
+    for kf, EI, rI in ((gb60.kv, gb60.E * gb60.Ix, gb60.rho * gb60.Ix),
+                       (gb60.kh, gb60.E * gb60.Iy, gb60.rho * gb60.Iy)):  # fmt: skip
+        c2 = (EI * k**4 + kf / gb60.L) / (k**2 * (m + rI * k**2))
+        ref = min(ref, float(np.sqrt(c2.min())))
+    assert lowest_phase_speed(straight) == pytest.approx(ref, rel=5e-4)
+    assert lowest_phase_speed(gb60) == pytest.approx(ref, rel=1e-2)
+    assert lowest_phase_speed(gb60) < ref

@@ -101,24 +101,52 @@ def test_constant_force_at_low_speed_follows_the_static_influence(gb60):
     assert min(abs(zs[np.argmin(got)] - z0), abs(zs[np.argmin(got)] - z0 - gb60.L)) <= gb60.L / 12
 
 
-def test_rolling_fmu_steps_the_rolling_model(gb60, tmp_path):
-    """The pythonfmu CurvedTrack built for rolling contacts (model file schema 2) gives the
-    outputs of `RollingStepper` on the same forces to 1e-12 (the same arithmetic behind
-    the FMI layer), reports travelled_m = v t, declares its speed, and validates."""
-    from fmpy import read_model_description
-    from fmpy.validation import validate_fmu
-
-    from fmu_src.build import build_rolling_fmu, read_fmu_model
-    from fmu_src.fmi import FmuInstance
-
-    mt = build_moving_table(
+@pytest.fixture(scope="module")
+def small_moving_table(gb60):
+    """A 13-frequency moving table (2–400 Hz, harmonics up to 3) at 80 km/h: enough for
+    the tests of the FMU mechanics, cheap to build (about 10 s)."""
+    return build_moving_table(
         gb60,
         CONTACTS,
         speed=V,
         freqs=np.concatenate([[2.0], np.geomspace(4.0, 400.0, 12)]),
         n_harmonics=3,
     )
-    fmu = build_rolling_fmu(gb60, tmp_path / "Rolling.fmu", speed=V, table=mt)
+
+
+@pytest.fixture(scope="module")
+def rolling_fmus(gb60, small_moving_table, tmp_path_factory):
+    """The rolling CurvedTrack of `small_moving_table` in each runtime, built once."""
+    from fmu_src.build import build_rolling_fmu
+
+    root = tmp_path_factory.mktemp("rolling_fmus")
+    built = {}
+
+    def get(runtime):
+        if runtime not in built:
+            built[runtime] = build_rolling_fmu(
+                gb60, root / f"{runtime}.fmu", speed=V, table=small_moving_table, runtime=runtime
+            )
+        return built[runtime]
+
+    return get
+
+
+@pytest.mark.parametrize("runtime", ["pythonfmu", "native"])
+def test_rolling_fmu_steps_the_rolling_model(rolling_fmus, runtime):
+    """The CurvedTrack built for rolling contacts (model file schema 2), in either runtime,
+    gives the displacements, velocities and one-step compliance of `RollingStepper` on the
+    same forces to 1e-12 of their scale (the same recursion from the same model file; the
+    native runtime sums the dot products in another order, rounding ~1e-15), reports
+    travelled_m = v t, declares its speed, and validates."""
+    from fmpy import read_model_description
+    from fmpy.validation import validate_fmu
+
+    from curvetrack_core.channels import channel_names
+    from fmu_src.build import read_fmu_model
+    from fmu_src.fmi import FmuInstance
+
+    fmu = rolling_fmus(runtime)
     assert validate_fmu(str(fmu)) == []
     md = read_model_description(fmu)
     speed = next(v for v in md.modelVariables if v.name == "speed_m_per_s")
@@ -129,10 +157,12 @@ def test_rolling_fmu_steps_the_rolling_model(gb60, tmp_path):
     u = 6e4 + 2e3 * rng.standard_normal((n, 4))
     u[:, 1::2] = 1e4 + 5e2 * rng.standard_normal((n, 2))
     ref.reset(u[0])
-    with FmuInstance(fmu, "rolling") as f:
+    ch = channel_names(2)
+    with FmuInstance(fmu, f"rolling_{runtime}") as f:
         s, vr = f.slave, f.vr
-        ins = [vr[f"force_{c}"] for c in ("vertical_1", "lateral_1", "vertical_2", "lateral_2")]
-        outs = [vr[f"disp_{c}"] for c in ("vertical_1", "lateral_1", "vertical_2", "lateral_2")]
+        ins = [vr[f"force_{c}"] for c in ch]
+        outs = [vr[f"{q}_{c}"] for q in ("disp", "vel") for c in ch]
+        comp = [vr[f"compliance_{a}__{b}"] for a in ch for b in ch]
         s.setupExperiment(startTime=0.0)
         s.enterInitializationMode()
         s.setReal(ins, u[0].tolist())
@@ -141,12 +171,122 @@ def test_rolling_fmu_steps_the_rolling_model(gb60, tmp_path):
             s.setReal(ins, u[k].tolist())
             ref.set_input(u[k])
             y = np.array(s.getReal(outs))
-            y_ref = ref.outputs()[0]
-            assert np.max(np.abs(y - y_ref)) <= 1e-12 * np.max(np.abs(y_ref)), k
+            y_ref = np.concatenate(ref.outputs())
+            for part in (slice(0, 4), slice(4, 8)):
+                scale = np.max(np.abs(y_ref[part]))
+                assert np.max(np.abs(y[part] - y_ref[part])) <= 1e-12 * scale, k
+            C = np.array(s.getReal(comp))
+            C_ref = ref.compliance().ravel()
+            assert np.max(np.abs(C - C_ref)) <= 1e-12 * np.max(np.abs(C_ref)), k
             (travelled,) = s.getReal([vr["travelled_m"]])
             assert travelled == pytest.approx(V * k * h, rel=1e-12, abs=1e-15)
             s.doStep(k * h, h)
             ref.step(h)
+
+
+@pytest.mark.parametrize("runtime", ["pythonfmu", "native"])
+def test_rolling_fmu_refuses_a_step_too_coarse_for_the_modulation(rolling_fmus, runtime):
+    """A communication step above 1/(10 N f_p) (N the highest kept harmonic, f_p = v/L)
+    is refused with a message naming the limit, in either runtime; nothing changes, and
+    the next valid step runs."""
+    from fmpy.fmi1 import FMICallException
+
+    from fmu_src.build import read_fmu_model
+    from fmu_src.fmi import FmuInstance
+
+    fmu = rolling_fmus(runtime)
+    coarse = 1.5 * RollingStepper.from_model(read_fmu_model(fmu)).max_step
+    with FmuInstance(fmu, f"coarse_{runtime}") as f:
+        s, vr = f.slave, f.vr
+        s.setupExperiment(startTime=0.0)
+        s.enterInitializationMode()
+        s.setReal([vr["force_vertical_1"]], [6e4])
+        s.exitInitializationMode()
+        s.doStep(0.0, 2e-5)
+        before = s.getReal([vr["disp_vertical_1"], vr["travelled_m"]])
+        for _ in range(3):
+            with pytest.raises(FMICallException):
+                s.doStep(2e-5, coarse)
+        assert "1/(10 N f_p)" in f.last_message()
+        assert s.getReal([vr["disp_vertical_1"], vr["travelled_m"]]) == before
+        s.setReal([vr["force_vertical_1"]], [6e4])  # the pythonfmu runtime wants fresh inputs
+        s.doStep(2e-5, 2e-5)
+
+
+def test_native_rolling_model_exchange_matches_cosimulation(rolling_fmus):
+    """The native rolling build in model exchange (CVode through fmpy, the modulation taken
+    at the integrator's time) reproduces its co-simulation displacement under a steady
+    vertical load within 0.5 % of the displacement's dynamic range, which here is the
+    fastener-passing variation itself (v/L = 37 Hz and its harmonics). The bound is that
+    of the stationary model-exchange test (test_native): CVode at rtol 1e-8 against the
+    exact recursion, and fmpy's input hold of up to half an output interval."""
+    from fmpy import simulate_fmu
+
+    fmu = rolling_fmus("native")
+    t = np.linspace(0, 0.06, 6001)
+    sig = np.zeros(t.size, dtype=[("time", float), ("force_vertical_1", float)])
+    sig["time"], sig["force_vertical_1"] = t, 6e4 + 2e3 * np.sin(2 * np.pi * 20 * t)
+    kw = dict(
+        stop_time=0.06,
+        input=sig,
+        output=["disp_vertical_1", "travelled_m"],
+        start_values={"start_in_equilibrium": True},
+    )
+    me = simulate_fmu(
+        str(fmu),
+        fmi_type="ModelExchange",
+        solver="CVode",
+        relative_tolerance=1e-8,
+        output_interval=1e-5,
+        **kw,
+    )
+    cs = simulate_fmu(str(fmu), fmi_type="CoSimulation", step_size=1e-5, output_interval=1e-5, **kw)
+    y_cs = np.interp(me["time"], cs["time"], cs["disp_vertical_1"])
+    late = me["time"] > 0.01
+    dyn = np.ptp(y_cs[late])
+    assert dyn > 0
+    assert np.max(np.abs(me["disp_vertical_1"][late] - y_cs[late])) < 5e-3 * dyn
+    assert np.allclose(me["travelled_m"], V * me["time"], rtol=1e-9, atol=1e-12)
+
+
+def test_native_rolling_under_address_and_undefined_sanitizers(rolling_fmus, tmp_path):
+    """The plain C host (tests/native/host.c) drives the native rolling build, runtime and
+    host compiled with -fsanitize=address,undefined: refused inputs, FMU state and
+    serialisation round trips, a second instance and reset, with no sanitizer report."""
+    import os
+    import subprocess
+    import zipfile
+
+    from fmpy import read_model_description
+
+    from fmu_src import native_build
+
+    fmu = rolling_fmus("native")
+    d = tmp_path / "unzipped"
+    with zipfile.ZipFile(fmu) as zf:
+        zf.extractall(d)
+    flags = ["-fsanitize=address,undefined", "-fno-omit-frame-pointer", "-g"]
+    cc = os.environ.get("CC", "cc")
+    host = os.path.join(os.path.dirname(__file__), "native", "host.c")
+    exe = tmp_path / "host"
+    subprocess.run(
+        [cc, "-std=c99", "-Wall", "-Wextra", "-Werror", *flags,
+         f"-I{native_build.fmi_headers_dir()}", host, "-o", str(exe), "-ldl", "-lm"],
+        check=True, capture_output=True, text=True,
+    )  # fmt: skip
+    lib = native_build.compile_runtime(tmp_path / "rolling_asan.so", extra_flags=flags)
+    env = dict(
+        os.environ,
+        ASAN_OPTIONS="detect_leaks=0:abort_on_error=1",
+        UBSAN_OPTIONS="halt_on_error=1:print_stacktrace=1",
+    )
+    guid = read_model_description(str(fmu)).guid
+    res = subprocess.run(
+        [str(exe), str(lib), (d / "resources").as_uri(), guid, "2000", "500", "exercise"],
+        capture_output=True, text=True, env=env, timeout=300,
+    )  # fmt: skip
+    assert res.returncode == 0, res.stderr[-3000:]
+    assert "runtime error" not in res.stderr and "AddressSanitizer" not in res.stderr
 
 
 def test_smooth_rail_cosimulation_shows_fastener_passing(gb60, tmp_path):

@@ -297,7 +297,30 @@ def from_mapping(data: dict, *, source: str = "<mapping>") -> Scenario:
                 f"shortest roughness wavelength ({period:g} s at {speed:g} m/s); use "
                 f"step <= {period / 10:.3g} s"
             )
+    if contact == "rolling":
+        _check_rolling(sc, source)
     return sc
+
+
+def _check_rolling(sc: Scenario, source: str) -> None:
+    """Rolling contacts: the speed within the range of a rolling build on each rail's
+    track, and a step that resolves the modulation of every harmonic the build may keep
+    (the FMU refuses a coarser step at run time)."""
+    from curvetrack_core.moving import check_rolling_speed
+    from fmu_src.build import ROLLING_HARMONICS, default_moving_freqs
+
+    for _, track in sc.rail_tracks():
+        try:
+            check_rolling_speed(track, sc.speed, float(default_moving_freqs()[-1]))
+        except ValueError as exc:
+            raise ValueError(f"{source}: contact = rolling: {exc}") from None
+    limit = sc.track.L / (10 * ROLLING_HARMONICS * sc.speed)
+    if sc.step > limit:
+        raise ValueError(
+            f"{source}: contact = rolling: step = {sc.step:g} s is too coarse for the "
+            f"fastener-passing modulation; allowed: step <= 1/(10 N v/L) = {limit:.3g} s "
+            f"(N = {ROLLING_HARMONICS} harmonics)"
+        )
 
 
 def load(path: str | Path) -> Scenario:

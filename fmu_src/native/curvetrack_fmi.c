@@ -7,10 +7,13 @@
  *   m .. 2m-1           disp_<c>         output, m
  *   2m .. 3m-1          vel_<c>          output, m/s
  *   3m .. 3m+m*m-1      compliance_a__b  output, m/N (one-step compliance; D in ME)
- *   P = 3m+m*m          radius_m, fastener_spacing_m, contact_position_i_m (n),
- *                       fit_order: calculated parameters
- *   S = P+3+n           the n_x continuous states, then their n_x derivatives
+ *   (rolling only)      travelled_m      output, m (the distance the contacts have rolled)
+ *   P                   radius_m, fastener_spacing_m, contact_position_i_m (n),
+ *                       fit_order, (rolling only) speed_m_per_s: calculated parameters
+ *   S                   the n_x continuous states (every part's), then their n_x derivatives
  *   Boolean 0           start_in_equilibrium (parameter)
+ * with P = 3m+m*m+r, S = P+3+n+r and r = 1 for rolling contacts, 0 otherwise: the order of
+ * the pythonfmu runtime's variables.
  */
 #include <math.h>
 #include <stdio.h>
@@ -26,7 +29,7 @@ const int FM_MODEL_EXCHANGE = 1;
 
 struct fm_model {
     ct_model model;
-    ct_stepper st;
+    ct_track tr;
     fmi2Type type;
     int start_eq;
 };
@@ -34,9 +37,11 @@ struct fm_model {
 #define SAY(...) snprintf(err, errlen, __VA_ARGS__)
 
 static int m_of(const fm_model *c) { return c->model.m; }
-static fmi2ValueReference P_of(const fm_model *c) { return (fmi2ValueReference)(3 * m_of(c) + m_of(c) * m_of(c)); }
-static fmi2ValueReference S_of(const fm_model *c) { return P_of(c) + 3 + (fmi2ValueReference)c->model.n_contacts; }
-static fmi2ValueReference end_of(const fm_model *c) { return S_of(c) + 2 * (fmi2ValueReference)c->model.n_states; }
+static fmi2ValueReference r_of(const fm_model *c) { return c->model.rolling ? 1 : 0; }
+static fmi2ValueReference T_of(const fm_model *c) { return (fmi2ValueReference)(3 * m_of(c) + m_of(c) * m_of(c)); }
+static fmi2ValueReference P_of(const fm_model *c) { return T_of(c) + r_of(c); }
+static fmi2ValueReference S_of(const fm_model *c) { return P_of(c) + 3 + (fmi2ValueReference)c->model.n_contacts + r_of(c); }
+static fmi2ValueReference end_of(const fm_model *c) { return S_of(c) + 2 * (fmi2ValueReference)ct_track_n_states(&c->tr); }
 
 fm_model *fm_instantiate(const char *path, const char *guid, fmi2Type type, char *err,
                          size_t errlen)
@@ -61,7 +66,7 @@ fm_model *fm_instantiate(const char *path, const char *guid, fmi2Type type, char
         free(c);
         return NULL;
     }
-    if (ct_stepper_init(&c->st, &c->model) != 0) {
+    if (ct_track_init(&c->tr, &c->model) != 0) {
         SAY("out of memory");
         ct_model_free(&c->model);
         free(c);
@@ -75,20 +80,22 @@ void fm_free(fm_model *c)
     if (c == NULL) {
         return;
     }
-    ct_stepper_free(&c->st);
+    ct_track_free(&c->tr);
     ct_model_free(&c->model);
     free(c);
 }
 
 void fm_reset(fm_model *c)
 {
-    ct_stepper_reset(&c->st, NULL);
+    ct_track_reset(&c->tr, NULL);
     c->start_eq = 1;
 }
 
 void fm_exit_initialization(fm_model *c)
 {
-    ct_stepper_reset(&c->st, c->start_eq ? c->st.u : NULL);
+    double u[CT_MAX_CHANNELS];
+    memcpy(u, c->tr.u, sizeof(double) * (size_t)m_of(c));
+    ct_track_reset(&c->tr, c->start_eq ? u : NULL);
 }
 
 /* Outputs read during initialisation already show the starting state. */
@@ -96,13 +103,13 @@ static void equilibrium_preview(fm_model *c, fm_phase ph)
 {
     if (ph == FM_INIT || ph == FM_INSTANTIATED) {
         double u[CT_MAX_CHANNELS];
-        memcpy(u, c->st.u, sizeof(double) * (size_t)m_of(c));
-        ct_stepper_reset(&c->st, c->start_eq ? u : NULL);
+        memcpy(u, c->tr.u, sizeof(double) * (size_t)m_of(c));
+        ct_track_reset(&c->tr, c->start_eq ? u : NULL);
     }
 }
 
-fmi2Status fm_get_real(fm_model *c, fm_phase ph, const fmi2ValueReference vr[], size_t nvr,
-                       fmi2Real value[], char *err, size_t errlen)
+fmi2Status fm_get_real(fm_model *c, fm_phase ph, double t, const fmi2ValueReference vr[],
+                       size_t nvr, fmi2Real value[], char *err, size_t errlen)
 {
     double y[CT_MAX_CHANNELS], v[CT_MAX_CHANNELS], C[CT_MAX_CHANNELS * CT_MAX_CHANNELS];
     double *xs = NULL;
@@ -120,13 +127,13 @@ fmi2Status fm_get_real(fm_model *c, fm_phase ph, const fmi2ValueReference vr[], 
     for (i = 0; i < nvr; i++) {
         const fmi2ValueReference r = vr[i];
         if (r < (fmi2ValueReference)m) {
-            value[i] = c->st.u[r];
+            value[i] = c->tr.u[r];
         } else if (r < (fmi2ValueReference)(2 * m)) {
             if (!have_y) {
                 if (me) {
-                    ct_me_outputs(&c->st, y, NULL);
+                    ct_track_me_outputs(&c->tr, t, y, NULL);
                 } else {
-                    ct_stepper_outputs(&c->st, y, NULL);
+                    ct_track_outputs(&c->tr, y, NULL);
                 }
                 have_y = 1;
             }
@@ -134,41 +141,45 @@ fmi2Status fm_get_real(fm_model *c, fm_phase ph, const fmi2ValueReference vr[], 
         } else if (r < (fmi2ValueReference)(3 * m)) {
             if (!have_v) {
                 if (me) {
-                    ct_me_outputs(&c->st, NULL, v);
+                    ct_track_me_outputs(&c->tr, t, NULL, v);
                 } else {
-                    ct_stepper_outputs(&c->st, NULL, v);
+                    ct_track_outputs(&c->tr, NULL, v);
                 }
                 have_v = 1;
             }
             value[i] = v[r - 2 * m];
-        } else if (r < P_of(c)) {
+        } else if (r < T_of(c)) {
             if (!have_C) {
                 if (me) {
                     memcpy(C, c->model.D, sizeof(double) * (size_t)(m * m));
                 } else {
-                    ct_stepper_compliance(&c->st, C);
+                    ct_track_compliance(&c->tr, C);
                 }
                 have_C = 1;
             }
             value[i] = C[r - 3 * m];
+        } else if (r < P_of(c)) {
+            value[i] = c->model.speed * (me ? t : c->tr.t); /* travelled_m */
         } else if (r == P_of(c)) {
             value[i] = c->model.radius;
         } else if (r == P_of(c) + 1) {
             value[i] = c->model.spacing;
-        } else if (r < S_of(c) - 1) {
+        } else if (r < P_of(c) + 2 + (fmi2ValueReference)c->model.n_contacts) {
             value[i] = c->model.contacts[r - P_of(c) - 2];
-        } else if (r == S_of(c) - 1) {
+        } else if (r == P_of(c) + 2 + (fmi2ValueReference)c->model.n_contacts) {
             value[i] = c->model.fit_order;
+        } else if (r < S_of(c)) {
+            value[i] = c->model.speed;
         } else {
-            const size_t nx = (size_t)c->model.n_states;
+            const size_t nx = (size_t)ct_track_n_states(&c->tr);
             if (!have_x) {
                 xs = malloc(sizeof(double) * 2 * nx);
                 if (xs == NULL) {
                     SAY("out of memory");
                     return fmi2Error;
                 }
-                ct_me_get_states(&c->st, xs);
-                ct_me_derivatives(&c->st, xs + nx);
+                ct_track_me_get_states(&c->tr, xs);
+                ct_track_me_derivatives(&c->tr, xs + nx);
                 have_x = 1;
             }
             value[i] = xs[r - S_of(c)];
@@ -198,8 +209,13 @@ fmi2Status fm_set_real(fm_model *c, fm_phase ph, const fmi2ValueReference vr[], 
             return fmi2Error;
         }
     }
-    for (i = 0; i < nvr; i++) {
-        c->st.u[vr[i]] = value[i];
+    {
+        double u[CT_MAX_CHANNELS];
+        memcpy(u, c->tr.u, sizeof(double) * (size_t)m_of(c));
+        for (i = 0; i < nvr; i++) {
+            u[vr[i]] = value[i];
+        }
+        ct_track_set_input(&c->tr, u);
     }
     return fmi2OK;
 }
@@ -250,36 +266,42 @@ fmi2Status fm_set_boolean(fm_model *c, fm_phase ph, const fmi2ValueReference vr[
 fmi2Status fm_do_step(fm_model *c, double t, double h, char *err, size_t errlen)
 {
     (void)t;
-    if (ct_stepper_step(&c->st, h) != 0) {
+    if (h > c->tr.max_step) {
+        SAY("step size %.17g s is too coarse for the rolling contacts: it must be <= "
+            "1/(10 N f_p) = %.6g s (N = %d, the highest harmonic; f_p = v/L = %.6g Hz)", h,
+            c->tr.max_step, c->tr.top, c->tr.omega / (2 * 3.141592653589793));
+        return fmi2Discard;
+    }
+    if (ct_track_step(&c->tr, h) != 0) {
         SAY("out of memory");
         return fmi2Error;
     }
     return fmi2OK;
 }
 
-/* The stepper's state, then start_in_equilibrium. */
-size_t fm_state_size(const fm_model *c) { return ct_stepper_state_size(&c->st) + 1; }
+/* The track's state, then start_in_equilibrium. */
+size_t fm_state_size(const fm_model *c) { return ct_track_state_size(&c->tr) + 1; }
 
 void fm_get_state(const fm_model *c, double *buf)
 {
-    ct_stepper_get_state(&c->st, buf);
-    buf[ct_stepper_state_size(&c->st)] = c->start_eq;
+    ct_track_get_state(&c->tr, buf);
+    buf[ct_track_state_size(&c->tr)] = c->start_eq;
 }
 
 void fm_set_state(fm_model *c, const double *buf)
 {
-    ct_stepper_set_state(&c->st, buf);
-    c->start_eq = buf[ct_stepper_state_size(&c->st)] != 0.0;
+    ct_track_set_state(&c->tr, buf);
+    c->start_eq = buf[ct_track_state_size(&c->tr)] != 0.0;
 }
 
-size_t fm_n_states(const fm_model *c) { return (size_t)c->model.n_states; }
+size_t fm_n_states(const fm_model *c) { return (size_t)ct_track_n_states(&c->tr); }
 
 void fm_get_states(fm_model *c, fm_phase ph, double *x)
 {
     equilibrium_preview(c, ph);
-    ct_me_get_states(&c->st, x);
+    ct_track_me_get_states(&c->tr, x);
 }
 
-void fm_set_states(fm_model *c, const double *x) { ct_me_set_states(&c->st, x); }
+void fm_set_states(fm_model *c, const double *x) { ct_track_me_set_states(&c->tr, x); }
 
-void fm_derivatives(const fm_model *c, double *dx) { ct_me_derivatives(&c->st, dx); }
+void fm_derivatives(const fm_model *c, double *dx) { ct_track_me_derivatives(&c->tr, dx); }

@@ -17,18 +17,54 @@
         goto fail;                                 \
     } while (0)
 
+static const char *const SCHEMAS[] = {"curvetrack-model/1", "curvetrack-model/2", NULL};
+
+/* Real continuous states of a pole set: 2 per complex pole, 1 per real pole, times m. */
+static int count_states(const ct_model *md)
+{
+    int k, n = 0;
+    for (k = 0; k < md->K; k++) {
+        n += (md->pi[k] != 0.0 ? 2 : 1) * md->m;
+    }
+    return n;
+}
+
+/* A new harmonic's pole set, appended to md; NULL when out of memory. */
+static ct_model *add_harmonic(ct_model *md, int n)
+{
+    ct_model *h;
+    int *ns;
+    h = realloc(md->harmonics, sizeof(ct_model) * (size_t)(md->n_harmonics + 1));
+    if (h == NULL) {
+        return NULL;
+    }
+    md->harmonics = h;
+    ns = realloc(md->harmonic_n, sizeof(int) * (size_t)(md->n_harmonics + 1));
+    if (ns == NULL) {
+        return NULL;
+    }
+    md->harmonic_n = ns;
+    h = &md->harmonics[md->n_harmonics];
+    memset(h, 0, sizeof *h);
+    h->m = md->m;
+    md->harmonic_n[md->n_harmonics++] = n;
+    return h;
+}
+
 int ct_model_load(const char *path, ct_model *md, char *err, size_t errlen)
 {
     char *line, *q;
     sf_reader r;
-    int k, i, j, have_weights = 0, have_D = 0;
+    ct_model *cur = md; /* the pole set the next poles/weights records belong to */
+    int k, i, j, have_D = 0;
     double tmp[2 * CT_MAX_CHANNELS];
 
     memset(md, 0, sizeof *md);
-    if (sf_open(&r, path, "curvetrack-model/1", err, errlen) != 0) {
+    if (sf_open(&r, path, SCHEMAS, err, errlen) != 0) {
         return -1;
     }
     md->crc = r.crc;
+    md->rolling = r.schema == 1;
     while ((line = sf_next_line(&r)) != NULL) {
         if (sf_starts(line, "channels")) {
             md->m = atoi(line + 9);
@@ -59,17 +95,33 @@ int ct_model_load(const char *path, ct_model *md, char *err, size_t errlen)
             md->fit_order = atoi(line + 10);
         } else if (sf_starts(line, "track")) {
             continue; /* the build's track parameters: for the record only */
-        } else if (sf_starts(line, "poles")) {
-            md->K = atoi(line + 6);
-            if (md->K < 1 || md->K > 100000 || md->m == 0) {
-                FAIL("resource %s is invalid: bad poles record (line %d)", path, r.line);
+        } else if (md->rolling && sf_starts(line, "speed_m_per_s")) {
+            if (sf_numbers(line + 14, &md->speed, 1) != 0 || !(md->speed > 0)) {
+                FAIL("resource %s is invalid: bad speed at line %d", path, r.line);
             }
-            md->pr = malloc(sizeof(double) * (size_t)md->K);
-            md->pi = malloc(sizeof(double) * (size_t)md->K);
-            if (md->pr == NULL || md->pi == NULL) {
+        } else if (md->rolling && sf_starts(line, "harmonic")) {
+            const int n = atoi(line + 9);
+            if (n < 1 || md->m == 0 || md->K == 0) {
+                FAIL("resource %s is invalid: bad harmonic record at line %d", path, r.line);
+            }
+            cur = add_harmonic(md, n);
+            if (cur == NULL) {
                 FAIL("out of memory reading %s", path);
             }
-            for (k = 0; k < md->K; k++) {
+        } else if (sf_starts(line, "poles")) {
+            if (cur->pr != NULL) {
+                FAIL("resource %s is invalid: a second poles record at line %d", path, r.line);
+            }
+            cur->K = atoi(line + 6);
+            if (cur->K < 1 || cur->K > 100000 || md->m == 0) {
+                FAIL("resource %s is invalid: bad poles record (line %d)", path, r.line);
+            }
+            cur->pr = malloc(sizeof(double) * (size_t)cur->K);
+            cur->pi = malloc(sizeof(double) * (size_t)cur->K);
+            if (cur->pr == NULL || cur->pi == NULL) {
+                FAIL("out of memory reading %s", path);
+            }
+            for (k = 0; k < cur->K; k++) {
                 line = sf_next_line(&r);
                 if (line == NULL || sf_numbers(line, tmp, 2) != 0) {
                     FAIL("resource %s is invalid: bad pole at line %d", path, r.line);
@@ -78,36 +130,36 @@ int ct_model_load(const char *path, ct_model *md, char *err, size_t errlen)
                     FAIL("resource %s is invalid: model has poles with Re p >= 0 (unstable)",
                          path);
                 }
-                md->pr[k] = tmp[0];
-                md->pi[k] = tmp[1];
+                cur->pr[k] = tmp[0];
+                cur->pi[k] = tmp[1];
             }
         } else if (sf_starts(line, "weights")) {
             size_t n;
-            if (md->K == 0) {
-                FAIL("resource %s is invalid: weights before poles", path);
+            if (cur->K == 0 || cur->wr != NULL) {
+                FAIL("resource %s is invalid: weights without their poles at line %d", path,
+                     r.line);
             }
-            n = (size_t)md->K * (size_t)md->m * (size_t)md->m;
-            md->wr = malloc(sizeof(double) * n);
-            md->wi = malloc(sizeof(double) * n);
-            if (md->wr == NULL || md->wi == NULL) {
+            n = (size_t)cur->K * (size_t)md->m * (size_t)md->m;
+            cur->wr = malloc(sizeof(double) * n);
+            cur->wi = malloc(sizeof(double) * n);
+            if (cur->wr == NULL || cur->wi == NULL) {
                 FAIL("out of memory reading %s", path);
             }
-            for (k = 0; k < md->K; k++) {
+            for (k = 0; k < cur->K; k++) {
                 for (i = 0; i < md->m; i++) {
                     line = sf_next_line(&r);
                     if (line == NULL || sf_numbers(line, tmp, 2 * md->m) != 0) {
                         FAIL("resource %s is invalid: bad weights at line %d", path, r.line);
                     }
                     for (j = 0; j < md->m; j++) {
-                        md->wr[((size_t)k * md->m + i) * md->m + j] = tmp[2 * j];
-                        md->wi[((size_t)k * md->m + i) * md->m + j] = tmp[2 * j + 1];
+                        cur->wr[((size_t)k * md->m + i) * md->m + j] = tmp[2 * j];
+                        cur->wi[((size_t)k * md->m + i) * md->m + j] = tmp[2 * j + 1];
                     }
                 }
             }
-            have_weights = 1;
-        } else if (sf_starts(line, "feedthrough")) {
-            if (md->m == 0) {
-                FAIL("resource %s is invalid: feedthrough before channels", path);
+        } else if (cur == md && sf_starts(line, "feedthrough")) {
+            if (md->m == 0 || have_D) {
+                FAIL("resource %s is invalid: feedthrough before channels, or twice", path);
             }
             md->D = malloc(sizeof(double) * (size_t)(md->m * md->m));
             if (md->D == NULL) {
@@ -124,12 +176,21 @@ int ct_model_load(const char *path, ct_model *md, char *err, size_t errlen)
             FAIL("resource %s is invalid: unknown record at line %d", path, r.line);
         }
     }
-    if (!have_weights || !have_D || 2 * md->n_contacts != md->m) {
+    if (md->wr == NULL || !have_D || 2 * md->n_contacts != md->m ||
+        (md->rolling && !(md->speed > 0 && md->spacing > 0))) {
         FAIL("resource %s is invalid: model arrays are incomplete or inconsistent", path);
     }
-    md->n_states = 0;
-    for (k = 0; k < md->K; k++) {
-        md->n_states += (md->pi[k] != 0.0 ? 2 : 1) * md->m;
+    md->n_states = count_states(md);
+    for (k = 0; k < md->n_harmonics; k++) {
+        ct_model *h = &md->harmonics[k];
+        if (h->wr == NULL) {
+            FAIL("resource %s is invalid: harmonic %d has no weights", path, md->harmonic_n[k]);
+        }
+        h->D = calloc((size_t)(md->m * md->m), sizeof(double));
+        if (h->D == NULL) {
+            FAIL("out of memory reading %s", path);
+        }
+        h->n_states = count_states(h);
     }
     sf_close(&r);
     return 0;
@@ -141,11 +202,20 @@ fail:
 
 void ct_model_free(ct_model *md)
 {
+    int k;
+    for (k = 0; k < md->n_harmonics; k++) {
+        ct_model_free(&md->harmonics[k]);
+    }
+    free(md->harmonics);
+    free(md->harmonic_n);
     free(md->pr);
     free(md->pi);
     free(md->wr);
     free(md->wi);
     free(md->D);
+    md->harmonics = NULL;
+    md->harmonic_n = NULL;
+    md->n_harmonics = 0;
     md->pr = md->pi = md->wr = md->wi = md->D = NULL;
 }
 
@@ -163,33 +233,51 @@ static void state_changed(ct_stepper *s)
     s->bv_ok = 0;
 }
 
-int ct_stepper_init(ct_stepper *s, const ct_model *md)
+/* The weight of output row r (of R) for pole k and input j: W for the real parts (r < m),
+   -iW for the imaginary parts (Im W x = Re(-iW x)), as (re, im). */
+static void row_weight(const ct_model *md, int r, int k, int j, double *a, double *b)
 {
-    const int m = md->m, K = md->K;
+    const int m = md->m, i = r % m;
+    const size_t w = ((size_t)k * m + i) * m + j;
+    if (r < m) {
+        *a = md->wr[w];
+        *b = md->wi[w];
+    } else {
+        *a = md->wi[w];
+        *b = -md->wr[w];
+    }
+}
+
+int ct_stepper_init(ct_stepper *s, const ct_model *md, int complex_output)
+{
+    const int m = md->m, K = md->K, R = complex_output ? 2 * m : m;
     const size_t Km = (size_t)K * m;
     int k, i, j;
 
     memset(s, 0, sizeof *s);
     s->model = md;
+    s->R = R;
     s->xr = zeros(2 * Km);
     s->xi = s->xr ? s->xr + Km : NULL;
     s->u = zeros((size_t)m);
     s->u_prev = zeros((size_t)m);
-    s->Ay = zeros((size_t)m * 2 * Km);
-    s->Av = zeros((size_t)m * 2 * Km);
-    s->F0 = zeros((size_t)2 * m * m);
-    s->Wsum = zeros((size_t)m * m);
+    s->Ay = zeros((size_t)R * 2 * Km);
+    s->Av = zeros((size_t)R * 2 * Km);
+    s->F0 = zeros((size_t)2 * R * m);
+    s->Wsum = zeros((size_t)R * m);
     s->bprev = zeros((size_t)2 * K);
     if (!s->xr || !s->u || !s->u_prev || !s->Ay || !s->Av || !s->F0 || !s->Wsum || !s->bprev) {
         ct_stepper_free(s);
         return -1;
     }
-    for (i = 0; i < m; i++) {
+    for (i = 0; i < R; i++) {
         for (k = 0; k < K; k++) {
             for (j = 0; j < m; j++) {
-                const size_t w = ((size_t)k * m + i) * m + j, x = (size_t)k * m + j;
-                const double wr = md->wr[w], wi = md->wi[w], pr = md->pr[k], pi = md->pi[k];
+                const size_t x = (size_t)k * m + j;
+                const double pr = md->pr[k], pi = md->pi[k];
+                double wr, wi;
                 double *ay = s->Ay + (size_t)i * 2 * Km, *av = s->Av + (size_t)i * 2 * Km;
+                row_weight(md, i, k, j, &wr, &wi);
                 ay[x] = wr;
                 ay[Km + x] = -wi;
                 av[x] = wr * pr - wi * pi;
@@ -198,9 +286,9 @@ int ct_stepper_init(ct_stepper *s, const ct_model *md)
             }
         }
     }
-    for (i = 0; i < m * m; i++) {
-        s->F0[i] = md->D[i];
-        s->F0[m * m + i] = s->Wsum[i];
+    for (i = 0; i < R * m; i++) {
+        s->F0[i] = i < m * m ? md->D[i] : 0.0; /* D is real */
+        s->F0[R * m + i] = s->Wsum[i];
     }
     ct_stepper_reset(s, NULL);
     return 0;
@@ -303,7 +391,7 @@ static ct_disc *discretise(ct_stepper *s, double h)
     }
     d->h = h;
     d->Er = malloc(sizeof(double) * 8 * (size_t)K);
-    d->F = zeros((size_t)2 * m * m);
+    d->F = zeros((size_t)2 * s->R * m);
     if (d->Er == NULL || d->F == NULL) {
         disc_free(d);
         d->h = -1.0;
@@ -329,21 +417,22 @@ static ct_disc *discretise(ct_stepper *s, double h)
         d->gr[k] = d->ar[k] + (d->Er[k] * d->br[k] - d->Ei[k] * d->bi[k]);
         d->gi[k] = d->ai[k] + (d->Er[k] * d->bi[k] + d->Ei[k] * d->br[k]);
     }
-    for (i = 0; i < m; i++) {
+    for (i = 0; i < s->R; i++) {
         for (j = 0; j < m; j++) {
+            const double Dij = i < m ? md->D[i * m + j] : 0.0;
             double g = 0.0, gv = 0.0;
             for (k = 0; k < K; k++) {
-                const size_t w = ((size_t)k * m + i) * m + j;
-                const double wr = md->wr[w], wi = md->wi[w];
+                double wr, wi;
                 const double br = d->br[k], bi = d->bi[k];
-                /* Re W beta and Re W p beta. */
+                /* Re W beta and Re W p beta (W of the row: see row_weight). */
                 const double pbr = md->pr[k] * br - md->pi[k] * bi;
                 const double pbi = md->pr[k] * bi + md->pi[k] * br;
+                row_weight(md, i, k, j, &wr, &wi);
                 g += wr * br - wi * bi;
                 gv += wr * pbr - wi * pbi;
             }
-            d->F[i * m + j] = g + md->D[i * m + j];
-            d->F[m * m + i * m + j] = gv + s->Wsum[i * m + j] + md->D[i * m + j] / h;
+            d->F[i * m + j] = g + Dij;
+            d->F[s->R * m + i * m + j] = gv + s->Wsum[i * m + j] + Dij / h;
         }
     }
     return d;
@@ -393,18 +482,18 @@ static void rows_times(const double *A, const double *x, size_t n, int m, double
 void ct_stepper_outputs(ct_stepper *s, double *y, double *v)
 {
     const ct_model *md = s->model;
-    const int m = md->m;
+    const int m = md->m, R = s->R;
     const size_t n = 2 * (size_t)md->K * m;
     const double *F = feedthrough(s);
     int i, j;
     if (y && !s->by_ok) {
-        rows_times(s->Ay, s->xr, n, m, s->by);
+        rows_times(s->Ay, s->xr, n, R, s->by);
         s->by_ok = 1;
     }
     if (v && !s->bv_ok) {
-        rows_times(s->Av, s->xr, n, m, s->bv);
+        rows_times(s->Av, s->xr, n, R, s->bv);
         if (s->h > 0.0) {
-            for (i = 0; i < m; i++) {
+            for (i = 0; i < m; i++) { /* D is real: the real rows only */
                 for (j = 0; j < m; j++) {
                     s->bv[i] -= md->D[i * m + j] / s->h * s->u_prev[j];
                 }
@@ -412,7 +501,7 @@ void ct_stepper_outputs(ct_stepper *s, double *y, double *v)
         }
         s->bv_ok = 1;
     }
-    for (i = 0; i < m; i++) {
+    for (i = 0; i < R; i++) {
         if (y) {
             double acc = s->by[i];
             for (j = 0; j < m; j++) {
@@ -423,7 +512,7 @@ void ct_stepper_outputs(ct_stepper *s, double *y, double *v)
         if (v) {
             double acc = s->bv[i];
             for (j = 0; j < m; j++) {
-                acc += F[m * m + i * m + j] * s->u[j];
+                acc += F[R * m + i * m + j] * s->u[j];
             }
             v[i] = acc;
         }
@@ -432,7 +521,7 @@ void ct_stepper_outputs(ct_stepper *s, double *y, double *v)
 
 void ct_stepper_compliance(ct_stepper *s, double *C)
 {
-    memcpy(C, feedthrough(s), sizeof(double) * (size_t)(s->model->m * s->model->m));
+    memcpy(C, feedthrough(s), sizeof(double) * (size_t)(s->R * s->model->m));
 }
 
 /* x_k <- E_k x_k + gamma_k u for m = 4 channels (two contacts, the common case): the
@@ -565,14 +654,14 @@ void ct_me_derivatives(const ct_stepper *s, double *dx)
 
 void ct_me_outputs(const ct_stepper *s, double *y, double *v)
 {
-    /* y = Re sum W x + D u;  v = Re sum W (p x + u) (the D du/dt term is not available in
+    /* y = sum W x + D u;  v = sum W (p x + u), R rows (the D du/dt term is not available in
        model exchange; the fits of curvetrack have D = 0). */
     const ct_model *md = s->model;
-    const int m = md->m;
+    const int m = md->m, R = s->R;
     const size_t n = 2 * (size_t)md->K * m;
     int i, j;
     if (y) {
-        rows_times(s->Ay, s->xr, n, m, y);
+        rows_times(s->Ay, s->xr, n, R, y);
         for (i = 0; i < m; i++) {
             for (j = 0; j < m; j++) {
                 y[i] += md->D[i * m + j] * s->u[j];
@@ -580,8 +669,8 @@ void ct_me_outputs(const ct_stepper *s, double *y, double *v)
         }
     }
     if (v) {
-        rows_times(s->Av, s->xr, n, m, v);
-        for (i = 0; i < m; i++) {
+        rows_times(s->Av, s->xr, n, R, v);
+        for (i = 0; i < R; i++) {
             for (j = 0; j < m; j++) {
                 v[i] += s->Wsum[i * m + j] * s->u[j];
             }
@@ -613,4 +702,211 @@ void ct_stepper_set_state(ct_stepper *s, const double *buf)
     memcpy(s->u_prev, buf + n + m, sizeof(double) * m);
     s->h = buf[n + 2 * m];
     state_changed(s);
+}
+
+/* ------------------------------------------------------------------ the whole track */
+
+#define CT_PI 3.141592653589793 /* math.pi */
+
+int ct_track_init(ct_track *tr, const ct_model *md)
+{
+    int p;
+    memset(tr, 0, sizeof *tr);
+    tr->model = md;
+    tr->n_parts = 1 + md->n_harmonics;
+    tr->parts = calloc((size_t)tr->n_parts, sizeof(ct_stepper));
+    if (tr->parts == NULL) {
+        return -1;
+    }
+    for (p = 0; p < tr->n_parts; p++) {
+        const ct_model *part = p == 0 ? md : &md->harmonics[p - 1];
+        if (ct_stepper_init(&tr->parts[p], part, p > 0) != 0) {
+            ct_track_free(tr);
+            return -1;
+        }
+    }
+    /* fmu_src.rolling.RollingStepper.from_model: 2 pi v / L */
+    tr->omega = md->rolling ? 2 * CT_PI * md->speed / md->spacing : 0.0;
+    for (p = 0; p < md->n_harmonics; p++) {
+        tr->top = md->harmonic_n[p] > tr->top ? md->harmonic_n[p] : tr->top;
+    }
+    tr->max_step = tr->top > 0 ? 2 * CT_PI / (10 * tr->top * tr->omega) : HUGE_VAL;
+    return 0;
+}
+
+void ct_track_free(ct_track *tr)
+{
+    int p;
+    if (tr->parts != NULL) {
+        for (p = 0; p < tr->n_parts; p++) {
+            ct_stepper_free(&tr->parts[p]);
+        }
+    }
+    free(tr->parts);
+    memset(tr, 0, sizeof *tr);
+}
+
+void ct_track_reset(ct_track *tr, const double *u0)
+{
+    int p;
+    for (p = 0; p < tr->n_parts; p++) {
+        ct_stepper_reset(&tr->parts[p], u0);
+    }
+    memcpy(tr->u, tr->parts[0].u, sizeof(double) * (size_t)tr->model->m);
+    tr->t = 0.0;
+}
+
+void ct_track_set_input(ct_track *tr, const double *u)
+{
+    int p;
+    memcpy(tr->u, u, sizeof(double) * (size_t)tr->model->m);
+    for (p = 0; p < tr->n_parts; p++) {
+        ct_stepper_set_input(&tr->parts[p], u);
+    }
+}
+
+/* The modulation 2 e^{i n Omega t} of harmonic part p >= 1 (fmu_src.rolling._factors). */
+static void factor(const ct_track *tr, int p, double t, double *cr, double *ci)
+{
+    const double theta = tr->model->harmonic_n[p - 1] * tr->omega * t;
+    *cr = 2.0 * cos(theta);
+    *ci = 2.0 * sin(theta);
+}
+
+/* y += Re(c (a + i b)) and v += Re(c (va + i vb + i n Omega (a + i b))) for part p. */
+static void modulate(const ct_track *tr, int p, double t, const double *yp, const double *vp,
+                     double *y, double *v)
+{
+    const int m = tr->model->m;
+    const double nw = tr->model->harmonic_n[p - 1] * tr->omega;
+    double cr, ci;
+    int i;
+    factor(tr, p, t, &cr, &ci);
+    for (i = 0; i < m; i++) {
+        if (y) {
+            y[i] += cr * yp[i] - ci * yp[m + i];
+        }
+        if (v) {
+            v[i] += cr * (vp[i] - nw * yp[m + i]) - ci * (vp[m + i] + nw * yp[i]);
+        }
+    }
+}
+
+void ct_track_outputs(ct_track *tr, double *y, double *v)
+{
+    double yp[2 * CT_MAX_CHANNELS], vp[2 * CT_MAX_CHANNELS];
+    int p;
+    ct_stepper_outputs(&tr->parts[0], y, v);
+    for (p = 1; p < tr->n_parts; p++) {
+        /* The velocity term needs the displacement of the part as well. */
+        ct_stepper_outputs(&tr->parts[p], yp, v ? vp : NULL);
+        modulate(tr, p, tr->t, yp, vp, y, v);
+    }
+}
+
+void ct_track_compliance(ct_track *tr, double *C)
+{
+    double Cp[2 * CT_MAX_CHANNELS * CT_MAX_CHANNELS];
+    const int m = tr->model->m;
+    int p, i;
+    ct_stepper_compliance(&tr->parts[0], C);
+    for (p = 1; p < tr->n_parts; p++) {
+        double cr, ci;
+        factor(tr, p, tr->t, &cr, &ci);
+        ct_stepper_compliance(&tr->parts[p], Cp);
+        for (i = 0; i < m * m; i++) {
+            C[i] += cr * Cp[i] - ci * Cp[m * m + i];
+        }
+    }
+}
+
+int ct_track_step(ct_track *tr, double h)
+{
+    int p;
+    for (p = 0; p < tr->n_parts; p++) {
+        if (ct_stepper_step(&tr->parts[p], h) != 0) {
+            return -1;
+        }
+    }
+    tr->t += h;
+    return 0;
+}
+
+int ct_track_n_states(const ct_track *tr)
+{
+    int p, n = 0;
+    for (p = 0; p < tr->n_parts; p++) {
+        n += tr->parts[p].model->n_states;
+    }
+    return n;
+}
+
+void ct_track_me_get_states(const ct_track *tr, double *x)
+{
+    int p;
+    for (p = 0; p < tr->n_parts; p++) {
+        ct_me_get_states(&tr->parts[p], x);
+        x += tr->parts[p].model->n_states;
+    }
+}
+
+void ct_track_me_set_states(ct_track *tr, const double *x)
+{
+    int p;
+    for (p = 0; p < tr->n_parts; p++) {
+        ct_me_set_states(&tr->parts[p], x);
+        x += tr->parts[p].model->n_states;
+    }
+}
+
+void ct_track_me_derivatives(const ct_track *tr, double *dx)
+{
+    int p;
+    for (p = 0; p < tr->n_parts; p++) {
+        ct_me_derivatives(&tr->parts[p], dx);
+        dx += tr->parts[p].model->n_states;
+    }
+}
+
+void ct_track_me_outputs(const ct_track *tr, double t, double *y, double *v)
+{
+    double yp[2 * CT_MAX_CHANNELS], vp[2 * CT_MAX_CHANNELS];
+    int p;
+    ct_me_outputs(&tr->parts[0], y, v);
+    for (p = 1; p < tr->n_parts; p++) {
+        ct_me_outputs(&tr->parts[p], yp, v ? vp : NULL);
+        modulate(tr, p, t, yp, vp, y, v);
+    }
+}
+
+/* The parts' states, then t. */
+size_t ct_track_state_size(const ct_track *tr)
+{
+    size_t n = 1;
+    int p;
+    for (p = 0; p < tr->n_parts; p++) {
+        n += ct_stepper_state_size(&tr->parts[p]);
+    }
+    return n;
+}
+
+void ct_track_get_state(const ct_track *tr, double *buf)
+{
+    int p;
+    for (p = 0; p < tr->n_parts; p++) {
+        ct_stepper_get_state(&tr->parts[p], buf);
+        buf += ct_stepper_state_size(&tr->parts[p]);
+    }
+    *buf = tr->t;
+}
+
+void ct_track_set_state(ct_track *tr, const double *buf)
+{
+    int p;
+    for (p = 0; p < tr->n_parts; p++) {
+        ct_stepper_set_state(&tr->parts[p], buf);
+        buf += ct_stepper_state_size(&tr->parts[p]);
+    }
+    memcpy(tr->u, tr->parts[0].u, sizeof(double) * (size_t)tr->model->m);
+    tr->t = *buf;
 }

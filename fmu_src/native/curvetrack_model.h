@@ -5,6 +5,12 @@
  * for m force channels (N) and displacements (m). The stepper advances x exactly for a
  * force that varies linearly over each communication step (first-order hold), as
  * fmu_src/stepper.py does; the two are tested equal.
+ *
+ * Rolling contacts (schema curvetrack-model/2, fmu_src/rolling.py): the contacts roll at
+ * speed v, and the displacement is
+ *     u(t) = Re y_0(t) + sum_{n >= 1} Re(2 e^{i n Omega t} y_n(t)),   Omega = 2 pi v / L,
+ * with y_n = sum_k W_nk x_nk the complex output of harmonic n's own pole set. ct_track
+ * holds the parts (one for fixed contacts) and applies the modulation.
  */
 #ifndef CURVETRACK_MODEL_H
 #define CURVETRACK_MODEL_H
@@ -14,7 +20,7 @@
 #define CT_MAX_CHANNELS 64
 #define CT_CACHE 8 /* discretisations kept (step sizes) */
 
-typedef struct {
+typedef struct ct_model_s {
     int m;              /* channels (2 per contact) */
     int K;              /* poles (a complex pair counts once) */
     int n_contacts;
@@ -27,6 +33,12 @@ typedef struct {
     double *D;          /* m x m, m/N */
     int n_states;       /* real continuous states: 2 per complex pole, 1 per real, times m */
     unsigned long crc;  /* the model file's CRC-32 */
+    /* Rolling contacts (schema 2; rolling == 0 and no harmonics otherwise). */
+    int rolling;
+    double speed;                  /* m/s */
+    int n_harmonics;
+    int *harmonic_n;               /* n >= 1 of each harmonic */
+    struct ct_model_s *harmonics;  /* each: m, K, poles, weights, D = 0 */
 } ct_model;
 
 /* Read and verify a model file. Returns 0, or -1 with a message in err. */
@@ -39,37 +51,39 @@ typedef struct {
     double *ar, *ai;     /* alpha(h), K */
     double *br, *bi;     /* beta(h), K */
     double *gr, *gi;     /* gamma after a pending step of the same h: alpha + E beta, K */
-    double *F;           /* 2m x m: feedthrough of the displacement and velocity */
+    double *F;           /* 2R x m: feedthrough of the displacement and velocity */
 } ct_disc;
 
 typedef struct {
     const ct_model *model;
+    int R;               /* output rows: m (real output) or 2m (real parts, then imaginary) */
     double *xr, *xi;     /* state x[k][j] at [k * m + j] (the state at the current point
                             without the contribution of the current input) */
     double *u;           /* forces at the current point (N) */
     double *u_prev;      /* forces at the previous point */
     double h;            /* pending interval (0: none, before the first step) */
     double *Ay, *Av;     /* output rows: y_i = Ay[i] . [xr; xi], likewise the velocity */
-    double *F0;          /* 2m x m feedthrough before the first step: [D; Re sum W] */
-    double *Wsum;        /* m x m: Re sum_k W_k */
+    double *F0;          /* 2R x m feedthrough before the first step: [D; sum W] */
+    double *Wsum;        /* R x m: sum_k W_k (real parts, then imaginary) */
     double *bprev;       /* workspace: gamma after a pending interval of another h, 2K */
     /* Output terms that do not depend on the current input (Ay.x, Av.x - D/h u_prev),
        computed when first asked for after x changes: a master may read the outputs
        several times per step while it iterates on the forces. */
-    double by[CT_MAX_CHANNELS], bv[CT_MAX_CHANNELS];
+    double by[2 * CT_MAX_CHANNELS], bv[2 * CT_MAX_CHANNELS];
     int by_ok, bv_ok;
     ct_disc cache[CT_CACHE];
     int n_cache, next_slot;
 } ct_stepper;
 
-int ct_stepper_init(ct_stepper *s, const ct_model *model);
+/* complex_output: R = 2m rows, the real and imaginary parts of sum W x + D u. */
+int ct_stepper_init(ct_stepper *s, const ct_model *model, int complex_output);
 void ct_stepper_free(ct_stepper *s);
 /* Zero state (u0 == NULL) or static equilibrium under the constant forces u0. */
 void ct_stepper_reset(ct_stepper *s, const double *u0);
 void ct_stepper_set_input(ct_stepper *s, const double *u);
-/* Displacements (m) and velocities (m/s) at the current point; either may be NULL. */
+/* Displacements (m) and velocities (m/s) at the current point, R each; either may be NULL. */
 void ct_stepper_outputs(ct_stepper *s, double *y, double *v);
-/* One-step compliance d y / d u (m/N), row-major m x m. */
+/* One-step compliance d y / d u (m/N), row-major R x m. */
 void ct_stepper_compliance(ct_stepper *s, double *C);
 /* Advance by h (s, finite and > 0; checked by the caller). Returns 0, -1 on no memory. */
 int ct_stepper_step(ct_stepper *s, double h);
@@ -84,5 +98,34 @@ void ct_me_outputs(const ct_stepper *s, double *y, double *v);
 size_t ct_stepper_state_size(const ct_stepper *s);
 void ct_stepper_get_state(const ct_stepper *s, double *buf);
 void ct_stepper_set_state(ct_stepper *s, const double *buf);
+
+/* The whole track model: part 0 the model itself, parts 1.. the harmonics (rolling). */
+typedef struct {
+    const ct_model *model;
+    int n_parts;
+    ct_stepper *parts;
+    double omega;  /* rad/s: 2 pi v / L (0 for fixed contacts) */
+    int top;       /* the highest harmonic (0 for fixed contacts) */
+    double max_step; /* s: 1/(10 top f_p), the coarsest step resolving the modulation */
+    double t;      /* s since the last reset: the contacts have rolled v t */
+    double u[CT_MAX_CHANNELS];
+} ct_track;
+
+int ct_track_init(ct_track *tr, const ct_model *model);
+void ct_track_free(ct_track *tr);
+void ct_track_reset(ct_track *tr, const double *u0);
+void ct_track_set_input(ct_track *tr, const double *u);
+void ct_track_outputs(ct_track *tr, double *y, double *v);
+void ct_track_compliance(ct_track *tr, double *C);
+int ct_track_step(ct_track *tr, double h);
+/* Model exchange at time t since the start (the modulation's phase). */
+int ct_track_n_states(const ct_track *tr);
+void ct_track_me_get_states(const ct_track *tr, double *x);
+void ct_track_me_set_states(ct_track *tr, const double *x);
+void ct_track_me_derivatives(const ct_track *tr, double *dx);
+void ct_track_me_outputs(const ct_track *tr, double t, double *y, double *v);
+size_t ct_track_state_size(const ct_track *tr);
+void ct_track_get_state(const ct_track *tr, double *buf);
+void ct_track_set_state(ct_track *tr, const double *buf);
 
 #endif

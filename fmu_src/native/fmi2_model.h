@@ -31,8 +31,9 @@ void fm_free(fm_model *m);
 /* fmi2Reset: the state right after fm_instantiate. */
 void fm_reset(fm_model *m);
 
-fmi2Status fm_get_real(fm_model *m, fm_phase ph, const fmi2ValueReference vr[], size_t n,
-                       fmi2Real value[], char *err, size_t errlen);
+/* t: the time since fmi2SetupExperiment's start time (s). */
+fmi2Status fm_get_real(fm_model *m, fm_phase ph, double t, const fmi2ValueReference vr[],
+                       size_t n, fmi2Real value[], char *err, size_t errlen);
 /* Check every value first; set none if one is refused. */
 fmi2Status fm_set_real(fm_model *m, fm_phase ph, const fmi2ValueReference vr[], size_t n,
                        const fmi2Real value[], char *err, size_t errlen);

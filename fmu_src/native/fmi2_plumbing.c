@@ -20,6 +20,7 @@ typedef struct {
     int logging;
     fm_model *model;
     fm_phase ph;
+    double start; /* fmi2SetupExperiment's start time */
     double time;
     char err[1024]; /* a model function's message */
 } inst_t;
@@ -172,7 +173,7 @@ fmi2Status fmi2SetupExperiment(fmi2Component c_, fmi2Boolean tolDefined, fmi2Rea
     if (!isfinite(start)) {
         REFUSE(c, fmi2Error, "startTime = %g must be finite", start);
     }
-    c->time = start;
+    c->start = c->time = start;
     return fmi2OK;
 }
 
@@ -220,7 +221,7 @@ fmi2Status fmi2Reset(fmi2Component c_)
         return fmi2Error;
     }
     fm_reset(c->model);
-    c->time = 0.0;
+    c->start = c->time = 0.0;
     c->ph = FM_INSTANTIATED;
     return fmi2OK;
 }
@@ -239,7 +240,8 @@ fmi2Status fmi2GetReal(fmi2Component c_, const fmi2ValueReference vr[], size_t n
         return fmi2Error;
     }
     CHECK_ARRAYS(c, "fmi2GetReal");
-    return model_said(c, fm_get_real(c->model, c->ph, vr, nvr, value, c->err, sizeof c->err));
+    return model_said(c, fm_get_real(c->model, c->ph, c->time - c->start, vr, nvr, value, c->err,
+                                     sizeof c->err));
 }
 
 fmi2Status fmi2SetReal(fmi2Component c_, const fmi2ValueReference vr[], size_t nvr, const fmi2Real value[])

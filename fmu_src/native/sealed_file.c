@@ -22,7 +22,8 @@ static unsigned long crc32_of(const char *data, size_t n)
     return (crc ^ 0xFFFFFFFFUL) & 0xFFFFFFFFUL;
 }
 
-int sf_open(sf_reader *r, const char *path, const char *schema, char *err, size_t errlen)
+int sf_open(sf_reader *r, const char *path, const char *const schemas[], char *err,
+            size_t errlen)
 {
     FILE *f;
     long size;
@@ -51,7 +52,7 @@ int sf_open(sf_reader *r, const char *path, const char *schema, char *err, size_
     buf[size] = '\0';
     r->buf = buf;
     if (memchr(buf, '\0', (size_t)size) != NULL) {
-        snprintf(err, errlen, "resource %s is not a %s file (binary data)", path, schema);
+        snprintf(err, errlen, "resource %s is not a %s file (binary data)", path, schemas[0]);
         goto fail;
     }
     for (q = buf; (q = strstr(q, "\ncrc32 ")) != NULL; q++) {
@@ -75,11 +76,20 @@ int sf_open(sf_reader *r, const char *path, const char *schema, char *err, size_
     r->p = buf;
     r->end = crcline;
     first = sf_next_line(r);
-    if (first == NULL || strcmp(first, schema) != 0) {
-        snprintf(err, errlen, "resource %s is invalid: its schema must be '%s'", path, schema);
-        goto fail;
+    for (r->schema = 0; first != NULL && schemas[r->schema] != NULL; r->schema++) {
+        if (strcmp(first, schemas[r->schema]) == 0) {
+            return 0;
+        }
     }
-    return 0;
+    {
+        char known[256] = "";
+        int k;
+        for (k = 0; schemas[k] != NULL; k++) {
+            size_t used = strlen(known);
+            snprintf(known + used, sizeof known - used, "%s'%s'", k ? " or " : "", schemas[k]);
+        }
+        snprintf(err, errlen, "resource %s is invalid: its schema must be %s", path, known);
+    }
 fail:
     sf_close(r);
     return -1;

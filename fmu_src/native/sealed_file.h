@@ -14,11 +14,13 @@ typedef struct {
     char *end;  /* start of the crc32 line: the end of the checked body */
     int line;   /* number of the line returned last (1-based) */
     unsigned long crc;
+    int schema; /* index in the schemas given to sf_open of the file's first line */
 } sf_reader;
 
-/* Read path and verify its checksum and first line (the schema). Returns 0, or -1 with a
-   message in err (nothing to free). */
-int sf_open(sf_reader *r, const char *path, const char *schema, char *err, size_t errlen);
+/* Read path and verify its checksum and first line: one of the NULL-terminated schemas.
+   Returns 0, or -1 with a message in err (nothing to free). */
+int sf_open(sf_reader *r, const char *path, const char *const schemas[], char *err,
+            size_t errlen);
 void sf_close(sf_reader *r);
 /* The next line of the body as a NUL-terminated string, or NULL at the end. */
 char *sf_next_line(sf_reader *r);

@@ -76,13 +76,14 @@ void fm_exit_initialization(fm_model *c)
 
 static fmi2ValueReference n_real(const fm_model *c) { return (fmi2ValueReference)(4 * c->sim.n + 3); }
 
-fmi2Status fm_get_real(fm_model *c, fm_phase ph, const fmi2ValueReference vr[], size_t nvr,
-                       fmi2Real value[], char *err, size_t errlen)
+fmi2Status fm_get_real(fm_model *c, fm_phase ph, double t, const fmi2ValueReference vr[],
+                       size_t nvr, fmi2Real value[], char *err, size_t errlen)
 {
     double out[4 * VM_MAX_CHANNELS];
     const fmi2ValueReference n = (fmi2ValueReference)c->sim.n;
     int have_out = 0;
     size_t i;
+    (void)t;
     for (i = 0; i < nvr; i++) {
         if (vr[i] >= n_real(c)) {
             SAY("valueReference %u is not a Real variable (valid: 0..%u)", (unsigned)vr[i],

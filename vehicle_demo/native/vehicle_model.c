@@ -22,6 +22,8 @@
         goto fail;                                 \
     } while (0)
 
+static const char *const SCHEMAS[] = {"curvetrack-vehicle/1", NULL};
+
 /* The one-number records of the configuration and the fields they set. */
 static const struct {
     const char *key;
@@ -76,7 +78,7 @@ int vm_config_load(const char *path, vm_config *c, char *err, size_t errlen)
     size_t i;
 
     memset(c, 0, sizeof *c);
-    if (sf_open(&r, path, "curvetrack-vehicle/1", err, errlen) != 0) {
+    if (sf_open(&r, path, SCHEMAS, err, errlen) != 0) {
         return -1;
     }
     c->crc = r.crc;
