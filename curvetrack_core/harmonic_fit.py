@@ -140,6 +140,34 @@ def fit_harmonic(
     return best
 
 
+def static_value(model: HarmonicModel) -> np.ndarray:
+    """The model at ω = 0, ``−Σ_k R_k / p_k`` (m, m), m/N."""
+    return -np.sum(model.residues / model.poles[:, None, None], axis=0)
+
+
+def static_corrections(table, fits: list) -> list:
+    """``[(n, C_n), ...]`` for every order n >= 0 of ``table``: the table's quasi-static
+    harmonic (its lowest frequency; the real part for n = 0) minus the static value of the
+    fit of n (zero for a harmonic the fits do not keep), (m, m) complex, m/N.
+
+    A rolling model adds ``Re Σ_n c_n(t) C_n u_ref`` (``c_0 = 1``, ``c_n = 2 e^{inΩt}``)
+    for the constant forces ``u_ref`` it starts in equilibrium under: its response to
+    them is then the table's quasi-static response exactly, every computed harmonic
+    included, while the fits carry only the force variations. The static wheel load is
+    thousands of times the force variations it causes, so a fit error of 1 % of the point
+    scale on it would swamp the small lines at the higher multiples of v/L.
+    """
+    fitted = dict(fits)
+    out = []
+    for n in table.n[table.n >= 0]:
+        exact = table.harmonic(int(n))[0]
+        if n == 0:
+            exact = exact.real
+        C = exact - (static_value(fitted[int(n)]) if int(n) in fitted else 0.0)
+        out.append((int(n), np.asarray(C, dtype=complex)))
+    return out
+
+
 def fit_moving_table(table, *, tol: float = 0.01, threshold: float | None = None) -> list:
     """``[(n, HarmonicModel), ...]`` for n = 0 and every harmonic the table keeps
     (`table.MovingTable.kept_harmonics`), each fitted on ±ω within ``tol`` of the point

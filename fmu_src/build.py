@@ -147,7 +147,7 @@ def build_rolling_fmu(
     `curvetrack_core.table.MovingTable`, or built on `default_moving_freqs`), the kept
     harmonics fitted (`curvetrack_core.harmonic_fit`), the model file of schema 2.
     ``runtime`` as in `build_fmu`: both runtimes step the same model file."""
-    from curvetrack_core.harmonic_fit import fit_moving_table
+    from curvetrack_core.harmonic_fit import fit_moving_table, static_corrections
     from curvetrack_core.table import build_moving_table
 
     if runtime not in RUNTIMES:
@@ -159,7 +159,12 @@ def build_rolling_fmu(
         )
     fits = fit_moving_table(table)
     build = build_description(table)
-    text = rolling_text([(n, f.poles, f.residues) for n, f in fits], build, table.speed)
+    text = rolling_text(
+        [(n, f.poles, f.residues) for n, f in fits],
+        build,
+        table.speed,
+        static_corrections(table, fits),
+    )
     if runtime == "native":
         from .native_build import build_native_fmu
 

@@ -24,8 +24,11 @@ pole with ``W = r`` (imaginary parts zero).
 
 Rolling contacts (schema ``curvetrack-model/2``, `rolling_text`): the same records, where
 ``poles``/``weights`` hold harmonic 0 (all its poles, conjugates explicit, so ``Re`` changes
-nothing), plus ``speed_m_per_s <v>`` and, per kept harmonic n ≥ 1, ``harmonic <n>`` followed
-by its ``poles`` and ``weights`` blocks (complex transfer function, `fmu_src.rolling`). A
+nothing), plus ``speed_m_per_s <v>``, per kept harmonic n ≥ 1, ``harmonic <n>`` followed
+by its ``poles`` and ``weights`` blocks (complex transfer function, `fmu_src.rolling`), and
+per computed harmonic n ≥ 0 ``correction <n>`` followed by m lines of m "<re> <im>" pairs:
+the quasi-static correction C_n (m/N) applied to the forces the model starts under
+(`curvetrack_core.harmonic_fit.static_corrections`). A
 runtime that knows only schema 1 refuses such a file by its first line.
 
 A file that fails its checksum, is truncated or has inconsistent counts is refused with
@@ -105,10 +108,10 @@ def sealed(lines: list[str]) -> str:
     return body + f"crc32 {zlib.crc32(body.encode('ascii')):08x}\n"
 
 
-def rolling_text(parts: list, build: dict, speed: float) -> str:
+def rolling_text(parts: list, build: dict, speed: float, corrections: list = ()) -> str:
     """The model file of rolling contacts: ``parts`` ``[(n, poles, residues), ...]`` with
-    n = 0 first (`fmu_src.rolling`), the build description as for `model_text`, and the
-    speed (m/s)."""
+    n = 0 first (`fmu_src.rolling`), the build description as for `model_text`, the speed
+    (m/s) and the quasi-static ``corrections`` ``[(n, C_n), ...]``."""
     if not parts or parts[0][0] != 0:
         raise ValueError("parts must start with harmonic 0")
     m = np.asarray(parts[0][2]).shape[1]
@@ -120,6 +123,9 @@ def rolling_text(parts: list, build: dict, speed: float) -> str:
     for n, poles, residues in parts[1:]:
         lines.append(f"harmonic {int(n)}")
         lines += _pole_block(np.asarray(poles), np.asarray(residues))
+    for n, C in corrections:
+        lines.append(f"correction {int(n)}")
+        lines += [" ".join(f"{float(c.real)!r} {float(c.imag)!r}" for c in row) for row in C]
     return sealed(lines)
 
 
@@ -175,6 +181,13 @@ def read_model(text: str) -> dict:
                     harmonic["weights"] = W
             elif key == "speed_m_per_s" and lines[0] == ROLLING_SCHEMA:
                 out["speed_m_per_s"] = float(rest)
+            elif key == "correction" and lines[0] == ROLLING_SCHEMA:
+                m = out["channels"]
+                vals = np.array([[float(v) for v in next(it).split()] for _ in range(m)])
+                C = vals[:, 0::2] + 1j * vals[:, 1::2]
+                if C.shape != (m, m):
+                    raise ModelError("model file: a correction block is not m x m")
+                out.setdefault("corrections", []).append((int(rest), C))
             elif key == "harmonic" and lines[0] == ROLLING_SCHEMA:
                 harmonic = {"n": int(rest)}
                 out.setdefault("harmonics", []).append(harmonic)

@@ -326,3 +326,82 @@ def test_smooth_rail_cosimulation_shows_fastener_passing(gb60, tmp_path):
     fp = sc.speed / gb60.L
     assert abs(f[np.argmax(spec[1:]) + 1] - fp) <= 1.0 / (t[-1] - t[0]) + 1e-9
     assert np.ptp(F[t > 0.05]) > 10.0  # N: the wheel feels the fasteners pass
+
+
+def _hill_lines(sc, track, P: int, N: int) -> np.ndarray:
+    """Harmonic balance (Hill) of the linear wheel–contact–track system on a smooth rail:
+    the lines F_p (p = −P..P, p ≠ 0; (2P, 4) complex, N) of the periodic contact force, from
+    (α_W + α_C)(pΩ) F_p + Σ_m A_{p−m}(mΩ) F_m = 0 with F_0 the static loads. A_n from
+    `moving_transfer_harmonics` (n up to N, A_n(−ω) = conj A_{−n}(ω); ω = 0 taken at 2 Hz,
+    the quasi-static point of the moving table), α_W and α_C from
+    `vehicle.linear_receptances` (linearised Hertz and creep)."""
+    from vehicle_demo.vehicle import linear_receptances
+
+    v, L = sc.speed, track.L
+    Om = 2 * np.pi * v / L
+    res = moving_transfer_harmonics(
+        track,
+        np.concatenate([[2.0], np.arange(1, P + 1) * v / L]),
+        speed=v,
+        contacts=sc.contacts,
+        n_harmonics=N,
+    )
+    order = list(res.n)
+
+    def A(k, m):
+        if abs(k) > N:
+            return np.zeros((4, 4), complex)
+        return res.A[m, order.index(k)] if m >= 0 else np.conj(res.A[-m, order.index(-k)])
+
+    ps = [p for p in range(-P, P + 1) if p != 0]
+    M = np.zeros((4 * len(ps),) * 2, complex)
+    rhs = np.zeros(4 * len(ps), complex)
+    F0 = np.array(sc.initial_forces(), dtype=float)
+    for i, p in enumerate(ps):
+        aW, aC = linear_receptances(sc.vehicle, v, p * Om)
+        M[4 * i : 4 * i + 4, 4 * i : 4 * i + 4] += aW + aC
+        for j, m in enumerate(ps):
+            M[4 * i : 4 * i + 4, 4 * j : 4 * j + 4] += A(p - m, m)
+        rhs[4 * i : 4 * i + 4] = -A(p, 0) @ F0
+    return np.linalg.solve(M, rhs).reshape(len(ps), 4)
+
+
+@pytest.mark.slow  # the default rolling build (about 75 s) and a 1 s co-simulation
+def test_smooth_rail_force_lines_equal_the_harmonic_balance_solution(tmp_path):
+    """Issue 12, validation 5. The smooth_rail scenario (rolling contacts, no roughness) in
+    co-simulation of the native FMUs, 1 s: the lines of the periodic contact force at
+    p·v/L, p = 1..5 (least squares over the last whole periods after 0.4 s, with a
+    quadratic trend for the decaying start transient), against the Hill solution
+    `_hill_lines` (P = 6 lines, harmonics to N = 12, independent of the fits and of the
+    time stepping). Vertical (normal) forces within 2 % of each line, the issue's bound:
+    the fits are within 1 % of the point scale and the quasi-static response to the wheel
+    load is exact (`static_corrections`). Lateral creep forces within 5 %: their lines are
+    50× smaller than the static lateral load, so the fits' 1 % of the point scale weighs
+    more there."""
+    from vehicle_demo import cosim, fmu_cache
+    from vehicle_demo.scenario import builtin, from_mapping, load
+
+    sc = from_mapping(dict(load(builtin("smooth_rail")).source, duration=1.0))
+    track = sc.rail_tracks()[0][1]
+    cache = tmp_path / "cache"
+    out = cosim.run_fmus(
+        sc,
+        fmu_cache.track_fmu_for(sc, cache, "native"),
+        fmu_cache.vehicle_fmu_for(sc, cache, "native"),
+    )
+    P = 6
+    hill = _hill_lines(sc, track, P, 12)
+    t, F = out["time_s"], out["force"]
+    Om = 2 * np.pi * sc.speed / track.L
+    T = track.L / sc.speed
+    sel = t >= t[-1] - int((t[-1] - 0.4) / T) * T
+    tt = t[sel] - t[sel].mean()
+    lines = np.arange(-10, 11)
+    basis = np.column_stack([np.exp(1j * p * Om * t[sel]) for p in lines] + [tt, tt**2])
+    for ch, bound in ((0, 0.02), (1, 0.05), (2, 0.02), (3, 0.05)):
+        c = np.linalg.lstsq(basis, F[sel, ch].astype(complex), rcond=None)[0]
+        assert abs(c[10].real / sc.initial_forces()[ch] - 1) < 1e-4  # mean = static load
+        for p in range(1, 6):
+            ref = hill[p + P - 1, ch]
+            got = c[p + 10]
+            assert abs(got - ref) <= bound * abs(ref), (ch, p, got, ref)

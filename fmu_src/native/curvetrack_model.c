@@ -108,6 +108,39 @@ int ct_model_load(const char *path, ct_model *md, char *err, size_t errlen)
             if (cur == NULL) {
                 FAIL("out of memory reading %s", path);
             }
+        } else if (md->rolling && sf_starts(line, "correction")) {
+            const int n = atoi(line + 11);
+            const size_t mm = (size_t)md->m * (size_t)md->m, at = (size_t)md->n_corrections;
+            int *ns = realloc(md->correction_n, sizeof(int) * (at + 1));
+            double *cr, *ci;
+            if (ns == NULL) {
+                FAIL("out of memory reading %s", path);
+            }
+            md->correction_n = ns;
+            cr = realloc(md->cr, sizeof(double) * mm * (at + 1));
+            if (cr == NULL) {
+                FAIL("out of memory reading %s", path);
+            }
+            md->cr = cr;
+            ci = realloc(md->ci, sizeof(double) * mm * (at + 1));
+            if (ci == NULL) {
+                FAIL("out of memory reading %s", path);
+            }
+            md->ci = ci;
+            if (n < 0 || md->m == 0) {
+                FAIL("resource %s is invalid: bad correction record at line %d", path, r.line);
+            }
+            md->correction_n[md->n_corrections++] = n;
+            for (i = 0; i < md->m; i++) {
+                line = sf_next_line(&r);
+                if (line == NULL || sf_numbers(line, tmp, 2 * md->m) != 0) {
+                    FAIL("resource %s is invalid: bad correction at line %d", path, r.line);
+                }
+                for (j = 0; j < md->m; j++) {
+                    md->cr[at * mm + (size_t)(i * md->m + j)] = tmp[2 * j];
+                    md->ci[at * mm + (size_t)(i * md->m + j)] = tmp[2 * j + 1];
+                }
+            }
         } else if (sf_starts(line, "poles")) {
             if (cur->pr != NULL) {
                 FAIL("resource %s is invalid: a second poles record at line %d", path, r.line);
@@ -208,6 +241,12 @@ void ct_model_free(ct_model *md)
     }
     free(md->harmonics);
     free(md->harmonic_n);
+    free(md->correction_n);
+    free(md->cr);
+    free(md->ci);
+    md->correction_n = NULL;
+    md->cr = md->ci = NULL;
+    md->n_corrections = 0;
     free(md->pr);
     free(md->pi);
     free(md->wr);
@@ -753,6 +792,7 @@ void ct_track_reset(ct_track *tr, const double *u0)
         ct_stepper_reset(&tr->parts[p], u0);
     }
     memcpy(tr->u, tr->parts[0].u, sizeof(double) * (size_t)tr->model->m);
+    memcpy(tr->u_ref, tr->parts[0].u, sizeof(double) * (size_t)tr->model->m);
     tr->t = 0.0;
 }
 
@@ -792,6 +832,34 @@ static void modulate(const ct_track *tr, int p, double t, const double *yp, cons
     }
 }
 
+/* y += Re(c_n C_n u_ref) and v += Re(c_n i n Omega C_n u_ref) for every correction
+   (c_0 = 1, c_n = 2 e^{i n Omega t}), as fmu_src.rolling.RollingStepper.outputs. */
+static void corrections(const ct_track *tr, double t, double *y, double *v)
+{
+    const ct_model *md = tr->model;
+    const int m = md->m;
+    int q, i, j;
+    for (q = 0; q < md->n_corrections; q++) {
+        const int n = md->correction_n[q];
+        const double *Cr = md->cr + (size_t)q * m * m, *Ci = md->ci + (size_t)q * m * m;
+        const double theta = n * tr->omega * t, nw = n * tr->omega;
+        const double cr = n == 0 ? 1.0 : 2.0 * cos(theta), ci = n == 0 ? 0.0 : 2.0 * sin(theta);
+        for (i = 0; i < m; i++) {
+            double ar = 0.0, ai = 0.0;
+            for (j = 0; j < m; j++) {
+                ar += Cr[i * m + j] * tr->u_ref[j];
+                ai += Ci[i * m + j] * tr->u_ref[j];
+            }
+            if (y) {
+                y[i] += cr * ar - ci * ai;
+            }
+            if (v && n != 0) {
+                v[i] += cr * (-nw * ai) - ci * (nw * ar);
+            }
+        }
+    }
+}
+
 void ct_track_outputs(ct_track *tr, double *y, double *v)
 {
     double yp[2 * CT_MAX_CHANNELS], vp[2 * CT_MAX_CHANNELS];
@@ -802,6 +870,7 @@ void ct_track_outputs(ct_track *tr, double *y, double *v)
         ct_stepper_outputs(&tr->parts[p], yp, v ? vp : NULL);
         modulate(tr, p, tr->t, yp, vp, y, v);
     }
+    corrections(tr, tr->t, y, v);
 }
 
 void ct_track_compliance(ct_track *tr, double *C)
@@ -877,12 +946,13 @@ void ct_track_me_outputs(const ct_track *tr, double t, double *y, double *v)
         ct_me_outputs(&tr->parts[p], yp, v ? vp : NULL);
         modulate(tr, p, t, yp, vp, y, v);
     }
+    corrections(tr, t, y, v);
 }
 
-/* The parts' states, then t. */
+/* The parts' states, then u_ref and t. */
 size_t ct_track_state_size(const ct_track *tr)
 {
-    size_t n = 1;
+    size_t n = 1 + (size_t)tr->model->m;
     int p;
     for (p = 0; p < tr->n_parts; p++) {
         n += ct_stepper_state_size(&tr->parts[p]);
@@ -897,7 +967,8 @@ void ct_track_get_state(const ct_track *tr, double *buf)
         ct_stepper_get_state(&tr->parts[p], buf);
         buf += ct_stepper_state_size(&tr->parts[p]);
     }
-    *buf = tr->t;
+    memcpy(buf, tr->u_ref, sizeof(double) * (size_t)tr->model->m);
+    buf[tr->model->m] = tr->t;
 }
 
 void ct_track_set_state(ct_track *tr, const double *buf)
@@ -908,5 +979,6 @@ void ct_track_set_state(ct_track *tr, const double *buf)
         buf += ct_stepper_state_size(&tr->parts[p]);
     }
     memcpy(tr->u, tr->parts[0].u, sizeof(double) * (size_t)tr->model->m);
-    tr->t = *buf;
+    memcpy(tr->u_ref, buf, sizeof(double) * (size_t)tr->model->m);
+    tr->t = buf[tr->model->m];
 }

@@ -9,8 +9,10 @@
  * Rolling contacts (schema curvetrack-model/2, fmu_src/rolling.py): the contacts roll at
  * speed v, and the displacement is
  *     u(t) = Re y_0(t) + sum_{n >= 1} Re(2 e^{i n Omega t} y_n(t)),   Omega = 2 pi v / L,
- * with y_n = sum_k W_nk x_nk the complex output of harmonic n's own pole set. ct_track
- * holds the parts (one for fixed contacts) and applies the modulation.
+ * with y_n = sum_k W_nk x_nk the complex output of harmonic n's own pole set, plus the
+ * quasi-static corrections Re(c_n C_n u_ref) for the forces u_ref of the last reset
+ * (curvetrack_core.harmonic_fit.static_corrections). ct_track holds the parts (one for
+ * fixed contacts) and applies the modulation.
  */
 #ifndef CURVETRACK_MODEL_H
 #define CURVETRACK_MODEL_H
@@ -39,6 +41,9 @@ typedef struct ct_model_s {
     int n_harmonics;
     int *harmonic_n;               /* n >= 1 of each harmonic */
     struct ct_model_s *harmonics;  /* each: m, K, poles, weights, D = 0 */
+    int n_corrections;
+    int *correction_n;             /* n >= 0 of each quasi-static correction */
+    double *cr, *ci;               /* C_n (m/N), m x m each, row-major */
 } ct_model;
 
 /* Read and verify a model file. Returns 0, or -1 with a message in err. */
@@ -109,6 +114,7 @@ typedef struct {
     double max_step; /* s: 1/(10 top f_p), the coarsest step resolving the modulation */
     double t;      /* s since the last reset: the contacts have rolled v t */
     double u[CT_MAX_CHANNELS];
+    double u_ref[CT_MAX_CHANNELS]; /* the forces of the last reset (N) */
 } ct_track;
 
 int ct_track_init(ct_track *tr, const ct_model *model);
