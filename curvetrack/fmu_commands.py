@@ -59,7 +59,8 @@ def cmd_build_fmu(args: argparse.Namespace) -> int:
         track = track_from_args(args)
         print(
             f"building the moving table of {track.R:g} m curve at {3.6 * speed:.0f} km/h "
-            "(about 0.5 s per load frequency, 122 frequencies) ..."
+            "and checking its fits between samples (about 1 s per load frequency, 122 "
+            "frequencies) ..."
         )
         path = build_rolling_fmu(
             track,

@@ -212,3 +212,182 @@ class DirectRail:
     ) -> np.ndarray:
         """Rail-head receptance (m/N), shape (F, Z); same meaning as `receptance.receptance`."""
         return self.receptances(freqs, load=load, load_z=load_z, z=z)[response][:, 0]
+
+
+class _MovingPointNewmark:
+    """Out-of-plane finite elements of `DirectRail` stepped in time by Newmark's
+    average-acceleration scheme, loaded by a vertical rail-head force at a moving point:
+    the machinery of `rolling_wheel_history` and `moving_load_history`.
+
+    The rail's hysteretic loss factor (and the absorbing zones' ramp) becomes
+    stiffness-proportional viscous damping equal to it at ``reference_frequency`` (Hz);
+    the fasteners' dampers are viscous already. Only the out-of-plane model is needed: a
+    vertical rail-head force does not load the in-plane one (`railhead.railhead_vectors`).
+    The force acts, and the displacement is read, through the quadratic shape functions of
+    the element holding the point.
+    """
+
+    beta, gamma = 0.25, 0.5
+
+    def __init__(self, track, *, step, reference_frequency, spans, elements_per_span,
+                 absorbing_spans, path):  # fmt: skip
+        from scipy.sparse import dia_matrix
+        from scipy.sparse.linalg import splu
+
+        if track.support != "discrete":
+            raise ValueError("the time-domain finite-element reference needs discrete supports")
+        rail = DirectRail(
+            track, spans=spans, elements_per_span=elements_per_span, absorbing_spans=absorbing_spans
+        )
+        zone = (spans - absorbing_spans) * track.L
+        if not (-zone < path[0] and path[1] < zone):
+            raise ValueError(
+                f"the load's path [{path[0]:g}, {path[1]:g}] m must lie inside the "
+                f"non-absorbing part of the mesh (|z| < {zone:g} m)"
+            )
+        self.rail = rail
+        kb, mb, cb = rail._planes["outofplane"]
+        self.n = n = kb.shape[1]
+        offsets = _BW - np.arange(2 * _BW + 1)
+
+        def band(ab):
+            return dia_matrix((ab, offsets), shape=(n, n)).tocsc()
+
+        self.K = band(kb.real)
+        self.M = band(mb)
+        self.C = band(cb) + band(kb.imag) / (2 * np.pi * reference_frequency)
+        self.r = railhead_vectors(track, "vertical")["outofplane"]
+        h = self.h = float(step)
+        b, g = self.beta, self.gamma
+        self.a = (1 / (b * h * h), g / (b * h), 1 / (b * h), 1 / (2 * b) - 1, g / b - 1,
+                  h / 2 * (g / b - 2))  # fmt: skip
+        self.lu = splu((self.K + self.a[0] * self.M + self.a[1] * self.C).tocsc())
+        self.static_lu = splu(self.K)
+
+    def coupling(self, z: float) -> tuple[np.ndarray, np.ndarray]:
+        """DOF indices and weights ``b`` of the rail-head vertical displacement at z."""
+        rail = self.rail
+        e = int(np.clip((z - rail.z0) // (2 * rail.h), 0, (rail.n_nodes - 1) // 2 - 1))
+        xi = (z - rail.z0 - 2 * rail.h * e) / (2 * rail.h)
+        N, _ = _shape(xi, 2 * rail.h)
+        idx = (6 * e + np.arange(9)).reshape(3, 3)  # nodes 2e, 2e+1, 2e+2; 3 DOFs each
+        return idx.ravel(), (N[:, None] * self.r[None, :]).ravel()
+
+    def history_rhs(self, u, v, acc) -> np.ndarray:
+        a0, a1, a2, a3, a4, a5 = self.a
+        return self.M @ (a0 * u + a2 * v + a3 * acc) + self.C @ (a1 * u + a4 * v + a5 * acc)
+
+    def advance(self, u, v, acc, u_new):
+        """Newmark's velocity and acceleration at the new point."""
+        a0, _, a2, a3, _, _ = self.a
+        acc_new = a0 * (u_new - u) - a2 * v - a3 * acc
+        v_new = v + self.h * ((1 - self.gamma) * acc + self.gamma * acc_new)
+        return u_new, v_new, acc_new
+
+
+def moving_load_history(
+    track: Track,
+    *,
+    speed: float,
+    z_start: float,
+    duration: float,
+    step: float,
+    force,
+    reference_frequency: float = 100.0,
+    spans: int = 60,
+    elements_per_span: int = 8,
+    absorbing_spans: int = 15,
+) -> tuple[np.ndarray, np.ndarray]:
+    """The rail-head vertical displacement (m) under a vertical force ``force(t)`` (N, a
+    function of the time in s, positive down) moving at ``speed`` (m/s) from ``z_start``
+    (m), by direct finite elements stepped in time from rest (`_MovingPointNewmark`): the
+    time-domain superposition of the moving load, an independent reference for the
+    moving-load harmonics. Returns ``(t, u)`` (s, m)."""
+    fe = _MovingPointNewmark(
+        track, step=step, reference_frequency=reference_frequency, spans=spans,
+        elements_per_span=elements_per_span, absorbing_spans=absorbing_spans,
+        path=(z_start, z_start + speed * duration),
+    )  # fmt: skip
+    steps = int(round(duration / fe.h))
+    u = np.zeros(fe.n)
+    v = np.zeros(fe.n)
+    acc = np.zeros(fe.n)
+    out = np.zeros(steps + 1)
+    for k in range(1, steps + 1):
+        tk = k * fe.h
+        idx, b = fe.coupling(z_start + speed * tk)
+        rhs = fe.history_rhs(u, v, acc)
+        rhs[idx] += b * force(tk)
+        u, v, acc = fe.advance(u, v, acc, fe.lu.solve(rhs))
+        out[k] = b @ u[idx]
+    return np.arange(steps + 1) * fe.h, out
+
+
+def rolling_wheel_history(
+    track: Track,
+    *,
+    speed: float,
+    z_start: float,
+    duration: float,
+    step: float,
+    wheel_mass: float,
+    contact_stiffness: float,
+    static_load: float,
+    reference_frequency: float = 100.0,
+    spans: int = 60,
+    elements_per_span: int = 8,
+    absorbing_spans: int = 15,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Time history of the vertical contact force (N, wheel on rail, positive down) of a
+    wheel rolling at ``speed`` (m/s) from ``z_start`` (m) over the discretely supported
+    rail, by direct finite elements stepped in time: an independent reference for the
+    rolling-contact model (it shares no code with `moving`, the fits or the FMUs).
+
+    The wheel is a mass ``wheel_mass`` (kg) pressed down by the constant ``static_load``
+    (N: its weight and the sprung load) on a linear contact spring ``contact_stiffness``
+    (N/m, a linearised Hertz contact) to the rail-head point above the wheel's position,
+    which moves along the elements (quadratic shape functions; the contact force is applied
+    through the same functions). Only the out-of-plane model is needed: a vertical rail-head
+    force does not load the in-plane one (`railhead.railhead_vectors`). The rail's
+    hysteretic loss factor (and the absorbing zones' ramp) becomes stiffness-proportional
+    viscous damping equal to it at ``reference_frequency`` (Hz); the fasteners' dampers are
+    viscous already. Newmark's average-acceleration scheme (unconditionally stable, no
+    numerical damping), the wheel and rail solved together at every step; the start is the
+    static equilibrium of the wheel at ``z_start``. Returns ``(t, F)`` (s, N).
+    """
+    fe = _MovingPointNewmark(
+        track, step=step, reference_frequency=reference_frequency, spans=spans,
+        elements_per_span=elements_per_span, absorbing_spans=absorbing_spans,
+        path=(z_start, z_start + speed * duration),
+    )  # fmt: skip
+    a0 = fe.a[0]
+    steps = int(round(duration / fe.h))
+    # Static start: K u = b W, the wheel on its compressed spring.
+    idx, b = fe.coupling(z_start)
+    f = np.zeros(fe.n)
+    f[idx] = b * static_load
+    u = fe.static_lu.solve(f)
+    v = np.zeros(fe.n)
+    acc = np.zeros(fe.n)
+    zw = b @ u[idx] + static_load / contact_stiffness
+    zv = za = 0.0
+    m_w, k_c = wheel_mass, contact_stiffness
+    F = np.empty(steps + 1)
+    F[0] = static_load
+    for k in range(1, steps + 1):
+        idx, b = fe.coupling(z_start + speed * k * fe.h)
+        uR = fe.lu.solve(fe.history_rhs(u, v, acc))
+        gb = np.zeros(fe.n)
+        gb[idx] = b
+        g = fe.lu.solve(gb)
+        # The wheel's Newmark equation, m a0 z = Rz - F, with the contact law solved
+        # together: F = k_c (z - b·u), u = uR + g F.
+        Rz = m_w * (a0 * zw + fe.a[2] * zv + fe.a[3] * za) + static_load
+        Fk = k_c * (Rz / (m_w * a0) - b @ uR[idx]) / (1 + k_c / (m_w * a0) + k_c * (b @ g[idx]))
+        u, v, acc = fe.advance(u, v, acc, uR + g * Fk)
+        z_new = (Rz - Fk) / (m_w * a0)
+        za_new = a0 * (z_new - zw) - fe.a[2] * zv - fe.a[3] * za
+        zv = zv + fe.h * ((1 - fe.gamma) * za + fe.gamma * za_new)
+        zw, za = z_new, za_new
+        F[k] = Fk
+    return np.arange(steps + 1) * fe.h, F

@@ -145,10 +145,14 @@ def static_value(model: HarmonicModel) -> np.ndarray:
     return -np.sum(model.residues / model.poles[:, None, None], axis=0)
 
 
-def static_corrections(table, fits: list) -> list:
-    """``[(n, C_n), ...]`` for every order n >= 0 of ``table``: the table's quasi-static
-    harmonic (its lowest frequency; the real part for n = 0) minus the static value of the
-    fit of n (zero for a harmonic the fits do not keep), (m, m) complex, m/N.
+def static_corrections(table, fits: list, quasi_static=None) -> list:
+    """``[(n, C_n), ...]`` for every order n >= 0 of ``table`` (and of ``quasi_static``):
+    the quasi-static harmonic (the table's lowest frequency; the real part for n = 0)
+    minus the static value of the fit of n (zero for a harmonic the fits do not keep),
+    (m, m) complex, m/N. ``quasi_static``, a `moving.MovingHarmonics` at the table's lowest
+    frequency with more orders than the table, supplies the orders beyond it: one
+    frequency is cheap, and the quasi-static influence line, kinked over the fasteners,
+    has harmonics that decay only as 1/n².
 
     A rolling model adds ``Re Σ_n c_n(t) C_n u_ref`` (``c_0 = 1``, ``c_n = 2 e^{inΩt}``)
     for the constant forces ``u_ref`` it starts in equilibrium under: its response to
@@ -158,9 +162,16 @@ def static_corrections(table, fits: list) -> list:
     scale on it would swamp the small lines at the higher multiples of v/L.
     """
     fitted = dict(fits)
+    exact_of = {int(n): table.harmonic(int(n))[0] for n in table.n[table.n >= 0]}
+    if quasi_static is not None:
+        if not np.isclose(quasi_static.freqs[0], table.freqs[0]):
+            raise ValueError("quasi_static must be at the table's lowest frequency")
+        for k, n in enumerate(quasi_static.n):
+            if n >= 0 and int(n) not in exact_of:
+                exact_of[int(n)] = quasi_static.A[0, k]
     out = []
-    for n in table.n[table.n >= 0]:
-        exact = table.harmonic(int(n))[0]
+    for n in sorted(exact_of):
+        exact = exact_of[n]
         if n == 0:
             exact = exact.real
         C = exact - (static_value(fitted[int(n)]) if int(n) in fitted else 0.0)
@@ -183,3 +194,61 @@ def fit_moving_table(table, *, tol: float = 0.01, threshold: float | None = None
         # The table's lowest frequency stands for ω = 0 (it must be quasi-static: a few Hz).
         out.append((n, fit_harmonic(omega, H, scale, tol=tol, static=static)))
     return out
+
+
+def fit_moving_table_checked(table, *, tol: float = 0.01, rounds: int = 3):
+    """`fit_moving_table`, checked between the table's samples: each fit is compared with
+    `moving.moving_transfer_harmonics` at the geometric midpoints of neighbouring table
+    frequencies; the midpoints where a fit misses ``tol`` of the point scale join the table
+    and everything is refitted, up to ``rounds`` times. Returns ``(table, fits, info)``
+    with ``info`` holding the rounds made, the midpoint frequencies added and the largest
+    midpoint error of the last check.
+
+    A moving table has a few samples per octave (each costs a κ integral), and vector
+    fitting can place a lightly damped pole between two samples, where it meets every
+    sample and is wrong by orders of magnitude in between; in a co-simulation that shows
+    as a wheel–rail loop that grows. Checking at the midpoints catches such poles at the
+    cost of the midpoint evaluations."""
+    from .moving import moving_transfer_harmonics
+    from .table import MovingTable
+
+    added: list[float] = []
+    worst = np.inf
+    for done in range(rounds + 1):
+        fits = fit_moving_table(table, tol=tol)
+        f = table.freqs
+        mid = np.sqrt(f[1:] * f[:-1])[f[:-1] > 0]
+        res = moving_transfer_harmonics(
+            table.track,
+            mid,
+            speed=table.speed,
+            contacts=table.contacts,
+            n_harmonics=int(table.n.max()),
+        )
+        check = MovingTable(
+            freqs=mid, n=res.n, A=res.A, track=table.track, contacts=table.contacts,
+            speed=table.speed,
+        )  # fmt: skip
+        scale = check.point_scale()
+        err = np.zeros(mid.size)
+        w = 2 * np.pi * mid
+        for n, model in fits:
+            e_pos = np.abs(model(w) - check.harmonic(n)) / scale
+            e_neg = np.abs(model(-w) - np.conj(check.harmonic(-n))) / scale
+            err = np.maximum(err, np.maximum(e_pos, e_neg).max(axis=(1, 2)))
+        worst = float(err.max())
+        bad = err > tol
+        if not np.any(bad) or done == rounds:
+            break
+        added += mid[bad].tolist()
+        order = np.argsort(np.concatenate([table.freqs, mid[bad]]))
+        table = MovingTable(
+            freqs=np.concatenate([table.freqs, mid[bad]])[order],
+            n=table.n,
+            A=np.concatenate([table.A, check.A[bad]])[order],
+            track=table.track,
+            contacts=table.contacts,
+            speed=table.speed,
+        )
+    info = {"rounds": done, "added_Hz": added, "midpoint_max_error": worst}
+    return table, fits, info

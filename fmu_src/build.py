@@ -124,6 +124,12 @@ def _pythonfmu_track(text: str, out: str | Path) -> Path:
 
 #: Harmonics a rolling build computes (the table keeps those above the 0.5 % rule).
 ROLLING_HARMONICS = 6
+#: Rounds of the fits' check between the moving table's samples
+#: (`curvetrack_core.harmonic_fit.fit_moving_table_checked`): one round removes the
+#: spurious poles between samples that make a wheel-rail loop grow, and doubles the cost.
+MIDPOINT_ROUNDS = 1
+#: Harmonics whose quasi-static part a rolling build includes exactly (`static_corrections`).
+STATIC_HARMONICS = 16
 
 
 def default_moving_freqs() -> np.ndarray:
@@ -147,7 +153,8 @@ def build_rolling_fmu(
     `curvetrack_core.table.MovingTable`, or built on `default_moving_freqs`), the kept
     harmonics fitted (`curvetrack_core.harmonic_fit`), the model file of schema 2.
     ``runtime`` as in `build_fmu`: both runtimes step the same model file."""
-    from curvetrack_core.harmonic_fit import fit_moving_table, static_corrections
+    from curvetrack_core.harmonic_fit import fit_moving_table_checked, static_corrections
+    from curvetrack_core.moving import moving_transfer_harmonics
     from curvetrack_core.table import build_moving_table
 
     if runtime not in RUNTIMES:
@@ -157,13 +164,20 @@ def build_rolling_fmu(
         table = build_moving_table(
             track, z, speed=speed, freqs=default_moving_freqs(), n_harmonics=n_harmonics
         )
-    fits = fit_moving_table(table)
+    table, fits, _ = fit_moving_table_checked(table, rounds=MIDPOINT_ROUNDS)
+    quasi = moving_transfer_harmonics(
+        track,
+        table.freqs[:1],
+        speed=table.speed,
+        contacts=table.contacts,
+        n_harmonics=max(STATIC_HARMONICS, int(table.n.max())),
+    )
     build = build_description(table)
     text = rolling_text(
         [(n, f.poles, f.residues) for n, f in fits],
         build,
         table.speed,
-        static_corrections(table, fits),
+        static_corrections(table, fits, quasi),
     )
     if runtime == "native":
         from .native_build import build_native_fmu

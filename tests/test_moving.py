@@ -352,3 +352,36 @@ def test_lowest_phase_speed_is_the_beam_on_foundation_minimum(gb60):
     assert lowest_phase_speed(straight) == pytest.approx(ref, rel=5e-4)
     assert lowest_phase_speed(gb60) == pytest.approx(ref, rel=1e-2)
     assert lowest_phase_speed(gb60) < ref
+
+
+@pytest.mark.slow  # two finite-element runs of 17500 Newmark steps: about 30 s
+@pytest.mark.parametrize("kmh, f_load", [(80.0, 150.0), (40.0, 300.0)])
+def test_transfer_harmonics_against_time_domain_superposition(gb60, kmh, f_load):
+    """Issue 12, validation 1. A force cos(ωt) moving from mid-span over the finite-element
+    rail stepped in time (`direct.moving_load_history`: the moving load superposed in the
+    time domain, no κ integral, no periodic-structure theory), 0.35 s from rest: the lines
+    of the displacement under the load at ω + nΩ (least squares over whole periods after
+    0.1 s, when the start transient has decayed) equal A_n(ω) of
+    `moving_transfer_harmonics` within 1 % of each |A_n| for |n| <= 4 (down to 4e-4 |A_0|).
+    The FE rail's loss factor is viscous, matched at the load frequency; the remaining
+    difference is the FE mesh's (it halves when the mesh is halved)."""
+    from curvetrack_core.direct import moving_load_history
+
+    v = kmh / 3.6
+    w, Om = 2 * np.pi * f_load, 2 * np.pi * v / gb60.L
+    t, u = moving_load_history(
+        gb60, speed=v, z_start=-5.7, duration=0.35, step=2e-5,
+        force=lambda t: np.cos(w * t), reference_frequency=f_load,
+    )  # fmt: skip
+    ref = moving_transfer_harmonics(gb60, [f_load], speed=v, contacts=[0.3], n_harmonics=4)
+    T = gb60.L / v
+    sel = t >= t[-1] - int((t[-1] - 0.1) / T) * T
+    ns = np.arange(-20, 21)  # the mesh's node-passing lines sit at n = ±16
+    basis = np.column_stack(
+        [np.exp(1j * (w + n * Om) * t[sel]) for n in ns]
+        + [np.exp(-1j * (w + n * Om) * t[sel]) for n in ns]
+    )
+    c = np.linalg.lstsq(basis, u[sel].astype(complex), rcond=None)[0][: ns.size]
+    for n in range(-4, 5):
+        A = ref.A[0, list(ref.n).index(n), 0, 0]
+        assert abs(2 * c[n + 20] - A) <= 0.01 * abs(A), (n, 2 * c[n + 20], A)

@@ -3,6 +3,8 @@ reproduce the moving-load harmonics they were fitted to."""
 
 from __future__ import annotations
 
+from types import SimpleNamespace
+
 import numpy as np
 import pytest
 
@@ -64,25 +66,28 @@ def test_harmonic_force_gives_the_harmonic_lines(gb60, rolling):
                 assert abs(np.degrees(np.angle(2 * cn / A))) < 2.0
 
 
-# The quasi-static influence line has kinks over the fasteners, so its harmonics decay only
-# as 1/n²: 1 % needs n up to 6 and the n = 0 fit within 0.3 % at 0 Hz.
-TOL_STATIC, THRESHOLD_STATIC = 0.003, 1e-4
-
-
 def test_constant_force_at_low_speed_follows_the_static_influence(gb60):
     """100 kN rolling at 5 km/h over one fastener span, from equilibrium: the displacement
     under the wheel equals the static point compliance at the wheel's position times the
     force (`static_receptance_matrix`, an independent path: no moving load, no fit) within
     1 % of the mean deflection; largest near mid-span, smallest over a fastener.
-    Low speed: dynamic amplification ~ (v/v_crit)² is negligible."""
+    Low speed: dynamic amplification ~ (v/v_crit)² is negligible. The default fit and
+    harmonic rule: the influence line has kinks over the fasteners, so its harmonics decay
+    only as 1/n² and the rule drops some of them, but the static corrections
+    (`static_corrections`) restore every computed harmonic's quasi-static part."""
+    from curvetrack_core.harmonic_fit import static_corrections
     from curvetrack_core.receptance import static_receptance_matrix
 
     v = 5 / 3.6
     z0 = 0.0  # the wheel starts over a fastener
     freqs = np.concatenate([[2.0], np.geomspace(4.0, 400.0, 18)])
     mt = build_moving_table(gb60, [z0], speed=v, freqs=freqs, n_harmonics=6)
-    fits = fit_moving_table(mt, tol=TOL_STATIC, threshold=THRESHOLD_STATIC)
-    st = RollingStepper([(n, f.poles, f.residues) for n, f in fits], 2 * np.pi * v / gb60.L)
+    fits = fit_moving_table(mt)
+    st = RollingStepper(
+        [(n, f.poles, f.residues) for n, f in fits],
+        2 * np.pi * v / gb60.L,
+        static_corrections(mt, fits),
+    )
     F0 = np.array([1e5, 0.0])
     st.reset(F0)
     h = 2e-4
@@ -405,3 +410,158 @@ def test_smooth_rail_force_lines_equal_the_harmonic_balance_solution(tmp_path):
             ref = hill[p + P - 1, ch]
             got = c[p + 10]
             assert abs(got - ref) <= bound * abs(ref), (ch, p, got, ref)
+
+
+class _LinearWheel:
+    """A wheel mass on a linear contact spring under a constant load, as a vehicle
+    participant of `vehicle_demo.master` (channels vertical_1, lateral_1 of one contact;
+    no lateral contact). Stepped like `vehicle_demo.simulator`: the rail displacement
+    extrapolated linearly over the step, classical Runge–Kutta in 4 substeps."""
+
+    def __init__(self, mass: float, stiffness: float, load: float) -> None:
+        self.m, self.k, self.W = mass, stiffness, load
+
+    def init(self, rail) -> None:
+        self.y = self.y_prev = float(rail[0])
+        self.h_prev = 0.0
+        self.z, self.v = self.y + self.W / self.k, 0.0
+
+    def evaluate(self, rail):
+        self.y = float(rail[0])
+        return np.array([self.k * (self.z - self.y), 0.0]), np.array([-self.k, 0.0]), [self.z]
+
+    def set_rail(self, rail) -> None:
+        self.y = float(rail[0])
+
+    def step(self, t: float, h: float) -> None:
+        slope = (self.y - self.y_prev) / self.h_prev if self.h_prev > 0 else 0.0
+        y0 = self.y
+
+        def f(x, tau):
+            return np.array([x[1], (self.W - self.k * (x[0] - y0 - slope * tau)) / self.m])
+
+        x, dt = np.array([self.z, self.v]), h / 4
+        for q in range(4):
+            tau = q * dt
+            k1 = f(x, tau)
+            k2 = f(x + 0.5 * dt * k1, tau + 0.5 * dt)
+            k3 = f(x + 0.5 * dt * k2, tau + 0.5 * dt)
+            k4 = f(x + dt * k3, tau + dt)
+            x = x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        self.z, self.v = x
+        self.y_prev, self.h_prev = y0, h
+
+    def last_message(self) -> str:
+        return ""
+
+    def close(self) -> None:
+        pass
+
+
+@pytest.mark.slow  # two moving tables with their checks and two FE runs: about 5 min
+@pytest.mark.parametrize("kmh", [60.0, 80.0])
+def test_rolling_wheel_against_finite_elements_stepped_in_time(gb60, kmh):
+    """Issue 12, validation 6. A wheel (710 kg, static load 64.1 kN, linearised Hertz
+    contact 1.22 GN/m) rolling from mid-span over the Table 3 track for 0.4 s: the rolling
+    model (default moving table, checked fits, static corrections) coupled by the
+    co-simulation master, against `direct.rolling_wheel_history` (finite elements stepped by
+    Newmark's method; shares no code with the moving-load solution, the fits or the
+    master). The dynamic part of the contact force after 0.1 s agrees within 3 % rms.
+
+    Both forces are low-passed (8th-order Butterworth, forward–backward) at half the FE
+    mesh's node-passing frequency v/Δz (Δz = L/16): a point load crossing quadratic
+    elements excites the FE rail at v/Δz and its multiples, an artefact of the mesh that is
+    ~250 N at 80 km/h and moves up with a finer mesh. The band kept (300 Hz at 80 km/h)
+    holds the fastener-passing lines to 8 v/L. The FE rail's loss factor is viscous at
+    100 Hz instead of hysteretic (η = 0.01: a minor damping next to the pads'). At 40 km/h
+    the difference is 3.4 %: the lines at 7 and 8 v/L (130 and 150 Hz there, amplified by
+    the wheel–track resonance) come from harmonics above the fitted n ≤ 6, which the model
+    has in their quasi-static part only (`STATIC_HARMONICS`)."""
+    from scipy.signal import butter, sosfiltfilt
+
+    from curvetrack_core.direct import rolling_wheel_history
+    from curvetrack_core.harmonic_fit import fit_moving_table_checked, static_corrections
+    from fmu_src.build import MIDPOINT_ROUNDS, ROLLING_HARMONICS, default_moving_freqs
+    from vehicle_demo import master
+    from vehicle_demo.participants import LocalTrack
+
+    v, h, duration = kmh / 3.6, 2e-5, 0.4
+    m, k, W = 710.0, 1.22e9, 64108.35
+    mt = build_moving_table(
+        gb60, [0.3], speed=v, freqs=default_moving_freqs(), n_harmonics=ROLLING_HARMONICS
+    )
+    mt, fits, _ = fit_moving_table_checked(mt, rounds=MIDPOINT_ROUNDS)
+    st = RollingStepper(
+        [(n, f.poles, f.residues) for n, f in fits],
+        2 * np.pi * v / gb60.L,
+        static_corrections(mt, fits),
+    )
+    track = LocalTrack.__new__(LocalTrack)
+    track.st, track.time_varying = st, True
+    sc = SimpleNamespace(
+        step=h,
+        duration=duration,
+        tolerance=1e-3,
+        max_iterations=20,
+        initial_forces=lambda: [W, 0.0],
+    )
+    out = master.run(sc, track, _LinearWheel(m, k, W))
+    t, F_fe = rolling_wheel_history(
+        gb60, speed=v, z_start=-5.7, duration=duration, step=h, wheel_mass=m,
+        contact_stiffness=k, static_load=W,
+    )  # fmt: skip
+    sos = butter(8, 0.5 * v / (gb60.L / 16), fs=1 / h, output="sos")
+    a = sosfiltfilt(sos, F_fe - F_fe.mean())
+    b = sosfiltfilt(sos, out["force"][:, 0] - out["force"][:, 0].mean())
+    sel = (t >= 0.1) & (t <= duration - 0.02)  # clear of the filter's end effects
+    da, db = a[sel] - a[sel].mean(), b[sel] - b[sel].mean()
+    rms = np.sqrt(np.mean(da**2))
+    assert rms > 100.0  # N: the wheel does feel the fasteners pass
+    assert np.sqrt(np.mean((da - db) ** 2)) <= 0.03 * rms
+
+
+def test_finite_element_wheel_starts_and_stays_in_equilibrium(gb60):
+    """`direct.rolling_wheel_history` at a creeping 1 cm/s for 20 ms: the wheel starts in
+    static equilibrium and Newmark's scheme keeps it there, so the contact force stays at
+    the static load within 1e-4 (the load moves 0.2 mm from an element end, where the
+    mesh's rail-head interpolation has a slope kink: a first-order change of ~1e-5; the
+    dynamic forces at speed are ~1e-2); a path leaving the mesh is refused."""
+    from curvetrack_core.direct import rolling_wheel_history
+
+    kw = dict(wheel_mass=710.0, contact_stiffness=1.22e9, static_load=64108.35, step=2e-5)
+    t, F = rolling_wheel_history(gb60, speed=0.01, z_start=0.3, duration=0.02, **kw)
+    assert t.size == F.size == 1001
+    assert np.max(np.abs(F / 64108.35 - 1)) < 1e-4
+    with pytest.raises(ValueError, match="path"):
+        rolling_wheel_history(gb60, speed=30.0, z_start=0.3, duration=2.0, **kw)
+
+
+@pytest.mark.slow  # the rolling build (about 4 min) and 30 s simulated (about 3.5 min)
+def test_rolling_default_scenario_30_s_is_stable_with_the_static_mean(tmp_path):
+    """Issue 12, validation 7. The default scenario (random roughness at the ISO 3095
+    limit, 80 km/h) with rolling contacts, 30 s simulated with the native FMUs: the forces
+    stay bounded (no growth: the rms of the dynamic vertical force in the last 5 s within
+    20 % of that in the first 5 s after the start, and the wheels never lose contact), and
+    the mean vertical and lateral forces equal the static wheel load and the quasi-static
+    lateral load within 0.1 % (the vehicle's mean acceleration is zero, so its weight is
+    carried on average; the random profile has zero mean)."""
+    from vehicle_demo import cosim, fmu_cache
+    from vehicle_demo.scenario import builtin, from_mapping, load
+
+    sc = from_mapping(dict(load(builtin("default")).source, contact="rolling", duration=30.0))
+    cache = tmp_path / "cache"
+    out = cosim.run_fmus(
+        sc,
+        fmu_cache.track_fmu_for(sc, cache, "native"),
+        fmu_cache.vehicle_fmu_for(sc, cache, "native"),
+    )
+    t, F = out["time_s"], out["force"]
+    static = np.array(sc.initial_forces())
+    assert np.all(np.isfinite(F))
+    for ch in (0, 2):
+        assert F[:, ch].min() > 0.0  # in contact throughout
+        first = F[(t > 1.0) & (t < 6.0), ch]
+        last = F[t > 25.0, ch]
+        assert abs(np.std(last) / np.std(first) - 1) < 0.2
+    mean = F[t > 1.0].mean(axis=0)
+    assert np.all(np.abs(mean / static - 1) < 1e-3), mean / static
