@@ -33,6 +33,7 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_moving.py
 	$(BIN)/python benchmarks/bench_fmu.py
 	$(BIN)/python benchmarks/bench_cosim.py
+	$(BIN)/python benchmarks/bench_rolling.py
 
 clean:
 	rm -rf results .pytest_cache build *.egg-info

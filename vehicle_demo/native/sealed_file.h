@@ -1,0 +1,7 @@
+/* The shared native FMU plumbing's sealed_file.h, from fmu_src/native: this file lets the vehicle's
+ * sources compile from their own folder. An FMU's sources/ folder holds the real header
+ * (fmu_src.native_build copies the plumbing's headers there), not this one. */
+#ifndef VEHICLE_FORWARD_SEALED_FILE_H
+#define VEHICLE_FORWARD_SEALED_FILE_H
+#include "../../fmu_src/native/sealed_file.h"
+#endif
