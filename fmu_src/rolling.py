@@ -59,8 +59,14 @@ class RollingStepper:
         self._corrections = [(int(n), np.asarray(C, dtype=complex)) for n, C in corrections or []]
         if any(n < 0 or C.shape != (self.m, self.m) for n, C in self._corrections):
             raise ValueError("corrections must be (n >= 0, (m, m) array) pairs")
-        self.u_ref = np.zeros(self.m)
+        self._set_reference(np.zeros(self.m))
         self.t = 0.0
+
+    def _set_reference(self, u_ref: np.ndarray) -> None:
+        # The corrections act on the constant u_ref: their products are fixed until the
+        # next reset, so the outputs only modulate them.
+        self.u_ref = u_ref
+        self._yc = [(n, C @ u_ref) for n, C in self._corrections]
 
     @property
     def max_step(self) -> float:
@@ -92,7 +98,9 @@ class RollingStepper:
         time back to 0 (the contacts at their initial positions)."""
         for _, st in self._parts:
             st.reset(u0)
-        self.u_ref = np.zeros(self.m) if u0 is None else np.asarray(u0, dtype=float).copy()
+        self._set_reference(
+            np.zeros(self.m) if u0 is None else np.asarray(u0, dtype=float).copy()
+        )
         self.t = 0.0
 
     def set_input(self, u: np.ndarray) -> None:
@@ -108,9 +116,8 @@ class RollingStepper:
             yn, vn = st.outputs()
             y += (c * yn).real
             v += (c * (vn + 1j * n * self.Omega * yn)).real
-        for n, C in self._corrections:
+        for n, yc in self._yc:
             c = 1.0 if n == 0 else 2.0 * np.exp(1j * n * self.Omega * self.t)
-            yc = C @ self.u_ref
             y += (c * yc).real
             v += (c * (1j * n * self.Omega * yc)).real
         return y, v
@@ -157,5 +164,5 @@ class RollingStepper:
             raise ValueError("state does not match this model")
         for (_, st), s in zip(self._parts, state["parts"], strict=True):
             st.set_state(s)
-        self.u_ref = u_ref
+        self._set_reference(u_ref)
         self.t = float(state["t"])

@@ -754,9 +754,12 @@ int ct_track_init(ct_track *tr, const ct_model *md)
     tr->model = md;
     tr->n_parts = 1 + md->n_harmonics;
     tr->parts = calloc((size_t)tr->n_parts, sizeof(ct_stepper));
-    if (tr->parts == NULL) {
+    tr->ycr = calloc((size_t)(2 * md->n_corrections * md->m) + 1, sizeof(double));
+    if (tr->parts == NULL || tr->ycr == NULL) {
+        ct_track_free(tr);
         return -1;
     }
+    tr->yci = tr->ycr + md->n_corrections * md->m;
     for (p = 0; p < tr->n_parts; p++) {
         const ct_model *part = p == 0 ? md : &md->harmonics[p - 1];
         if (ct_stepper_init(&tr->parts[p], part, p > 0) != 0) {
@@ -782,7 +785,28 @@ void ct_track_free(ct_track *tr)
         }
     }
     free(tr->parts);
+    free(tr->ycr);
     memset(tr, 0, sizeof *tr);
+}
+
+/* C_n u_ref for every correction, after u_ref changed. */
+static void reference_products(ct_track *tr)
+{
+    const ct_model *md = tr->model;
+    const int m = md->m;
+    int q, i, j;
+    for (q = 0; q < md->n_corrections; q++) {
+        const double *Cr = md->cr + (size_t)q * m * m, *Ci = md->ci + (size_t)q * m * m;
+        for (i = 0; i < m; i++) {
+            double ar = 0.0, ai = 0.0;
+            for (j = 0; j < m; j++) {
+                ar += Cr[i * m + j] * tr->u_ref[j];
+                ai += Ci[i * m + j] * tr->u_ref[j];
+            }
+            tr->ycr[q * m + i] = ar;
+            tr->yci[q * m + i] = ai;
+        }
+    }
 }
 
 void ct_track_reset(ct_track *tr, const double *u0)
@@ -793,6 +817,7 @@ void ct_track_reset(ct_track *tr, const double *u0)
     }
     memcpy(tr->u, tr->parts[0].u, sizeof(double) * (size_t)tr->model->m);
     memcpy(tr->u_ref, tr->parts[0].u, sizeof(double) * (size_t)tr->model->m);
+    reference_products(tr);
     tr->t = 0.0;
 }
 
@@ -838,18 +863,13 @@ static void corrections(const ct_track *tr, double t, double *y, double *v)
 {
     const ct_model *md = tr->model;
     const int m = md->m;
-    int q, i, j;
+    int q, i;
     for (q = 0; q < md->n_corrections; q++) {
         const int n = md->correction_n[q];
-        const double *Cr = md->cr + (size_t)q * m * m, *Ci = md->ci + (size_t)q * m * m;
         const double theta = n * tr->omega * t, nw = n * tr->omega;
         const double cr = n == 0 ? 1.0 : 2.0 * cos(theta), ci = n == 0 ? 0.0 : 2.0 * sin(theta);
         for (i = 0; i < m; i++) {
-            double ar = 0.0, ai = 0.0;
-            for (j = 0; j < m; j++) {
-                ar += Cr[i * m + j] * tr->u_ref[j];
-                ai += Ci[i * m + j] * tr->u_ref[j];
-            }
+            const double ar = tr->ycr[q * m + i], ai = tr->yci[q * m + i];
             if (y) {
                 y[i] += cr * ar - ci * ai;
             }
@@ -980,5 +1000,6 @@ void ct_track_set_state(ct_track *tr, const double *buf)
     }
     memcpy(tr->u, tr->parts[0].u, sizeof(double) * (size_t)tr->model->m);
     memcpy(tr->u_ref, buf, sizeof(double) * (size_t)tr->model->m);
+    reference_products(tr);
     tr->t = buf[tr->model->m];
 }

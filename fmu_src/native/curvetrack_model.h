@@ -115,6 +115,7 @@ typedef struct {
     double t;      /* s since the last reset: the contacts have rolled v t */
     double u[CT_MAX_CHANNELS];
     double u_ref[CT_MAX_CHANNELS]; /* the forces of the last reset (N) */
+    double *ycr, *yci;  /* C_n u_ref for each correction (m each, m): fixed until a reset */
 } ct_track;
 
 int ct_track_init(ct_track *tr, const ct_model *model);
