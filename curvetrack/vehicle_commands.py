@@ -53,7 +53,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
         raise CliError(f"co-simulation stopped: {exc} ({kept})") from None
     print(
         f"  co-simulation done in {time.perf_counter() - t0:.1f} s; outputs in {out}/: "
-        "forces.csv, summary.json, forces.png"
+        "forces.csv, summary.json, forces.png, force_spectrum.png"
     )
     print(
         f"  static wheel load {s['static_wheel_load_N'] / 1e3:.2f} kN, quasi-static lateral "

@@ -257,3 +257,33 @@ def test_cli_demo_rejects_bad_scenario(tmp_path):
         text=True,
     )
     assert proc.returncode == 2 and "speed" in proc.stderr
+
+
+def test_force_spectrum_reads_line_amplitudes(tmp_path):
+    """`results.force_spectrum`: a 300 N line near 37 Hz, placed on a bin of the 0.9 s
+    analysed (after the first 0.1 s), reads 300 N within 1 % (Hann window,
+    amplitude-corrected; off a bin the window's scalloping would cost up to 15 %), and
+    `write_results`
+    writes the spectrum plot beside the others, with the n·v/L lines for rolling
+    contacts."""
+    from vehicle_demo import results
+
+    sc = from_mapping(dict(load(builtin("smooth_rail")).source))
+    t = np.arange(50001) * sc.step
+    F = np.zeros((t.size, 4))
+    n_used = int(np.sum(t >= 0.1))
+    f0 = 33 / (n_used * sc.step)  # 33 whole periods: a bin of the analysed record
+    F[:, 0] = 64e3 + 300.0 * np.sin(2 * np.pi * f0 * t)
+    res = {
+        "time_s": t,
+        "force": F,
+        "rail_disp": np.zeros((t.size, 4)),
+        "wheel_disp": np.zeros((t.size, 2)),
+        "iterations": np.ones(t.size, dtype=int),
+    }
+    f, amp = results.force_spectrum(sc, res)
+    k = np.argmin(np.abs(f - f0))
+    assert amp[k] == pytest.approx(300.0, rel=0.01)
+    written = results.write_results(sc, res, tmp_path / "out")
+    assert (tmp_path / "out" / "force_spectrum.png") in written
+    assert (tmp_path / "out" / "force_spectrum.png").stat().st_size > 1000

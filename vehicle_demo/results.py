@@ -1,8 +1,9 @@
 """Results of a co-simulation run: the summary figures and the files written.
 
 ``forces.csv`` (time and, per wheel, the vertical and lateral contact force on the rail,
-the rail and the wheel vertical displacement; N and m), ``summary.json`` (`summary`) and
-``forces.png``. Vertical positive downward, lateral positive outward.
+the rail and the wheel vertical displacement; N and m), ``summary.json`` (`summary`),
+``forces.png`` and ``force_spectrum.png`` (`force_spectrum`, the fastener-passing lines
+marked for rolling contacts). Vertical positive downward, lateral positive outward.
 """
 
 from __future__ import annotations
@@ -48,8 +49,48 @@ def summary(sc: Scenario, res: dict) -> dict:
     return out
 
 
+def force_spectrum(sc: Scenario, res: dict) -> tuple[np.ndarray, np.ndarray]:
+    """One-sided amplitude spectrum (N) of the dynamic vertical force of wheel 1 after the
+    first 0.1 s (Hann window, amplitude-corrected, so a line of amplitude a reads a) and
+    its frequencies (Hz)."""
+    t, F = res["time_s"], res["force"][:, 0]
+    sel = t >= min(0.1, 0.5 * t[-1])
+    x = F[sel] - F[sel].mean()
+    win = np.hanning(x.size)
+    amp = 2 * np.abs(np.fft.rfft(x * win)) / win.sum()
+    return np.fft.rfftfreq(x.size, sc.step), amp
+
+
+def _plot_spectrum(sc: Scenario, res: dict, path: Path, plt) -> Path:
+    f, amp = force_spectrum(sc, res)
+    fig, ax = plt.subplots(figsize=(10, 4))
+    keep = (f >= 5.0) & (f <= min(2000.0, 0.25 / sc.step))
+    ax.loglog(f[keep], np.maximum(amp[keep], 1e-3), lw=0.7, label="vertical force, wheel 1")
+    if sc.contact == "rolling":
+        fp = sc.speed / sc.track.L
+        for n in range(1, 11):
+            ax.axvline(n * fp, color="C3", lw=0.8, ls=":", alpha=0.8)
+        ax.plot([], [], color="C3", ls=":", label=f"n·v/L, n = 1…10 (v/L = {fp:.1f} Hz)")
+        if sc.roughness.get("type") == "sinusoid":
+            fr = sc.speed / float(sc.roughness["wavelength"])
+            for n in (-2, -1, 1, 2):
+                ax.axvline(fr + n * fp, color="C2", lw=0.6, ls="--", alpha=0.7)
+            ax.axvline(fr, color="C2", lw=1.0)
+            ax.plot([], [], color="C2", ls="--", label=f"roughness line {fr:.0f} Hz ± n·v/L")
+    ax.set_xlabel("frequency (Hz)")
+    ax.set_ylabel("amplitude (N)")
+    ax.set_title(f"Vertical contact force spectrum, scenario {sc.name} ({sc.contact} contacts)")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
 def write_results(sc: Scenario, res: dict, out_dir: Path) -> list[Path]:
-    """forces.csv, summary.json and forces.png in ``out_dir``."""
+    """forces.csv, summary.json, forces.png and force_spectrum.png (with the lines at
+    n·v/L marked for rolling contacts) in ``out_dir``."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -93,4 +134,5 @@ def write_results(sc: Scenario, res: dict, out_dir: Path) -> list[Path]:
     png = out_dir / "forces.png"
     fig.savefig(png, dpi=110)
     plt.close(fig)
-    return [csv, js, png]
+    spectrum = _plot_spectrum(sc, res, out_dir / "force_spectrum.png", plt)
+    return [csv, js, png, spectrum]
