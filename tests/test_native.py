@@ -3,20 +3,17 @@ co-simulation and model exchange, equality with the pythonfmu runtime."""
 
 from __future__ import annotations
 
-import os
 import subprocess
 import zipfile
 
 import numpy as np
 import pytest
+from native_host import CC, SANITIZE, compile_host, run_host, sanitizer_env
 
 from fmu_src import native_build
 from fmu_src.build import read_fmu_model
 from fmu_src.description import TRACK_STEP
 from vehicle_demo import native_vehicle
-
-HOST = os.path.join(os.path.dirname(__file__), "native", "host.c")
-CC = os.environ.get("CC", "cc")
 
 
 @pytest.fixture(scope="module")
@@ -31,38 +28,6 @@ def _guid(native_fmu):
     from fmpy import read_model_description
 
     return read_model_description(str(native_fmu)).guid
-
-
-def _compile_host(tmp_path, flags=()):
-    exe = tmp_path / "host"
-    cmd = [
-        CC,
-        "-std=c99",
-        "-Wall",
-        "-Wextra",
-        "-Werror",
-        *flags,
-        f"-I{native_build.fmi_headers_dir()}",
-        HOST,
-        "-o",
-        str(exe),
-        "-ldl",
-        "-lm",
-    ]
-    subprocess.run(cmd, check=True, capture_output=True, text=True)
-    return exe
-
-
-def _run_host(exe, lib, unzipped, guid, steps, every, *extra, env=None):
-    uri = (unzipped / "resources").as_uri()
-    res = subprocess.run(
-        [str(exe), str(lib), uri, guid, str(steps), str(every), *extra],
-        capture_output=True,
-        text=True,
-        env=env,
-        timeout=300,
-    )
-    return res
 
 
 def test_sources_compile_warning_free(tmp_path):
@@ -150,11 +115,11 @@ def test_plain_c_host_equals_python_runtime(native_fmu, unzipped, track_fmu, tmp
     evaluate the same recursion from the same model file; only the summation order of the
     output dot products differs (rounding ~1e-15 per step, not accumulating: the state
     update is identical)."""
-    exe = _compile_host(tmp_path)
+    exe = compile_host(tmp_path)
     plat, ext = native_build.platform_dir()
     lib = unzipped / "binaries" / plat / f"CurvedTrack{ext}"
     steps, every = 100_000, 1000
-    res = _run_host(exe, lib, unzipped, _guid(native_fmu), steps, every)
+    res = run_host(exe, lib, unzipped, _guid(native_fmu), steps, every)
     assert res.returncode == 0, res.stderr
     got = np.loadtxt(res.stdout.splitlines())
     ref = _python_reference(track_fmu, steps, every)
@@ -166,15 +131,10 @@ def test_plain_c_host_equals_python_runtime(native_fmu, unzipped, track_fmu, tmp
 def test_host_under_address_and_undefined_sanitizers(native_fmu, unzipped, tmp_path):
     """Host and runtime built with -fsanitize=address,undefined: bad inputs, state
     round trips and a second instance run with no sanitizer report."""
-    flags = ["-fsanitize=address,undefined", "-fno-omit-frame-pointer", "-g"]
-    exe = _compile_host(tmp_path, flags)
-    lib = native_build.compile_runtime(tmp_path / "CurvedTrack_asan.so", extra_flags=flags)
-    env = dict(
-        os.environ,
-        ASAN_OPTIONS="detect_leaks=0:abort_on_error=1",
-        UBSAN_OPTIONS="halt_on_error=1:print_stacktrace=1",
-    )
-    res = _run_host(exe, lib, unzipped, _guid(native_fmu), 2000, 500, "exercise", env=env)
+    exe = compile_host(tmp_path, SANITIZE)
+    lib = native_build.compile_runtime(tmp_path / "CurvedTrack_asan.so", extra_flags=SANITIZE)
+    env = sanitizer_env()
+    res = run_host(exe, lib, unzipped, _guid(native_fmu), 2000, 500, "exercise", env=env)
     assert res.returncode == 0, res.stderr[-3000:]
     assert "runtime error" not in res.stderr and "AddressSanitizer" not in res.stderr
 

@@ -5,12 +5,10 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import os
-import subprocess
-import zipfile
 
 import numpy as np
 import pytest
+from native_host import SANITIZE, compile_host, run_host, sanitizer_env, unpack
 
 from curvetrack_core.channels import rail_channel_names
 from fmu_src import native_build
@@ -20,8 +18,6 @@ from vehicle_demo.fmu import build_vehicle_fmu
 from vehicle_demo.native_vehicle import VEHICLE_RUNTIME, build_native_vehicle_fmu
 from vehicle_demo.scenario import builtin, from_mapping, load
 
-HOST = os.path.join(os.path.dirname(__file__), "native", "host.c")
-CC = os.environ.get("CC", "cc")
 #: Every roughness type, and the vehicle on both rails.
 SCENARIOS = {
     "random": ("default", {}),
@@ -106,37 +102,16 @@ def test_native_vehicle_equals_python_vehicle(vehicle_pair, name):
     assert np.ptp(a[:, 0]) > 1.0  # the forces do vary: the comparison is not trivial
 
 
-def _host(tmp_path, flags=()):
-    exe = tmp_path / "host"
-    cmd = [CC, "-std=c99", "-Wall", "-Wextra", "-Werror", *flags]
-    cmd += [f"-I{native_build.fmi_headers_dir()}", HOST, "-o", str(exe), "-ldl", "-lm"]
-    subprocess.run(cmd, check=True, capture_output=True, text=True)
-    return exe
-
-
-def _unzip(fmu, tmp_path):
-    d = tmp_path / "unzipped"
-    with zipfile.ZipFile(fmu) as zf:
-        zf.extractall(d)
-    from fmpy import read_model_description
-
-    return d, read_model_description(str(fmu)).guid
-
-
 def test_plain_c_host_equals_python_vehicle(vehicle_pair, tmp_path):
     """The plain C host (libc/libdl only) runs the native vehicle for 20000 steps, exits 0,
     and its contact forces equal the pythonfmu vehicle's for the same inputs to 1e-12 of
     their scale (same operations, see above)."""
     py, c = vehicle_pair("random")
-    d, guid = _unzip(c, tmp_path)
+    d, guid = unpack(c, tmp_path / "unzipped")
     plat, ext = native_build.platform_dir()
     lib = d / "binaries" / plat / f"TwoAxleVehicle{ext}"
     steps, every = 20_000, 500
-    res = subprocess.run(
-        [str(_host(tmp_path)), str(lib), (d / "resources").as_uri(), guid, str(steps),
-         str(every), "run", "1e-9"],
-        capture_output=True, text=True, timeout=300,
-    )  # fmt: skip
+    res = run_host(compile_host(tmp_path), lib, d, guid, steps, every, "run", "1e-9")
     assert res.returncode == 0, res.stderr
     got = np.loadtxt(res.stdout.splitlines())
     ref = _drive(py, 4, steps)[::every, :4]
@@ -149,19 +124,12 @@ def test_host_under_address_and_undefined_sanitizers(vehicle_pair, tmp_path):
     """Host and vehicle runtime built with -fsanitize=address,undefined: refused inputs,
     FMU state round trips, a second instance and reset run with no sanitizer report."""
     _, c = vehicle_pair("two_rails")
-    d, guid = _unzip(c, tmp_path)
-    flags = ["-fsanitize=address,undefined", "-fno-omit-frame-pointer", "-g"]
-    lib = native_build.compile_runtime(tmp_path / "v_asan.so", VEHICLE_RUNTIME, extra_flags=flags)
-    env = dict(
-        os.environ,
-        ASAN_OPTIONS="detect_leaks=0:abort_on_error=1",
-        UBSAN_OPTIONS="halt_on_error=1:print_stacktrace=1",
+    d, guid = unpack(c, tmp_path / "unzipped")
+    lib = native_build.compile_runtime(
+        tmp_path / "v_asan.so", VEHICLE_RUNTIME, extra_flags=SANITIZE
     )
-    res = subprocess.run(
-        [str(_host(tmp_path, flags)), str(lib), (d / "resources").as_uri(), guid, "2000", "500",
-         "exercise", "1e-9"],
-        capture_output=True, text=True, env=env, timeout=300,
-    )  # fmt: skip
+    exe = compile_host(tmp_path, SANITIZE)
+    res = run_host(exe, lib, d, guid, 2000, 500, "exercise", "1e-9", env=sanitizer_env())
     assert res.returncode == 0, res.stderr[-3000:]
     assert "runtime error" not in res.stderr and "AddressSanitizer" not in res.stderr
 

@@ -258,38 +258,14 @@ def test_native_rolling_under_address_and_undefined_sanitizers(rolling_fmus, tmp
     """The plain C host (tests/native/host.c) drives the native rolling build, runtime and
     host compiled with -fsanitize=address,undefined: refused inputs, FMU state and
     serialisation round trips, a second instance and reset, with no sanitizer report."""
-    import os
-    import subprocess
-    import zipfile
-
-    from fmpy import read_model_description
+    from native_host import SANITIZE, compile_host, run_host, sanitizer_env, unpack
 
     from fmu_src import native_build
 
-    fmu = rolling_fmus("native")
-    d = tmp_path / "unzipped"
-    with zipfile.ZipFile(fmu) as zf:
-        zf.extractall(d)
-    flags = ["-fsanitize=address,undefined", "-fno-omit-frame-pointer", "-g"]
-    cc = os.environ.get("CC", "cc")
-    host = os.path.join(os.path.dirname(__file__), "native", "host.c")
-    exe = tmp_path / "host"
-    subprocess.run(
-        [cc, "-std=c99", "-Wall", "-Wextra", "-Werror", *flags,
-         f"-I{native_build.fmi_headers_dir()}", host, "-o", str(exe), "-ldl", "-lm"],
-        check=True, capture_output=True, text=True,
-    )  # fmt: skip
-    lib = native_build.compile_runtime(tmp_path / "rolling_asan.so", extra_flags=flags)
-    env = dict(
-        os.environ,
-        ASAN_OPTIONS="detect_leaks=0:abort_on_error=1",
-        UBSAN_OPTIONS="halt_on_error=1:print_stacktrace=1",
-    )
-    guid = read_model_description(str(fmu)).guid
-    res = subprocess.run(
-        [str(exe), str(lib), (d / "resources").as_uri(), guid, "2000", "500", "exercise"],
-        capture_output=True, text=True, env=env, timeout=300,
-    )  # fmt: skip
+    d, guid = unpack(rolling_fmus("native"), tmp_path / "unzipped")
+    lib = native_build.compile_runtime(tmp_path / "rolling_asan.so", extra_flags=SANITIZE)
+    exe = compile_host(tmp_path, SANITIZE)
+    res = run_host(exe, lib, d, guid, 2000, 500, "exercise", env=sanitizer_env())
     assert res.returncode == 0, res.stderr[-3000:]
     assert "runtime error" not in res.stderr and "AddressSanitizer" not in res.stderr
 
