@@ -586,6 +586,7 @@ GK_NODES = np.concatenate([-_XGK[:-1], _XGK[::-1]])  # 15 nodes, ascending
 GK_WEIGHTS = np.concatenate([_WGK[:-1], _WGK[::-1]])
 G_WEIGHTS = np.zeros(15)
 G_WEIGHTS[1::2] = np.concatenate([_WG[:-1], _WG[::-1]])
+GK_PAIR = np.stack([GK_WEIGHTS, G_WEIGHTS]).astype(complex)  # both rules in one product
 #: Initial κ intervals on [−κ_max, κ_max] and the most a frequency may use.
 GK_START, GK_MAX_INTERVALS = 32, 8192
 
@@ -598,10 +599,9 @@ def _harmonics_all(wF, v, z, harmonics, planes, kmax, rtol):
     ``rtol·max|A|`` at its frequency, else halved. The integrand is sharp only where the
     line ``ω = ω_F + vκ`` crosses a free-wave branch, so the intervals concentrate there.
     """
-    m = 2 * z.size
-    # (load contact j at z_j, response contact i at the offset z_i − z_j) for every i, j.
-    index = [(i, j) for j in range(z.size) for i in range(z.size)]
-    pairs = np.array([[z[j], z[i] - z[j]] for i, j in index])
+    m, nc = 2 * z.size, z.size
+    # (load contact j at z_j, response contact i at the offset z_i − z_j), j major.
+    pairs = np.array([[z[j], z[i] - z[j]] for j in range(nc) for i in range(nc)])
     shape = (harmonics.size, m, m)
 
     def integrand(omega: np.ndarray, kappa: np.ndarray) -> np.ndarray:
@@ -612,8 +612,9 @@ def _harmonics_all(wF, v, z, harmonics, planes, kmax, rtol):
                 vals = moving_pairs(
                     op, omega[sl], kappa[sl], harmonics, pairs, left=vecs, right=vecs
                 )  # (F, P, K, 2, 2), pair p = (i, j) as above
-                for p, (i, j) in enumerate(index):
-                    out[sl, :, 2 * i : 2 * i + 2, 2 * j : 2 * j + 2] += vals[:, p]
+                # [f, j, i, k, a, b] -> [f, k, (i, a), (j, b)]: channel 2i + a, 2j + b.
+                vals = vals.reshape(-1, nc, nc, harmonics.size, 2, 2).transpose(0, 3, 2, 4, 1, 5)
+                out[sl] += vals.reshape(-1, *shape)
         return out
 
     F = wF.size
@@ -640,8 +641,9 @@ def _harmonics_all(wF, v, z, harmonics, planes, kmax, rtol):
         floor = 2 * np.pi * F_MIN_HZ
         omega = np.where(np.abs(omega) < floor, np.where(omega < 0, -floor, floor), omega)
         vals = integrand(omega, kappa).reshape(q.size, GK_NODES.size, *shape)
-        K = half[:, None, None, None] * np.einsum("g,ig...->i...", GK_WEIGHTS, vals)
-        G = half[:, None, None, None] * np.einsum("g,ig...->i...", G_WEIGHTS, vals)
+        KG = GK_PAIR @ vals.reshape(q.size, GK_NODES.size, -1)  # (Q, 2, n·m·m)
+        K = half[:, None, None, None] * KG[:, 0].reshape(q.size, *shape)
+        G = half[:, None, None, None] * KG[:, 1].reshape(q.size, *shape)
         err = np.abs(K - G).reshape(q.size, -1).max(axis=1)
         np.add.at(points, q, GK_NODES.size)
         estimate = total.copy()

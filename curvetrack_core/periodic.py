@@ -37,6 +37,7 @@ import numpy as np
 from .beam import SUPPORT_DOFS, FreeWaves, PlaneOperator, free_green, free_waves
 
 SUP = list(SUPPORT_DOFS)
+_P = np.eye(3)[:, SUP]  # selects the supported DOFs
 
 #: Default relative tolerance of the κ quadrature (between successive doublings of M).
 DEFAULT_RTOL = 1e-5
@@ -65,8 +66,8 @@ class PlaneTransfer:
 
 def _project(R: np.ndarray, left: np.ndarray, right: np.ndarray) -> tuple[np.ndarray, ...]:
     """Residues seen through ``leftᵀ · R_p · right`` and ``leftᵀ · R_pᵀ · right``."""
-    Rp = np.einsum("ir,fpij,jc->fprc", left, R, right)
-    RpT = np.einsum("ir,fpji,jc->fprc", left, R, right)
+    Rp = left.T @ R @ right
+    RpT = left.T @ np.swapaxes(R, -1, -2) @ right
     return Rp, RpT
 
 
@@ -368,24 +369,41 @@ def moving_pairs(
     harmonics = np.asarray(harmonics)
     pairs = np.asarray(pairs, dtype=float).reshape(-1, 2)
     z0, d = pairs[:, 0], pairs[:, 1]
-    Dinv = np.linalg.inv(op.D(-kappa[:, None], omega)[:, 0])
+    # Every inverse of D is taken from the partial fractions of the free waves,
+    # D(k)⁻¹ = Σ_p [R_p/(k − q_p) − R_pᵀ/(k + q_p)] (`beam.free_waves`): one set of
+    # residues per ω serves the direct term and all the harmonics, where a 3×3 inversion
+    # per harmonic cost most of the moving table.
+    waves = free_waves(op, omega)
+    q, R = waves.q, waves.residue  # (F, 3), (F, 3, 3, 3)
+    RT = np.swapaxes(R, -1, -2)
+    k0 = -kappa[:, None]
+    Dinv_right = np.einsum("fp,fpic->fic", 1.0 / (k0 - q), R @ right) - np.einsum(
+        "fp,fpic->fic", 1.0 / (k0 + q), RT @ right
+    )  # D(−κ)⁻¹ right, (F, 3, c)
     shift = np.exp(-1j * kappa[:, None] * d[None, :])  # (F, P)
-    F_k = np.zeros(
-        (omega.size, pairs.shape[0], harmonics.size, left.shape[1], right.shape[1]),
-        dtype=complex,
-    )
-    F_k[:, :, harmonics == 0] = (left.T @ Dinv @ right)[:, None, None]
-    if not op.continuous:
-        eye = np.eye(3)
-        P = eye[:, SUP]
-        waves = free_waves(op, omega)
+    direct = left.T @ Dinv_right  # (F, r, c)
+    zero = int(np.flatnonzero(harmonics == 0)[0]) if np.any(harmonics == 0) else None
+    if op.continuous:
+        F_k = np.zeros(
+            (omega.size, pairs.shape[0], harmonics.size, left.shape[1], right.shape[1]),
+            dtype=complex,
+        )
+    else:
         lam = np.exp(-1j * kappa * op.L)[:, None]
-        G_0 = lattice_green(waves, op.L, np.zeros(1), lam, P, P)[:, 0, 0]
+        G_0 = lattice_green(waves, op.L, np.zeros(1), lam, _P, _P)[:, 0, 0]
         W = _woodbury(G_0, op.support_stiffness(omega))
-        src = W @ (P.T @ Dinv @ right)  # (F, 2, c)
-        k_h = -kappa[:, None] + 2 * np.pi * harmonics[None, :] / op.L  # (F, K)
-        Dh = np.linalg.inv(op.D(k_h, omega))  # (F, K, 3, 3)
-        term = (left.T @ Dh @ P) @ src[:, None] / op.L  # (F, K, r, c)
+        src = W @ Dinv_right[:, SUP]  # (F, 2, c)
+        k_h = -kappa[:, None, None] + 2 * np.pi * harmonics[None, :, None] / op.L  # (F, K, 1)
+        # leftᵀ D(k_h)⁻¹ P src / L as one product over the six partial fractions.
+        fractions = np.concatenate([1.0 / (k_h - q[:, None]), -1.0 / (k_h + q[:, None])], axis=2)
+        parts = np.concatenate(
+            [left.T @ R[..., SUP] @ src[:, None], left.T @ RT[..., SUP] @ src[:, None]], axis=1
+        )
+        r, c = left.shape[1], right.shape[1]
+        term = (fractions @ parts.reshape(-1, 6, r * c)).reshape(-1, harmonics.size, r, c) / op.L
         phase = np.exp(2j * np.pi * harmonics[None, :] * (z0 + d)[:, None] / op.L)  # (P, K)
-        F_k -= phase[None, :, :, None, None] * term[:, None]
-    return F_k * shift[:, :, None, None, None]
+        factor = -phase[None] * shift[:, :, None]  # (F, P, K)
+        F_k = factor[..., None, None] * term[:, None]
+    if zero is not None:
+        F_k[:, :, zero] += direct[:, None] * shift[:, :, None, None]
+    return F_k

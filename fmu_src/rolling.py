@@ -98,9 +98,7 @@ class RollingStepper:
         time back to 0 (the contacts at their initial positions)."""
         for _, st in self._parts:
             st.reset(u0)
-        self._set_reference(
-            np.zeros(self.m) if u0 is None else np.asarray(u0, dtype=float).copy()
-        )
+        self._set_reference(np.zeros(self.m) if u0 is None else np.asarray(u0, dtype=float).copy())
         self.t = 0.0
 
     def set_input(self, u: np.ndarray) -> None:

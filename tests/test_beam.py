@@ -46,6 +46,55 @@ def test_free_waves_are_roots(gb60, plane):
     assert np.all(s[..., -1] / s[..., 0] < 1e-10)
 
 
+def _companion_roots(op, omega):
+    """The free wavenumbers as eigenvalues of the 6×6 linearisation of the quadratic
+    eigenproblem ``(k² D2 + k D1 + D0/d) x = 0`` (an independent route to `free_waves`'
+    closed-form cubic)."""
+    d = op.damping(omega)
+    D2inv = np.linalg.inv(op.D2)
+    comp = np.zeros((omega.size, 6, 6), dtype=complex)
+    comp[:, :3, 3:] = np.eye(3)
+    comp[:, 3:, :3] = -D2inv @ (op.D0(omega) / d[:, None, None])
+    comp[:, 3:, 3:] = -D2inv @ op.D1
+    k = np.linalg.eigvals(comp)
+    return np.sort_complex(np.where(k.imag > 0, k, np.nan + 0j))
+
+
+@pytest.mark.parametrize("plane", PLANES)
+@pytest.mark.parametrize("changes", [{}, {"R": 8.0}, {"R": np.inf}, {"support": "continuous"}])
+def test_free_waves_match_the_linearised_eigenproblem(gb60, plane, changes):
+    """The closed-form roots of the cubic in k² agree with the eigenvalues of the 6×6
+    linearisation from 10 Hz to 10 kHz to 1e-8 relative. Both are double-precision
+    solutions of the same root problem: the bound is the eigensolver's accuracy for the
+    small bending roots next to roots 100× larger (cond ~ 1e4 × 1e-16 per root, with
+    margin), and their residuals are checked separately in test_free_waves_are_roots."""
+    op = plane_operator(gb60.replace(**changes), plane)
+    omega = 2 * np.pi * np.geomspace(10.0, 1e4, 200)
+    q = free_waves(op, omega).q
+    ref = _companion_roots(op, omega)
+    ref = ref[~np.isnan(ref)].reshape(omega.size, 3)
+    got = np.sort_complex(q)
+    assert np.all(np.abs(got - ref) <= 1e-8 * np.abs(ref))
+
+
+@pytest.mark.parametrize("plane", PLANES)
+def test_inverse_from_partial_fractions(gb60, plane):
+    """``D(k)⁻¹ = Σ_p [R_p/(k − q_p) − R_pᵀ/(k + q_p)]`` (what `periodic.moving_pairs` uses
+    in place of 3×3 inversions) equals numpy's inverse for real and complex k up to
+    |k| = 300 rad/m within 1e-7 of ‖D⁻¹‖: the terms are ~1/k each and cancel to ~1/k², so
+    about log10(300·|q|) digits are lost at the largest k."""
+    op = plane_operator(gb60, plane)
+    w = free_waves(op, OMEGA)
+    k = np.concatenate([np.linspace(-300, 300, 61), np.linspace(-20, 20, 9) + 0.3j])
+    k = k[None, :].repeat(OMEGA.size, 0)
+    R, q = w.residue[:, None], w.q[:, None, :, None, None]
+    kk = k[:, :, None, None, None]
+    pf = np.sum(R / (kk - q) - np.swapaxes(R, -1, -2) / (kk + q), axis=2)
+    ref = np.linalg.inv(op.D(k, OMEGA))
+    norm = np.abs(ref).max(axis=(-1, -2), keepdims=True)
+    assert np.all(np.abs(pf - ref) <= 1e-7 * norm)
+
+
 @pytest.mark.parametrize("plane", PLANES)
 def test_free_green_matches_fourier_integral(gb60, plane):
     """Residue sum g(x) equals (1/2π)∫ D(k)⁻¹ e^{ikx} dk by direct quadrature.
