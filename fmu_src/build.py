@@ -98,16 +98,18 @@ def build_fmu(
     if runtime not in RUNTIMES:
         raise ValueError(f"runtime must be one of {RUNTIMES}, got {runtime!r}")
     table, model = fitted(track, contacts, table)
-    text = model_text(model.to_dict(), build_description(table, model))
+    return package_track(model_text(model.to_dict(), build_description(table, model)), out, runtime)
+
+
+def package_track(text: str, out: str | Path, runtime: str = "pythonfmu") -> Path:
+    """The CurvedTrack FMU ``out`` of the model file ``text`` (either schema, see
+    `model_file`) in ``runtime`` (`RUNTIMES`): both runtimes step the same model file."""
+    if runtime not in RUNTIMES:
+        raise ValueError(f"runtime must be one of {RUNTIMES}, got {runtime!r}")
     if runtime == "native":
         from .native_build import build_native_fmu
 
         return build_native_fmu(text, out)
-    return _pythonfmu_track(text, out)
-
-
-def _pythonfmu_track(text: str, out: str | Path) -> Path:
-    """The pythonfmu CurvedTrack FMU of the model file ``text`` (either schema)."""
     return build_pythonfmu(
         SLAVE,
         out,
@@ -138,27 +140,23 @@ def default_moving_freqs() -> np.ndarray:
     return np.concatenate([[2.0, 3.0], np.geomspace(4.0, 3000.0, 120)])
 
 
-def build_rolling_fmu(
+def rolling_model_text(
     track: Track,
-    out: str | Path,
     *,
     speed: float,
     contacts: list[float] | None = None,
     table=None,
     n_harmonics: int = ROLLING_HARMONICS,
-    runtime: str = "pythonfmu",
-) -> Path:
-    """Build a CurvedTrack FMU whose contacts roll at ``speed`` (m/s) from ``contacts``
-    (their positions at t = 0, m from a fastener): the moving table (``table``, a
-    `curvetrack_core.table.MovingTable`, or built on `default_moving_freqs`), the kept
-    harmonics fitted (`curvetrack_core.harmonic_fit`), the model file of schema 2.
-    ``runtime`` as in `build_fmu`: both runtimes step the same model file."""
+) -> str:
+    """The model file (schema 2) of contacts rolling at ``speed`` (m/s) from ``contacts``
+    (their positions at t = 0, m from a fastener; `default_contacts` when omitted): the
+    moving table (``table``, a `curvetrack_core.table.MovingTable`, or built on
+    `default_moving_freqs`), the kept harmonics fitted and checked between the table's
+    samples (`curvetrack_core.harmonic_fit`), and the exact quasi-static corrections."""
     from curvetrack_core.harmonic_fit import fit_moving_table_checked, static_corrections
     from curvetrack_core.moving import moving_transfer_harmonics
     from curvetrack_core.table import build_moving_table
 
-    if runtime not in RUNTIMES:
-        raise ValueError(f"runtime must be one of {RUNTIMES}, got {runtime!r}")
     if table is None:
         z = default_contacts(track) if contacts is None else contacts
         table = build_moving_table(
@@ -172,18 +170,32 @@ def build_rolling_fmu(
         contacts=table.contacts,
         n_harmonics=max(STATIC_HARMONICS, int(table.n.max())),
     )
-    build = build_description(table)
-    text = rolling_text(
+    return rolling_text(
         [(n, f.poles, f.residues) for n, f in fits],
-        build,
+        build_description(table),
         table.speed,
         static_corrections(table, fits, quasi),
     )
-    if runtime == "native":
-        from .native_build import build_native_fmu
 
-        return build_native_fmu(text, out)
-    return _pythonfmu_track(text, out)
+
+def build_rolling_fmu(
+    track: Track,
+    out: str | Path,
+    *,
+    speed: float,
+    contacts: list[float] | None = None,
+    table=None,
+    n_harmonics: int = ROLLING_HARMONICS,
+    runtime: str = "pythonfmu",
+) -> Path:
+    """Build a CurvedTrack FMU whose contacts roll at ``speed`` (m/s): the model file of
+    `rolling_model_text` (same arguments) in ``runtime``, as in `build_fmu`."""
+    if runtime not in RUNTIMES:
+        raise ValueError(f"runtime must be one of {RUNTIMES}, got {runtime!r}")
+    text = rolling_model_text(
+        track, speed=speed, contacts=contacts, table=table, n_harmonics=n_harmonics
+    )
+    return package_track(text, out, runtime)
 
 
 def read_fmu_model(fmu: str | Path) -> dict:

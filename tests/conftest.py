@@ -73,3 +73,32 @@ def native_fmu(gb60, gb60_table, tmp_path_factory):
     return build_fmu(
         gb60, tmp_path_factory.mktemp("native") / "CurvedTrack.fmu", table=table, runtime="native"
     )
+
+
+@pytest.fixture(scope="session")
+def rolling_text(gb60):
+    """Model file of the default rolling build for the built-in scenarios' track (Table 3,
+    R = 300 m), contacts and speed (22.222 m/s), built once per session (about 70 s)."""
+    from fmu_src.build import rolling_model_text
+    from vehicle_demo.scenario import builtin, load
+
+    sc = load(builtin("default"))
+    assert sc.track == gb60 and sc.contact == "rolling"
+    return rolling_model_text(gb60, speed=sc.speed, contacts=sc.contacts)
+
+
+@pytest.fixture(scope="session")
+def rolling_track_fmu(rolling_text, tmp_path_factory):
+    """The pythonfmu rolling CurvedTrack of `rolling_text`."""
+    from fmu_src.build import package_track
+
+    return package_track(rolling_text, tmp_path_factory.mktemp("rolling") / "Rolling.fmu")
+
+
+@pytest.fixture(scope="session")
+def rolling_native_fmu(rolling_text, tmp_path_factory):
+    """The native rolling CurvedTrack of `rolling_text` (same model file)."""
+    from fmu_src.build import package_track
+
+    out = tmp_path_factory.mktemp("rolling_native") / "Rolling.fmu"
+    return package_track(rolling_text, out, "native")

@@ -297,11 +297,12 @@ def test_record_refuses_an_existing_reference(tmp_path, reference_copy):
     assert not (tmp_path / "no_cache").exists()
 
 
-def test_refusal_storm_then_clean_cosimulation(track_fmu, native_fmu, tmp_path):
+def test_refusal_storm_then_clean_cosimulation(rolling_track_fmu, rolling_native_fmu, tmp_path):
     """One process refuses thousands of bad FMU calls of every kind (NaN/inf inputs,
     outputs and build parameters set, unknown value references, bad steps and times, calls
     out of sequence, double close) in 10 fresh instances of each FMU (both runtimes of the
-    track and of the vehicle), then co-simulates: the forces equal a clean run made
+    track, rolling contacts as in every built-in scenario, and of the vehicle), then
+    co-simulates: the forces equal a clean run made
     before, exactly for the pythonfmu FMUs (same arithmetic) and within 1e-6 N for the
     native ones (the runtimes agree to 1e-12 relative of ~60 kN). Run in a child process
     so that a crash fails this test only."""
@@ -312,7 +313,11 @@ def test_refusal_storm_then_clean_cosimulation(track_fmu, native_fmu, tmp_path):
     native_vehicle = fmu_cache.vehicle_fmu_for(sc, tmp_path, "native")
     script = os.path.join(os.path.dirname(__file__), "refusal_storm.py")
     proc = subprocess.run(
-        [sys.executable, script, *map(str, (track_fmu, vehicle, native_fmu, native_vehicle))],
+        [
+            sys.executable,
+            script,
+            *map(str, (rolling_track_fmu, vehicle, rolling_native_fmu, native_vehicle)),
+        ],
         capture_output=True,
         text=True,
         timeout=900,
@@ -347,6 +352,7 @@ def _demo_command(scenario, cache, out):
 
 SHORT = """name = "short"
 duration = {duration}
+speed = 22.222
 [roughness]
 type = "sinusoid"
 amplitude = 2e-5
@@ -354,11 +360,11 @@ wavelength = 0.05
 """
 
 
-def test_demo_leaves_nothing_in_the_temp_folder(tmp_path, track_fmu):
+def test_demo_leaves_nothing_in_the_temp_folder(tmp_path, rolling_track_fmu):
     """A demo run extracts FMUs into the temp folder and removes them when done."""
     scenario = tmp_path / "short.toml"
     scenario.write_text(SHORT.format(duration=0.002))
-    cache = _seeded_cache(tmp_path, track_fmu, scenario)
+    cache = _seeded_cache(tmp_path, rolling_track_fmu, scenario)
     tmp = tmp_path / "tmp"
     tmp.mkdir()
     proc = subprocess.run(
@@ -373,7 +379,7 @@ def test_demo_leaves_nothing_in_the_temp_folder(tmp_path, track_fmu):
     assert list(tmp.iterdir()) == []
 
 
-def test_ctrl_c_keeps_the_results_so_far(tmp_path, track_fmu):
+def test_ctrl_c_keeps_the_results_so_far(tmp_path, rolling_track_fmu):
     """SIGINT during a long demo: exit status 130, a one-line message (no traceback), and
     forces.csv holding the communication points computed before the interrupt."""
     import signal
@@ -381,7 +387,7 @@ def test_ctrl_c_keeps_the_results_so_far(tmp_path, track_fmu):
 
     scenario = tmp_path / "long.toml"
     scenario.write_text(SHORT.format(duration=5.0))
-    cache = _seeded_cache(tmp_path, track_fmu, scenario)
+    cache = _seeded_cache(tmp_path, rolling_track_fmu, scenario)
     out = tmp_path / "out"
     proc = subprocess.Popen(
         _demo_command(scenario, cache, out),

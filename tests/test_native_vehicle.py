@@ -190,14 +190,18 @@ def test_bad_input_state_and_end_of_profile(vehicle_pair):
         assert "co-simulation only" in " ".join(messages_of("me_refused"))
 
 
-def test_all_native_cosimulation_equals_pythonfmu(track_fmu, native_fmu, vehicle_pair):
-    """What ``curvetrack demo --runtime native`` runs (native track and vehicle) gives the
-    contact forces of the pythonfmu FMUs within 1e-9 of the static wheel load: the vehicles
-    agree exactly (above) and the track runtimes to 1e-12 relative (test_native), which
-    the contact loop carries into the forces."""
+def test_all_native_cosimulation_equals_pythonfmu(
+    rolling_track_fmu, rolling_native_fmu, vehicle_pair
+):
+    """What ``curvetrack demo --runtime native`` runs on the default rolling contacts
+    (native track and vehicle) gives the contact forces of the pythonfmu FMUs within 1e-9
+    of the static wheel load: the vehicles agree exactly (above) and the track runtimes to
+    1e-12 relative (test_native, test_rolling), which the contact loop carries into the
+    forces."""
     sc = dataclasses.replace(_scenario("sinusoid"), duration=0.02)
+    assert sc.contact == "rolling"
     py_v, c_v = vehicle_pair("sinusoid")
-    a = cosim.run_fmus(sc, track_fmu, py_v)
-    b = cosim.run_fmus(sc, native_fmu, c_v)
+    a = cosim.run_fmus(sc, rolling_track_fmu, py_v)
+    b = cosim.run_fmus(sc, rolling_native_fmu, c_v)
     assert np.max(np.abs(a["force"] - b["force"])) <= 1e-9 * sc.vehicle.static_wheel_load
     assert np.array_equal(a["iterations"], b["iterations"])

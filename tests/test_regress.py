@@ -16,12 +16,12 @@ REFS = Path(regress.__file__).resolve().parent / "references"
 
 
 @pytest.fixture(scope="module")
-def cache(tmp_path_factory, track_fmu):
-    """FMU cache seeded with the session's track FMU (same track and contacts as the
-    shipped scenarios), so only the vehicle FMUs are built here."""
+def cache(tmp_path_factory, rolling_track_fmu):
+    """FMU cache seeded with the session's rolling track FMU (the track, contacts and
+    speed of every shipped scenario), so only the vehicle FMUs are built here."""
     root = tmp_path_factory.mktemp("fmu_cache")
     sc = load(builtin("sinusoid"))
-    shutil.copy2(track_fmu, fmu_cache.track_fmu_path(sc, root))
+    shutil.copy2(rolling_track_fmu, fmu_cache.track_fmu_path(sc, root))
     return root
 
 

@@ -25,6 +25,7 @@ def system(tmp_path_factory, track_fmu):
     sc = from_mapping(
         dict(
             load(builtin("dipped_joint")).source,
+            contact="fixed",
             duration=0.1,
             roughness={"type": "dipped_joint", "depth": 0.001, "length": 0.5, "position": 0.5},
         )

@@ -11,7 +11,7 @@ from vehicle_demo.scenario import builtin, from_mapping, load, load_transfer
 
 
 def _scenario(**changes):
-    data = dict(load(builtin("sinusoid")).source, rails=2)
+    data = dict(load(builtin("sinusoid")).source, rails=2, contact="fixed")
     data.update(changes)
     return from_mapping(data)
 
@@ -45,13 +45,14 @@ def test_straight_symmetric_gives_equal_rail_forces(tmp_path):
     assert np.max(np.abs(F[:, :4] - F[:, 4:])) < 1e-4 * amp
 
 
-def test_cant_deficiency_raises_outer_load(track_fmu, tmp_path):
+def test_cant_deficiency_raises_outer_load(tmp_path):
     """Without roughness, in the 300 m curve at 80 km/h with 120 mm cant, the outer wheels
     carry W + ΔQ and the inner W − ΔQ with ΔQ = Y_axle h_cg / s, Y_axle = 2 W a_u / g
     (within 0.5 %), the outer rail also carrying the quasi-static lateral load. (The
-    load transfer comes from the vehicle; both rails use the session's 300 m track FMU.)"""
+    load transfer comes from the vehicle; each rail has its own track FMU, R ± s/2.)"""
     sc = _scenario(duration=0.05, roughness={"type": "none"})
-    res = cosim.run_fmus(sc, [track_fmu, track_fmu], build_vehicle_fmu(sc, tmp_path / "v.fmu"))
+    tracks = fmu_cache.track_fmus_for(sc, tmp_path / "cache")
+    res = cosim.run_fmus(sc, tracks, build_vehicle_fmu(sc, tmp_path / "v.fmu"))
     W = sc.vehicle.static_wheel_load
     dQ = load_transfer(sc.lateral_load, sc.rail_distance)
     assert dQ > 0.1 * W

@@ -25,7 +25,9 @@ V = 22.222
 
 
 def scenario(**changes):
-    data = dict(load(builtin("sinusoid")).source)
+    """The sinusoid scenario with fixed contacts (the session's stationary track FMU): the
+    master's physics against linear theory; rolling contacts are tested in test_rolling."""
+    data = dict(load(builtin("sinusoid")).source, contact="fixed")
     data.update(changes)
     return from_mapping(data)
 
@@ -98,14 +100,16 @@ def test_linear_interaction_theory(track_fmu, vehicle_fmus, f0):
         )
 
 
-def test_monolithic_reference(track_fmu, vehicle_fmus, tmp_path):
-    """The same vehicle and fitted track model integrated in one process without FMUs give
-    the co-simulated forces within 1 % rms of the peak dynamic force (dipped joint)."""
+def test_monolithic_reference(rolling_track_fmu, vehicle_fmus, tmp_path):
+    """The same vehicle and fitted track model (the default rolling contacts) integrated in
+    one process without FMUs give the co-simulated forces within 1 % rms of the peak
+    dynamic force (dipped joint)."""
     sc = load(builtin("dipped_joint"))
     sc = from_mapping(dict(sc.source, duration=0.2, roughness=dict(sc.roughness, position=1.5)))
+    assert sc.contact == "rolling"
     vfmu = vehicle_fmus(sc)
-    fmu_res = cosim.run_fmus(sc, track_fmu, vfmu)
-    model = read_fmu_model(track_fmu)
+    fmu_res = cosim.run_fmus(sc, rolling_track_fmu, vfmu)
+    model = read_fmu_model(rolling_track_fmu)
     local = master.run(
         sc, participants.LocalTrack(model), participants.LocalVehicle(vehicle_config(sc))
     )
@@ -116,22 +120,23 @@ def test_monolithic_reference(track_fmu, vehicle_fmus, tmp_path):
     assert rms < 0.01 * peak
 
 
-def test_step_convergence_dipped_joint(track_fmu, vehicle_fmus):
-    """Halving the communication step changes the dipped-joint peak force by < 1 %."""
+def test_step_convergence_dipped_joint(rolling_track_fmu, vehicle_fmus):
+    """Halving the communication step changes the dipped-joint peak force by < 1 %
+    (rolling contacts, the default)."""
     base = load(builtin("dipped_joint")).source
     peaks = []
     for h in (2e-5, 1e-5):
         sc = from_mapping(
             dict(base, duration=0.2, step=h, roughness=dict(base["roughness"], position=1.5))
         )
-        res = cosim.run_fmus(sc, track_fmu, vehicle_fmus(sc))
+        res = cosim.run_fmus(sc, rolling_track_fmu, vehicle_fmus(sc))
         peaks.append(res["force"][:, [0, 2]].max())
     assert abs(peaks[1] / peaks[0] - 1) < 0.01
 
 
-def test_loss_of_contact_and_recovery(track_fmu, vehicle_fmus):
-    """A 4 mm dip: intervals of exactly zero force, never a negative force, and the run
-    recovers to the static load."""
+def test_loss_of_contact_and_recovery(rolling_track_fmu, vehicle_fmus):
+    """A 4 mm dip (rolling contacts, the default): intervals of exactly zero force, never
+    a negative force, and the run recovers to the static load."""
     base = load(builtin("dipped_joint")).source
     sc = from_mapping(
         dict(
@@ -140,7 +145,7 @@ def test_loss_of_contact_and_recovery(track_fmu, vehicle_fmus):
             roughness={"type": "dipped_joint", "depth": 0.004, "length": 0.3, "position": 1.0},
         )
     )
-    res = cosim.run_fmus(sc, track_fmu, vehicle_fmus(sc))
+    res = cosim.run_fmus(sc, rolling_track_fmu, vehicle_fmus(sc))
     fv = res["force"][:, [0, 2]]
     assert np.all(fv >= 0)
     assert np.any(fv == 0)
@@ -188,7 +193,7 @@ def test_missing_fmu_and_fmu_failure_keep_results(track_fmu, vehicle_fmus, tmp_p
     sc = scenario(duration=0.05)
     with pytest.raises(ValueError, match="does not exist"):
         cosim.run_fmus(sc, tmp_path / "absent.fmu", vehicle_fmus(sc))
-    short = from_mapping(dict(load(builtin("default")).source, duration=0.02))
+    short = from_mapping(dict(load(builtin("default")).source, duration=0.02, contact="fixed"))
     long = from_mapping(dict(short.source, duration=0.2))
     vfmu = vehicle_fmus(short)  # its roughness profile ends after about 0.07 s
     with pytest.raises(master.CosimError, match="outside the synthesised roughness") as info:
@@ -287,3 +292,22 @@ def test_force_spectrum_reads_line_amplitudes(tmp_path):
     written = results.write_results(sc, res, tmp_path / "out")
     assert (tmp_path / "out" / "force_spectrum.png") in written
     assert (tmp_path / "out" / "force_spectrum.png").stat().st_size > 1000
+
+
+def test_track_fmu_of_another_build_is_refused(track_fmu, rolling_track_fmu, vehicle_fmus):
+    """`run_fmus` refuses, before any step, a track FMU whose contact mode, speed, contact
+    positions or track differ from the scenario's, naming the difference: such an FMU
+    would run and give the forces of another system."""
+    rolling = from_mapping(dict(load(builtin("sinusoid")).source, duration=0.01))
+    fixed = scenario(duration=0.01)
+    cases = [
+        (rolling, track_fmu, "built for fixed contacts, the scenario has rolling at 22.222"),
+        (fixed, rolling_track_fmu, "built for rolling at 22.222 m/s, the scenario has fixed"),
+        (from_mapping(dict(rolling.source, speed=20.0)), rolling_track_fmu, "rolling at 20"),
+        (scenario(duration=0.01, vehicle={"wheelbase": 2.0}), track_fmu, "contacts"),
+        (scenario(duration=0.01, track={"preset": "metro_gb60", "R": 250.0}), track_fmu, "R = "),
+        (scenario(duration=0.01, rails=2), track_fmu, "2 rail"),
+    ]
+    for sc, fmu, message in cases:
+        with pytest.raises(ValueError, match=message):
+            cosim.run_fmus(sc, fmu, vehicle_fmus(fixed))

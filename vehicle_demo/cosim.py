@@ -7,7 +7,11 @@ the FMUs, runs and writes the results. The algorithm is in `master`, the two sid
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
+
+from curvetrack_core.params import Track
+from fmu_src.build import read_fmu_model
 
 from .fmu_cache import DEFAULT_CACHE, track_fmus_for, vehicle_fmu_for
 from .master import CosimError, run
@@ -16,11 +20,52 @@ from .results import summary, write_results
 from .scenario import Scenario
 
 
+def check_track_fmu(sc: Scenario, track: Track, fmu: Path) -> None:
+    """ValueError unless the CurvedTrack FMU ``fmu`` was built for ``track`` (one rail of
+    ``sc``), the scenario's contact positions and its contact mode (rolling at the
+    scenario's speed, or fixed): a track FMU of another build would run without complaint
+    and give the forces of another track."""
+    model = read_fmu_model(fmu)
+    speed = model.get("speed_m_per_s")
+    built = f"rolling at {speed:g} m/s" if speed is not None else "fixed contacts"
+    wanted = f"rolling at {sc.speed:g} m/s" if sc.contact == "rolling" else "fixed contacts"
+    if (speed is None) != (sc.contact != "rolling") or (
+        speed is not None and not math.isclose(speed, sc.speed, rel_tol=1e-9)
+    ):
+        raise ValueError(f"{fmu} was built for {built}, the scenario has {wanted}")
+    got = model["contacts_m"]
+    if len(got) != len(sc.contacts) or not all(
+        math.isclose(a, b, rel_tol=0, abs_tol=1e-9) for a, b in zip(got, sc.contacts, strict=False)
+    ):
+        raise ValueError(f"{fmu} was built for contacts {got} m, the scenario has {sc.contacts} m")
+    for name, value in track.as_dict().items():
+        have = model["track"].get(name)
+        if isinstance(value, str):
+            same = have == value
+        else:
+            want = 1e300 if name == "R" and math.isinf(value) else float(value)
+            same = have is not None and math.isclose(float(have), want, rel_tol=1e-12)
+        if not same:
+            raise ValueError(
+                f"{fmu} was built for a track with {name} = {have}, the scenario's rail has "
+                f"{name} = {value}"
+            )
+
+
 def run_fmus(
     sc: Scenario, track_fmu: Path | list[Path], vehicle_fmu: Path, *, progress: bool = False
 ) -> dict:
     """`master.run` on the given FMUs (closing them afterwards); ``track_fmu`` is one path
-    or, with two rails, ``[outer, inner]`` (two instances of CurvedTrack in this process)."""
+    or, with two rails, ``[outer, inner]`` (two instances of CurvedTrack in this process),
+    each checked against the scenario first (`check_track_fmu`)."""
+    paths = list(track_fmu) if isinstance(track_fmu, (list, tuple)) else [track_fmu]
+    rails = sc.rail_tracks()
+    if len(paths) != len(rails):
+        raise ValueError(f"the scenario has {len(rails)} rail(s), got {len(paths)} track FMU(s)")
+    for path, (_, track) in zip(paths, rails, strict=True):
+        if not Path(path).exists():
+            raise ValueError(f"FMU {path} does not exist")
+        check_track_fmu(sc, track, Path(path))
     opened = []
     try:
         if isinstance(track_fmu, (list, tuple)):

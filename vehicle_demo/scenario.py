@@ -27,9 +27,10 @@ FIELDS = {
     "rails": ("", 1, "1: the outer rail only; 2: both rails, wheelsets roll"),
     "contact": (
         "",
-        "fixed",
-        "fixed: contacts at fixed track positions (roughness pulled through); rolling: "
-        "the contacts roll over the fasteners (sleeper-passing excitation)",
+        "rolling",
+        "rolling: the contacts roll over the fasteners (sleeper-passing excitation; the "
+        "track FMU is a rolling build for the scenario's speed); fixed: contacts at fixed "
+        "track positions, the roughness pulled through them",
     ),
     "track": ("", {}, "table: preset (name) and any Track field overrides"),
     "curve": ("", {}, "table: cant (m, 0.12), rail_distance (m, 1.5)"),
@@ -64,7 +65,7 @@ class Scenario:
     tolerance: float = 1e-3
     max_iterations: int = 20
     rails: int = 1
-    contact: str = "fixed"
+    contact: str = "rolling"
     source: dict = field(default_factory=dict)
 
     def rail_tracks(self) -> list[tuple[str, Track]]:
