@@ -11,14 +11,14 @@ import argparse
 import sys
 from collections.abc import Sequence
 
-from . import fmu_commands, track_commands, vehicle_commands
+from . import fmu_commands, study_commands, track_commands, vehicle_commands
 from .options import CliError
 
 
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="curvetrack", description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="command", required=True)
-    for group in (track_commands, fmu_commands, vehicle_commands):
+    for group in (track_commands, fmu_commands, vehicle_commands, study_commands):
         group.register(sub)
     return p
 

@@ -64,6 +64,11 @@ _UNITS = {
 }
 
 
+def field_unit(name: str) -> str:
+    """The SI unit of the `Track` field ``name`` (``"1"`` dimensionless, ``""`` for text)."""
+    return _UNITS[name]
+
+
 @dataclass(frozen=True)
 class Track:
     """Curved rail on periodically spaced fasteners (or a continuous foundation).

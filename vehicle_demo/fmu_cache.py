@@ -83,19 +83,26 @@ def _cached(path: Path, build) -> Path:
 
 def track_fmu_path(sc: Scenario, cache: Path, runtime: str = "pythonfmu") -> Path:
     """Where `track_fmu_for` keeps the track FMU of the scenario's (outer) rail."""
-    return _track_path(sc.rail_tracks()[0][1], sc.contacts, cache, runtime, _speed(sc))
+    return track_fmu_paths(sc, cache, runtime)[0]
+
+
+def track_fmu_paths(sc: Scenario, cache: Path, runtime: str = "pythonfmu") -> list[Path]:
+    """Where the track FMU of each simulated rail (outer first) is kept in ``cache``."""
+    return [_track_path(t, sc.contacts, cache, runtime, _speed(sc)) for _, t in sc.rail_tracks()]
+
+
+def track_fmu_of_rail(sc: Scenario, rail: int, cache: Path, runtime: str = "pythonfmu") -> Path:
+    """The CurvedTrack FMU of rail ``rail`` (0 outer, 1 inner) of the scenario, built
+    unless the cache holds it."""
+    track = sc.rail_tracks()[rail][1]
+    path = track_fmu_paths(sc, cache, runtime)[rail]
+    return _cached(path, lambda p: _build_track(track, p, sc, runtime))
 
 
 def track_fmus_for(sc: Scenario, cache: Path, runtime: str = "pythonfmu") -> list[Path]:
     """One CurvedTrack FMU per simulated rail, outer first (built once, cached);
     ``runtime`` as in `fmu_src.build.build_fmu`."""
-    return [
-        _cached(
-            _track_path(t, sc.contacts, cache, runtime, _speed(sc)),
-            lambda p, t=t: _build_track(t, p, sc, runtime),
-        )
-        for _, t in sc.rail_tracks()
-    ]
+    return [track_fmu_of_rail(sc, r, cache, runtime) for r in range(len(sc.rail_tracks()))]
 
 
 def track_fmu_for(sc: Scenario, cache: Path, runtime: str = "pythonfmu") -> Path:
@@ -103,16 +110,21 @@ def track_fmu_for(sc: Scenario, cache: Path, runtime: str = "pythonfmu") -> Path
     return track_fmus_for(sc, cache, runtime)[0]
 
 
-def vehicle_fmu_for(sc: Scenario, cache: Path, runtime: str = "pythonfmu") -> Path:
-    """The TwoAxleVehicle FMU of the scenario (built once, cached), in the pythonfmu
-    runtime (`fmu.build_vehicle_fmu`) or the native one
-    (`native_vehicle.build_native_vehicle_fmu`)."""
+def vehicle_fmu_path(sc: Scenario, cache: Path, runtime: str = "pythonfmu") -> Path:
+    """Where `vehicle_fmu_for` keeps the scenario's TwoAxleVehicle FMU."""
     if runtime not in RUNTIMES:
         raise ValueError(f"runtime must be one of {', '.join(RUNTIMES)}, got {runtime!r}")
     key = cache_key(
         {"vehicle": vehicle_config(sc), "runtime": runtime, "sources": source_fingerprint()}
     )
     suffix = "" if runtime == "pythonfmu" else f"-{runtime}"
-    path = Path(cache) / f"TwoAxleVehicle{suffix}-{key}.fmu"
+    return Path(cache) / f"TwoAxleVehicle{suffix}-{key}.fmu"
+
+
+def vehicle_fmu_for(sc: Scenario, cache: Path, runtime: str = "pythonfmu") -> Path:
+    """The TwoAxleVehicle FMU of the scenario (built once, cached), in the pythonfmu
+    runtime (`fmu.build_vehicle_fmu`) or the native one
+    (`native_vehicle.build_native_vehicle_fmu`)."""
+    path = vehicle_fmu_path(sc, cache, runtime)
     build = build_vehicle_fmu if runtime == "pythonfmu" else build_native_vehicle_fmu
     return _cached(path, lambda p: build(sc, p))
