@@ -41,6 +41,7 @@ import json
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.linalg import lstsq, solve_triangular
 
 MODEL_SCHEMA = "curvetrack-rational/1"
 
@@ -49,6 +50,20 @@ MODEL_SCHEMA = "curvetrack-rational/1"
 DEFAULT_F_FIT_MIN = 20.0
 #: Accuracy criterion (relative, see module docstring).
 DEFAULT_TOL = 0.01
+#: First order tried (complex pole pairs) and the step of the order search. The Table 3
+#: track at two contacts needs 70 pairs (60 give 1.4 %); each order below the one that
+#: meets the criterion costs a whole failed fit, while 10 pairs more than needed cost
+#: nothing measurable in a step.
+DEFAULT_START_PAIRS = 70
+ORDER_STEP = 10
+#: Vector-fitting pole relocations per order: the accuracy no longer improves after 3–5
+#: (measured on the default table: 0.84 % after 3, 0.74 % after 5, 0.82 % after 10).
+DEFAULT_ITERATIONS = 5
+#: About this many table frequencies are used to relocate the poles (every k-th, plus
+#: every resonance peak of a point term); residues, passivity and the accuracy check use
+#: all of them. The table is sampled at 1000 points per decade for the check between
+#: resonances, far more than locating ~70 pole pairs needs.
+RELOCATION_POINTS = 500
 
 
 @dataclass(frozen=True)
@@ -220,6 +235,20 @@ def _relocate(s, Hw, w, poles, real_poles):
     return _split_poles(zeros)
 
 
+def relocation_subset(H: np.ndarray, n: int = RELOCATION_POINTS) -> np.ndarray:
+    """Indices of the frequencies the poles are relocated on: every k-th of the (W, m, m)
+    data ``H`` so that about ``n`` remain, the first and last, and every local maximum of a
+    point term's magnitude (a resonance must not fall between the kept samples)."""
+    W = H.shape[0]
+    keep = np.zeros(W, dtype=bool)
+    keep[:: max(1, W // n)] = True
+    keep[[0, -1]] = True
+    mag = np.abs(np.einsum("kii->ki", H))
+    peak = (mag[1:-1] > mag[:-2]) & (mag[1:-1] >= mag[2:])
+    keep[1:-1] |= peak.any(axis=1)
+    return np.flatnonzero(keep)
+
+
 def _initial_poles(w_min: float, w_max: float, n_pairs: int) -> np.ndarray:
     # Linearly spaced starting poles: the resonances of a supported rail crowd at high
     # frequency (pinned-pinned orders), where log spacing starves the fit of poles.
@@ -245,14 +274,17 @@ def _solve_residues(s, Hw, w, poles, real_poles, static, static_weight):
     a negative one would make the one-step compliance negative for small steps."""
     Phi = _basis(s, poles, real_poles)[:, :-1]
     Phi0 = _basis(np.zeros(1), poles, real_poles).real[:, :-1]
-    coefs = []
+    coefs, factors = [], []
     for e in range(Hw.shape[1]):
-        A = _stack(w[:, e, None] * Phi)
-        b = _stack(Hw[:, e])
-        A = np.vstack([A, static_weight[e] * Phi0])
-        b = np.concatenate([b, [static_weight[e] * static[e]]])
-        coefs.append(np.linalg.lstsq(A, b, rcond=None)[0])
-    return np.pad(np.array(coefs), ((0, 0), (0, 1)))  # D = 0
+        A = np.vstack([_stack(w[:, e, None] * Phi), static_weight[e] * Phi0])
+        b = np.concatenate([_stack(Hw[:, e]), [static_weight[e] * static[e]]])
+        # QR rather than an SVD-based lstsq (3× faster here, and the basis is well
+        # conditioned once the poles are distinct); R is the weighted data norm that
+        # the passivity enforcement keeps the perturbation small in.
+        Q, R = np.linalg.qr(A)
+        coefs.append(solve_triangular(R, Q.T @ b))
+        factors.append(R)
+    return np.pad(np.array(coefs), ((0, 0), (0, 1))), factors  # D = 0
 
 
 def _assemble(coefs, poles, real_poles, m, channels, info) -> RationalModel:
@@ -281,16 +313,15 @@ def mobility_hermitian_eigs(model: RationalModel, omega: np.ndarray) -> np.ndarr
     return np.linalg.eigvalsh(0.5 * (G + np.swapaxes(G, 1, 2)))
 
 
-def _enforce_passivity(coefs, s, w, poles, real_poles, m, f_max, static_weight, max_iter: int = 40):
-    """Residue perturbation until ``Re(iω H)`` is PSD on the grid and at infinity."""
+def _enforce_passivity(coefs, Rfac, poles, real_poles, m, f_max, static_weight, max_iter: int = 40):
+    """Residue perturbation until ``Re(iω H)`` is PSD on the grid and at infinity; the
+    change is the smallest in the weighted data norm whose triangular factors per entry
+    are ``Rfac`` (from `_solve_residues`)."""
     entries = _entries(m)
     omega = passivity_grid(f_max)
     # The direct term stays zero (`_solve_residues`): perturb the residues only.
-    Phi = _basis(s, poles, real_poles)[:, :-1]
     Phi0 = _basis(np.zeros(1), poles, real_poles).real[:, :-1]
-    nb = Phi.shape[1]
-    # Weighted data norm per entry, as an upper-triangular factor (nb × nb).
-    Rfac = [np.linalg.qr(_stack(w[:, e, None] * Phi), mode="r") for e in range(len(entries))]
+    nb = Phi0.shape[1]
     n_c, n_r = poles.size, real_poles.size
     g_inf = np.zeros(nb)
     g_inf[0 : 2 * n_c : 2] = 2.0  # 2 Re R_p
@@ -343,7 +374,7 @@ def _enforce_passivity(coefs, s, w, poles, real_poles, m, f_max, static_weight, 
         mu = 1e3 * np.linalg.norm(blk) / max(np.linalg.norm(B), 1e-300)
         A = np.vstack([blk, mu * B, S])
         b = np.concatenate([np.zeros(blk.shape[0]), mu * bvec, np.zeros(len(entries))])
-        dx = np.linalg.lstsq(A, b, rcond=None)[0]
+        dx = lstsq(A, b, lapack_driver="gelsy", check_finite=False)[0]
         coefs = coefs + np.pad(dx.reshape(len(entries), nb), ((0, 0), (0, 1)))
     return coefs, False
 
@@ -376,13 +407,15 @@ def fit_rational(
     f_fit_min: float = DEFAULT_F_FIT_MIN,
     tol: float = DEFAULT_TOL,
     n_pairs: int | None = None,
+    start_pairs: int = DEFAULT_START_PAIRS,
     max_pairs: int = 120,
-    iterations: int = 10,
+    iterations: int = DEFAULT_ITERATIONS,
 ) -> RationalModel:
     """Fit a passive rational model to ``H`` (F, m, m) at ``freqs`` (Hz) with ``H(0) =
-    static``. With ``n_pairs`` given the order is fixed; otherwise it starts at 40 complex
-    pole pairs and grows by 10 until `fit_errors` meets ``tol`` (ValueError if ``max_pairs``
-    is not enough)."""
+    static``. With ``n_pairs`` given the order is fixed; otherwise it starts at
+    ``start_pairs`` complex pole pairs and grows by `ORDER_STEP` until `fit_errors` meets
+    ``tol`` (ValueError if ``max_pairs`` is not enough). The poles are relocated on about
+    `RELOCATION_POINTS` of the frequencies (`relocation_subset`), the rest on all."""
     freqs = np.asarray(freqs, dtype=float)
     sel = freqs >= f_fit_min
     if sel.sum() < 10:
@@ -396,15 +429,18 @@ def fit_rational(
     st = np.array([static[i, j] for i, j in entries])
     d0 = np.abs(np.diag(static))
     static_weight = np.array([1e3 / np.sqrt(d0[i] * d0[j]) for i, j in entries])
-    orders = [n_pairs] if n_pairs is not None else list(range(40, max_pairs + 1, 10))
+    orders = (
+        [n_pairs] if n_pairs is not None else list(range(start_pairs, max_pairs + 1, ORDER_STEP))
+    )
+    sub = relocation_subset(Hs)
     best = None
     for n in orders:
         poles = _initial_poles(2 * np.pi * f[0], 2 * np.pi * f[-1], n)
         real_poles = np.zeros(0)
         for _ in range(iterations):
-            poles, real_poles = _relocate(s, Hw, w, poles, real_poles)
-        coefs = _solve_residues(s, Hw, w, poles, real_poles, st, static_weight)
-        coefs, passive = _enforce_passivity(coefs, s, w, poles, real_poles, m, f[-1], static_weight)
+            poles, real_poles = _relocate(s[sub], Hw[sub], w[sub], poles, real_poles)
+        coefs, Rfac = _solve_residues(s, Hw, w, poles, real_poles, st, static_weight)
+        coefs, passive = _enforce_passivity(coefs, Rfac, poles, real_poles, m, f[-1], static_weight)
         info = {
             "f_fit_min_Hz": float(f_fit_min),
             "f_max_Hz": float(f[-1]),

@@ -87,7 +87,9 @@ def test_passivity_is_enforced_not_only_tested(gb60_table):
     bad[0, 0 : 2 * nc : 2] *= -0.5  # flip part of the vertical point residues
     broken = r._assemble(bad, model.poles, model.real_poles, m, model.channels, {})
     assert mobility_hermitian_eigs(broken, r.passivity_grid(f[-1]))[:, 0].min() < 0
-    fixed, ok = _enforce_passivity(coefs, s, w, model.poles, model.real_poles, m, f[-1], sw)
+    Phi = r._basis(s, model.poles, model.real_poles)[:, :-1]
+    Rfac = [np.linalg.qr(r._stack(w[:, e, None] * Phi), mode="r") for e in range(len(ent))]
+    fixed, ok = _enforce_passivity(coefs, Rfac, model.poles, model.real_poles, m, f[-1], sw)
     repaired = r._assemble(fixed, model.poles, model.real_poles, m, model.channels, {})
     assert ok
     assert mobility_hermitian_eigs(repaired, r.passivity_grid(f[-1]))[:, 0].min() >= 0
@@ -110,8 +112,8 @@ def test_fit_is_deterministic_and_round_trips(gb60_table):
 
 
 def test_order_convergence(gb60_table):
-    """Accuracy improves with order: 40 pole pairs miss the criterion, the default meets it;
-    the default is the lowest order in steps of 10 that does."""
+    """Accuracy improves with order: 40 pole pairs miss the criterion, the default meets it
+    (the search starts at `DEFAULT_START_PAIRS` and steps by 10)."""
     table, model = gb60_table
     low = fit_table(dataclasses.replace(table, fit=None), n_pairs=40)
     e_low = fit_errors(low, table.freqs, table.H)
