@@ -3,7 +3,9 @@
 Run with ``.venv/bin/python benchmarks/bench_fmu.py``.
 
 1. Build: receptance table + rational fit + FMU packaging for the default two-contact
-   Table 3 track (target: under 60 s together).
+   Table 3 track (target: under 8 s together), and in the same run the fit with the
+   earlier settings (order search from 40 pole pairs, 10 relocations on every table
+   frequency) as the baseline.
 2. Wall time per step — set the 4 forces, get the 4 displacements, doStep — through fmpy's
    FMU2Slave for (a) the pythonfmu CurvedTrack, (b) a trivial pythonfmu FMU with the same
    interface that does nothing (the overhead floor of pythonfmu + fmpy), (c) the native
@@ -152,10 +154,14 @@ def main() -> None:
         fmu = build_fmu(track, tmp / "CurvedTrack.fmu", table=table.with_fit(model.to_dict()))
         t3 = time.perf_counter()
         total = t3 - t0
+        t4 = time.perf_counter()
+        old = fit_table(table, start_pairs=40, iterations=10, relocation_points=None)
+        t_old = time.perf_counter() - t4
         print(
             f"[1] build: table {t1 - t0:.1f} s ({table.freqs.size} frequencies), fit "
             f"{t2 - t1:.1f} s (order {model.order}), FMU {t3 - t2:.1f} s; total {total:.1f} s"
-            f"  (target < 60 s: {'met' if total < 60 else 'NOT met'})"
+            f"  (target < 8 s: {'met' if total < 8 else 'NOT met'}); the earlier fit settings "
+            f"take {t_old:.1f} s (order {old.order}), {t_old / (t2 - t1):.1f}x the fit"
         )
         floor = FmuBuilder.build_FMU(HERE / "overhead_floor_slave.py", dest=tmp / "Floor.fmu")
         native = build_fmu(

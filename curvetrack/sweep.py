@@ -470,14 +470,20 @@ def _client(workers: int | None, scheduler: str | None):
         return Client(scheduler), None
     import logging
 
+    import dask
+
     n = workers or os.cpu_count() or 1
-    cluster = LocalCluster(
-        n_workers=n,
-        threads_per_worker=1,
-        processes=True,  # pythonfmu: one logger per process (module docstring)
-        dashboard_address=":0",
-        silence_logs=logging.ERROR,
-    )
+    # The workers' statistical profiler samples every thread's stack at 100 Hz; with the
+    # GIL handed back and forth at every FMI call of a pythonfmu FMU it slowed the
+    # co-simulation points by a tenth (measured), for a profile nobody reads here.
+    with dask.config.set({"distributed.worker.profile.enabled": False}):
+        cluster = LocalCluster(
+            n_workers=n,
+            threads_per_worker=1,
+            processes=True,  # pythonfmu: one logger per process (module docstring)
+            dashboard_address=":0",
+            silence_logs=logging.ERROR,
+        )
     return Client(cluster), cluster
 
 

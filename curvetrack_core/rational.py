@@ -410,12 +410,14 @@ def fit_rational(
     start_pairs: int = DEFAULT_START_PAIRS,
     max_pairs: int = 120,
     iterations: int = DEFAULT_ITERATIONS,
+    relocation_points: int | None = RELOCATION_POINTS,
 ) -> RationalModel:
     """Fit a passive rational model to ``H`` (F, m, m) at ``freqs`` (Hz) with ``H(0) =
     static``. With ``n_pairs`` given the order is fixed; otherwise it starts at
     ``start_pairs`` complex pole pairs and grows by `ORDER_STEP` until `fit_errors` meets
     ``tol`` (ValueError if ``max_pairs`` is not enough). The poles are relocated on about
-    `RELOCATION_POINTS` of the frequencies (`relocation_subset`), the rest on all."""
+    ``relocation_points`` of the frequencies (`relocation_subset`; None: all of them), the
+    residues and the accuracy check on all."""
     freqs = np.asarray(freqs, dtype=float)
     sel = freqs >= f_fit_min
     if sel.sum() < 10:
@@ -432,7 +434,9 @@ def fit_rational(
     orders = (
         [n_pairs] if n_pairs is not None else list(range(start_pairs, max_pairs + 1, ORDER_STEP))
     )
-    sub = relocation_subset(Hs)
+    sub = (
+        np.arange(f.size) if relocation_points is None else relocation_subset(Hs, relocation_points)
+    )
     best = None
     for n in orders:
         poles = _initial_poles(2 * np.pi * f[0], 2 * np.pi * f[-1], n)

@@ -119,3 +119,29 @@ def test_order_convergence(gb60_table):
     e_low = fit_errors(low, table.freqs, table.H)
     assert max(e_low["point_max"], e_low["cross_max"]) > TOL
     assert max(model.info["point_max"], model.info["cross_max"]) <= TOL
+
+
+def test_relocation_subset_and_iterations_are_converged(gb60_table):
+    """The default fit relocates its poles 5 times on about 600 of the 2947 table
+    frequencies. At the same order, 10 relocations on every frequency give a model that
+    differs from it by less than the 1 % criterion (of √|H_ii H_jj|) at every table
+    frequency, and both meet the criterion: the truncation does not cost accuracy."""
+    from curvetrack_core.rational import relocation_subset
+
+    table, model = gb60_table
+    sel = table.freqs >= model.info["f_fit_min_Hz"]
+    assert relocation_subset(table.H[sel]).size < 0.3 * sel.sum()
+    full = fit_table(
+        dataclasses.replace(table, fit=None),
+        n_pairs=model.info["initial_pairs"],
+        iterations=10,
+        relocation_points=None,
+    )
+    for m in (model, full):
+        e = fit_errors(m, table.freqs[sel], table.H[sel])
+        assert max(e["point_max"], e["cross_max"]) <= TOL
+    f, H = table.freqs[sel], table.H[sel]
+    d = np.abs(np.einsum("kii->ki", H))
+    scale = np.sqrt(d[:, :, None] * d[:, None, :])
+    diff = np.abs(model.frequency_response(f) - full.frequency_response(f)) / scale
+    assert diff.max() < TOL
