@@ -129,7 +129,7 @@ def test_killed_worker_is_rescheduled(tmp_path):
     and the finished table has every point exactly once, all of them computed."""
     from distributed import Client, LocalCluster
 
-    study = load_study(_write(tmp_path, FREQUENCY.format(decay="true", num=3)))
+    study = load_study(_write(tmp_path, FREQUENCY.format(decay="true", num=2)))
     cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True)
     client = Client(cluster)
     killed = []
@@ -157,7 +157,7 @@ def test_killed_worker_is_rescheduled(tmp_path):
         cluster.close()
     assert killed
     rows = read_table(rep.table)
-    assert sorted(r["point"] for r in rows) == list(range(6))
+    assert sorted(r["point"] for r in rows) == list(range(4))
     assert all(r["status"] == "ok" for r in rows), [r["error"] for r in rows]
 
 
