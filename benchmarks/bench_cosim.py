@@ -33,6 +33,17 @@ from vehicle_demo.scenario import builtin, load
 HERE = Path(__file__).resolve().parent
 
 
+def _floor_run(sc, track: Path, vehicle: Path) -> dict:
+    """The master on the two empty FMUs: not CurvedTrack builds, so `cosim.run_fmus`
+    (which checks the track FMU against the scenario) would refuse them."""
+    t, v = participants.FmuTrack(track), participants.FmuVehicle(vehicle)
+    try:
+        return master.run(sc, t, v)
+    finally:
+        t.close()
+        v.close()
+
+
 def timed(fn):
     t0 = time.perf_counter()
     out = fn()
@@ -53,7 +64,7 @@ def main() -> None:
         t_co, res = timed(lambda: cosim.run_fmus(sc, t_fmu, v_fmu))
         t_nat, res_n = timed(lambda: cosim.run_fmus(sc, n_fmu, nv_fmu))
         t_mix, res_x = timed(lambda: cosim.run_fmus(sc, n_fmu, v_fmu))
-        t_floor, res_f = timed(lambda: cosim.run_fmus(sc, Path(ft), Path(fv)))
+        t_floor, res_f = timed(lambda: _floor_run(sc, Path(ft), Path(fv)))
         t_mono, res_m = timed(
             lambda: master.run(
                 sc, participants.LocalTrack(model), participants.LocalVehicle(vehicle_config(sc))

@@ -10,8 +10,9 @@ In one run:
    2-core machine). The FMUs are built before timing and copied into both results
    folders, so both runs time the co-simulations only.
 2. The per-point overhead of a frequency study (8 tracks, mobility and decay rates) on a
-   one-worker Dask cluster against the plain loop (target: below 5 %). The cluster is
-   started before timing: its start-up is paid once per study, not per point.
+   one-worker Dask cluster (`sweep.connect(1)`, as ``--workers 1`` starts it) against the
+   plain loop (target: below 5 %). The cluster is started and the imports are done on the
+   worker before timing: both are paid once per study, not per point.
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ import time
 from pathlib import Path
 
 from curvetrack.study import apply, load_study
-from curvetrack.sweep import build_track, build_vehicle, read_table, run_sweep
+from curvetrack.sweep import build_track, build_vehicle, connect, read_table, run_sweep
 
 COSIM = """[study]
 kind = "co-simulation"
@@ -44,8 +45,6 @@ kind = "frequency"
 
 
 def main() -> None:
-    from distributed import Client, LocalCluster
-
     from vehicle_demo.scenario import builtin
 
     with tempfile.TemporaryDirectory() as tmp:
@@ -86,8 +85,7 @@ def main() -> None:
         t0 = time.perf_counter()
         run_sweep(fstudy, tmp / "loop", workers=0, progress=False)
         t_loop = time.perf_counter() - t0
-        cluster = LocalCluster(n_workers=1, threads_per_worker=1, processes=True)
-        client = Client(cluster)
+        client, cluster = connect(1)  # as `curvetrack sweep --workers 1` starts it
         try:
             # Imports are paid once per worker, before the first point: not per point.
             client.run(lambda: __import__("curvetrack.sweep") and __import__("curvetrack_core"))

@@ -6,7 +6,7 @@ A study file (TOML)::
     name = "radius_speed"        # default: the file's stem; results go to results/<name>/
     kind = "co-simulation"       # or "frequency"
     base = "default"             # built-in scenario name, or a scenario file (relative to here)
-    runtime = "native"           # co-simulation: FMU runtime, pythonfmu (default) or native
+    runtime = "native"           # co-simulation: FMU runtime, native (default) or pythonfmu
     zip = [["track.R", "track.kv"]]   # optional: axes taken together, not crossed
     decay = true                 # frequency: EN 15461 decay rates per band (default true)
 
@@ -280,7 +280,10 @@ def load_study(path: str | Path) -> Study:
     name = head.get("name", path.stem)
     if not isinstance(name, str) or not re.fullmatch(r"[A-Za-z0-9_.-]+", name):
         raise ValueError(f"{where}: study.name must be letters, digits, '_', '-' or '.'")
-    runtime = head.get("runtime", RUNTIMES[0])
+    # Native by default: a pythonfmu FMU re-enters Python at every FMI call, and in a Dask
+    # worker (a thread beside the worker's own) that GIL traffic made the points about a
+    # third slower than in a plain process (measured); the native FMUs do not notice.
+    runtime = head.get("runtime", "native")
     if runtime not in RUNTIMES:
         raise ValueError(f"{where}: study.runtime must be one of {RUNTIMES}, got {runtime!r}")
     decay = head.get("decay", True)

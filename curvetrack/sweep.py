@@ -460,7 +460,10 @@ class _Progress:
         sys.stderr.flush()
 
 
-def _client(workers: int | None, scheduler: str | None):
+def connect(workers: int | None = None, scheduler: str | None = None):
+    """``(client, cluster)``: a client of the scheduler ``scheduler`` (an address, or a
+    scheduler file) with ``cluster`` None, or of a `LocalCluster` of ``workers`` worker
+    processes (default: one per core) started here, which the caller closes."""
     from distributed import Client, LocalCluster
 
     if scheduler:
@@ -472,11 +475,28 @@ def _client(workers: int | None, scheduler: str | None):
 
     import dask
 
-    n = workers or os.cpu_count() or 1
-    # The workers' statistical profiler samples every thread's stack at 100 Hz; with the
-    # GIL handed back and forth at every FMI call of a pythonfmu FMU it slowed the
-    # co-simulation points by a tenth (measured), for a profile nobody reads here.
-    with dask.config.set({"distributed.worker.profile.enabled": False}):
+    cores = os.cpu_count() or 1
+    n = workers or cores
+    # Dask gives each worker process one BLAS/OpenMP thread; here the cores are shared out
+    # among the workers instead, so that fewer workers than cores still use them all. The
+    # workers' statistical profiler samples every thread's stack at 100 Hz; with the GIL
+    # handed back and forth at every FMI call of a pythonfmu FMU it slowed co-simulation
+    # points by a tenth (measured), for a profile nobody reads here.
+    # Dask also sets MALLOC_TRIM_THRESHOLD_ in its workers, which turns off glibc's
+    # adaptive mmap threshold: every large numpy temporary is then mapped and unmapped
+    # afresh, and the frequency points ran about 45 % slower than in a plain process
+    # (measured). The workers keep glibc's defaults.
+    threads = str(max(1, cores // n))
+    environ = dict(dask.config.get("distributed.nanny.pre-spawn-environ", {}))
+    environ.pop("MALLOC_TRIM_THRESHOLD_", None)
+    environ.update(
+        {k: threads for k in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")}
+    )
+    settings = {
+        "distributed.worker.profile.enabled": False,
+        "distributed.nanny.pre-spawn-environ": environ,
+    }
+    with dask.config.set(settings):
         cluster = LocalCluster(
             n_workers=n,
             threads_per_worker=1,
@@ -558,7 +578,7 @@ def run_sweep(
         if jobs and workers == 0:
             _run_here(study, folder, jobs, runtime, finish)
         elif jobs:
-            client, cluster = _client(workers, scheduler)
+            client, cluster = connect(workers, scheduler)
             try:
                 report.dashboard = _dashboard(client)
                 if progress and report.dashboard:

@@ -69,6 +69,7 @@ def fixed_sinusoid(tmp_path_factory, track_fmu):
         """[study]
 kind = "co-simulation"
 base = "base.toml"
+runtime = "pythonfmu"
 
 [axes]
 speed = [15.0, 20.0, 25.0]
