@@ -343,16 +343,15 @@ def write_table(study: Study, rows: list[dict], out: Path) -> tuple[Path, Path |
     for i in range(len(rows)):
         w.writerow([_cell(columns[h][i]) for h in header])
     table = write_atomic(out / "results.csv", buf.getvalue())
-    parquet = None
     try:
         import pyarrow as pa
         import pyarrow.parquet as pq
     except ImportError:
         return table, None
+    parquet = out / "results.parquet"
     tmp = out / f".results.{uuid.uuid4().hex[:8]}.parquet"
     pq.write_table(pa.table({h: columns[h] for h in header}), tmp)
-    os.replace(tmp, out / "results.parquet")
-    parquet = out / "results.parquet"
+    os.replace(tmp, parquet)
     return table, parquet
 
 
