@@ -123,6 +123,12 @@ def test_bad_point_is_recorded_and_the_others_complete(tmp_path):
     assert len(failed) == 2 and all("kv" in r["error"] and "allowed" in r["error"] for r in failed)
     assert set(rep.failed) == {r["point"] for r in failed}
     assert all(r["status"] == "ok" for r in rows if r["track.kv [N/m]"] > 0)
+    import pyarrow.parquet as pq  # a test dependency: the optional Parquet table
+
+    table = pq.read_table(rep.parquet).to_pydict()
+    assert table["status"] == [r["status"] for r in rows]
+    peak = "mobility_vertical_peak [m/(N s)]"
+    assert [v for v in table[peak] if v == v] == [r[peak] for r in rows if r[peak] == r[peak]]
 
 
 def test_killed_worker_is_rescheduled(tmp_path):
