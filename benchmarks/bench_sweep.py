@@ -49,6 +49,31 @@ def main() -> None:
 
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
+        # [2] first, on an idle machine: the co-simulation part starts and stops clusters.
+        (tmp / "freq.toml").write_text(FREQUENCY)
+        fstudy = load_study(tmp / "freq.toml")
+        t0 = time.perf_counter()
+        run_sweep(fstudy, tmp / "loop", workers=0, progress=False)
+        t_loop = time.perf_counter() - t0
+        client, cluster = connect(1)  # as `curvetrack sweep --workers 1` starts it
+        try:
+            # Imports are paid once per worker, before the first point: not per point.
+            client.run(lambda: __import__("curvetrack.sweep") and __import__("curvetrack_core"))
+            t0 = time.perf_counter()
+            run_sweep(
+                fstudy, tmp / "one_worker", scheduler=cluster.scheduler_address, progress=False
+            )
+            t_one = time.perf_counter() - t0
+        finally:
+            client.close()
+            cluster.close()
+        over = t_one / t_loop - 1
+        n = len(fstudy.points())
+        print(
+            f"[2] {n}-point frequency study: plain loop {t_loop:.1f} s ({t_loop / n:.2f} s per "
+            f"point), one Dask worker {t_one:.1f} s -> overhead {100 * over:+.1f} % per point "
+            f"(target < 5 %: {'met' if over < 0.05 else 'NOT met'})"
+        )
         base = tmp / "base.toml"
         base.write_text(builtin("sinusoid").read_text().replace("duration = 0.3", "duration = 0.5"))
         (tmp / "cosim.toml").write_text(COSIM.format(base=base))
@@ -78,31 +103,6 @@ def main() -> None:
             f"{t_build:.0f} s): serial {t_serial:.1f} s, 2 Dask workers {t_dask:.1f} s (cluster "
             f"start-up included) -> {speedup:.2f}x (target >= 1.7x: "
             f"{'met' if speedup >= 1.7 else 'NOT met'}); identical rows: {same}"
-        )
-
-        (tmp / "freq.toml").write_text(FREQUENCY)
-        fstudy = load_study(tmp / "freq.toml")
-        t0 = time.perf_counter()
-        run_sweep(fstudy, tmp / "loop", workers=0, progress=False)
-        t_loop = time.perf_counter() - t0
-        client, cluster = connect(1)  # as `curvetrack sweep --workers 1` starts it
-        try:
-            # Imports are paid once per worker, before the first point: not per point.
-            client.run(lambda: __import__("curvetrack.sweep") and __import__("curvetrack_core"))
-            t0 = time.perf_counter()
-            run_sweep(
-                fstudy, tmp / "one_worker", scheduler=cluster.scheduler_address, progress=False
-            )
-            t_one = time.perf_counter() - t0
-        finally:
-            client.close()
-            cluster.close()
-        over = t_one / t_loop - 1
-        n = len(fstudy.points())
-        print(
-            f"[2] {n}-point frequency study: plain loop {t_loop:.1f} s ({t_loop / n:.2f} s per "
-            f"point), one Dask worker {t_one:.1f} s -> overhead {100 * over:+.1f} % per point "
-            f"(target < 5 %: {'met' if over < 0.05 else 'NOT met'})"
         )
 
 
