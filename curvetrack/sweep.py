@@ -204,9 +204,6 @@ def run_point(
             for name, text in files.items():
                 (tmp / name).write_text(text, encoding="utf-8")
         return metrics
-    import matplotlib
-
-    matplotlib.use("Agg")
     from vehicle_demo import cosim, results
 
     tracks, vehicle = fmus

@@ -153,7 +153,7 @@ def _solve_chunk(
     right: np.ndarray,
 ) -> np.ndarray:
     """``leftᵀ u_κ(z) right`` at the κ points ``lam`` (F, K) for all z: (F, K, Z, r, c)."""
-    P = np.eye(3)[:, SUP]
+    P = _P
     n_src, a_src = _split(np.array([-load_z]), L)
     n_z, a_z = _split(z, L)
     n_d, a_d = _split(z - load_z, L)
@@ -325,7 +325,7 @@ def moving_transfer(
     direct = phase[:, :, None, None] * (left.T @ Dinv @ right)[:, None]
     if op.continuous:
         return direct
-    P = eye[:, SUP]
+    P = _P
     waves = free_waves(op, omega)
     lam = np.exp(-1j * kappa * op.L)[:, None]  # (F, 1)
     n_z, a_z = _split(z, op.L)

@@ -210,14 +210,22 @@ def read_fmu_model(fmu: str | Path) -> dict:
     return read_model(text)
 
 
-def table_from_fmu(fmu: str | Path) -> ReceptanceTable:
-    """The receptance table a CurvedTrack FMU was fitted to, recomputed from the track and
-    contacts recorded in its model file (`build_table` is deterministic)."""
-    model = read_fmu_model(fmu)
+def model_track(model: dict) -> Track:
+    """The `Track` a model file (`read_fmu_model`) records as its build; the file writes
+    every number in round-trip form and a straight track's R as 1e300."""
     fields = {}
     for k, v in model["track"].items():
         try:
             fields[k] = float(v)
         except ValueError:
             fields[k] = v
-    return build_table(Track.from_mapping(fields), model["contacts_m"])
+    if fields.get("R") == 1e300:
+        fields["R"] = math.inf
+    return Track.from_mapping(fields)
+
+
+def table_from_fmu(fmu: str | Path) -> ReceptanceTable:
+    """The receptance table a CurvedTrack FMU was fitted to, recomputed from the track and
+    contacts recorded in its model file (`build_table` is deterministic)."""
+    model = read_fmu_model(fmu)
+    return build_table(model_track(model), model["contacts_m"])

@@ -11,7 +11,7 @@ import math
 from pathlib import Path
 
 from curvetrack_core.params import Track
-from fmu_src.build import read_fmu_model
+from fmu_src.build import model_track, read_fmu_model
 
 from .fmu_cache import DEFAULT_CACHE, track_fmus_for, vehicle_fmu_for
 from .master import CosimError, run
@@ -38,18 +38,13 @@ def check_track_fmu(sc: Scenario, track: Track, fmu: Path) -> None:
         math.isclose(a, b, rel_tol=0, abs_tol=1e-9) for a, b in zip(got, sc.contacts, strict=False)
     ):
         raise ValueError(f"{fmu} was built for contacts {got} m, the scenario has {sc.contacts} m")
-    for name, value in track.as_dict().items():
-        have = model["track"].get(name)
-        if isinstance(value, str):
-            same = have == value
-        else:
-            want = 1e300 if name == "R" and math.isinf(value) else float(value)
-            same = have is not None and math.isclose(float(have), want, rel_tol=1e-12)
-        if not same:
-            raise ValueError(
-                f"{fmu} was built for a track with {name} = {have}, the scenario's rail has "
-                f"{name} = {value}"
-            )
+    built_track = model_track(model)
+    if built_track != track:
+        name = next(k for k, v in track.as_dict().items() if built_track.as_dict()[k] != v)
+        raise ValueError(
+            f"{fmu} was built for a track with {name} = {built_track.as_dict()[name]}, the "
+            f"scenario's rail has {name} = {track.as_dict()[name]}"
+        )
 
 
 def run_fmus(
