@@ -3,9 +3,9 @@
 Run with ``.venv/bin/python benchmarks/bench_fmu.py``.
 
 1. Build: receptance table + rational fit + FMU packaging for the default two-contact
-   Table 3 track (target: under 8 s together), and in the same run the fit with the
-   earlier settings (order search from 40 pole pairs, 10 relocations on every table
-   frequency) as the baseline.
+   Table 3 track (target: under 8 s together). The baselines in the same run are the
+   table by κ quadrature (the earlier solver) and the fit with the earlier settings (order
+   search from 40 pole pairs, 10 relocations on every table frequency).
 2. Wall time per step — set the 4 forces, get the 4 displacements, doStep — through fmpy's
    FMU2Slave for (a) the pythonfmu CurvedTrack, (b) a trivial pythonfmu FMU with the same
    interface that does nothing (the overhead floor of pythonfmu + fmpy), (c) the native
@@ -157,11 +157,21 @@ def main() -> None:
         t4 = time.perf_counter()
         old = fit_table(table, start_pairs=40, iterations=10, relocation_points=None)
         t_old = time.perf_counter() - t4
+        t5 = time.perf_counter()
+        old_table = build_table(track, default_contacts(track), method="quadrature")
+        t_old_table = time.perf_counter() - t5
+        diff = np.abs(old_table.H - table.H).max() / np.abs(table.H).max()
         print(
             f"[1] build: table {t1 - t0:.1f} s ({table.freqs.size} frequencies), fit "
             f"{t2 - t1:.1f} s (order {model.order}), FMU {t3 - t2:.1f} s; total {total:.1f} s"
-            f"  (target < 8 s: {'met' if total < 8 else 'NOT met'}); the earlier fit settings "
-            f"take {t_old:.1f} s (order {old.order}), {t_old / (t2 - t1):.1f}x the fit"
+            f"  (target < 8 s: {'met' if total < 8 else 'NOT met'})"
+        )
+        print(
+            f"    earlier paths, same run: the table by κ quadrature {t_old_table:.1f} s"
+            f" ({t_old_table / (t1 - t0):.1f}x; max difference {diff:.0e} of the largest"
+            f" entry), the fit with the earlier settings {t_old:.1f} s (order {old.order},"
+            f" {t_old / (t2 - t1):.1f}x); old build total about"
+            f" {t_old_table + t_old + t3 - t2:.1f} s"
         )
         floor = FmuBuilder.build_FMU(HERE / "overhead_floor_slave.py", dest=tmp / "Floor.fmu")
         native = build_fmu(

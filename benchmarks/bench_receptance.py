@@ -1,16 +1,23 @@
-"""Benchmark: periodic (Floquet) receptance solver against the direct finite-element model.
+"""Benchmark: periodic (Floquet) receptance solver against its κ quadrature and the direct
+finite-element model.
 
 Run with ``.venv/bin/python benchmarks/bench_receptance.py`` (or ``make bench``).
 
 1. The target spectrum: 2000 log-spaced frequencies, 10 Hz–5 kHz, vertical and lateral point
-   receptance at mid-span of the Table 3 track (target: under 2 s on 2 cores).
+   receptance at mid-span of the Table 3 track (target: under 0.1 s). It is timed as two
+   `receptance` calls and as one `receptance_matrix` call (which also gives the
+   vertical/lateral cross terms). The default method takes the residues at the Floquet
+   multipliers, and the baseline in the same run is the κ quadrature at its default
+   tolerance, the solver's previous default. The issue measured that quadrature at 23×
+   faster than the Green's-function sum of PyPI ``rolland``, which needs Python ≥ 3.12 and
+   is not run here. The implied ratio against rolland is printed.
 2. Speed-up at matched accuracy, on one common set of frequencies: the periodic solver at
-   its defaults (error < 1e-4, tests/test_convergence.py) against the direct model used as
-   the validation reference (Richardson extrapolation of 16 and 24 quadratic elements per
-   span, 241 spans, error about 1e-3). Both solvers cost the same per frequency wherever the
-   frequency lies, so the ratio is measured on a subset of the 2000 points (every 10th).
+   its defaults against the direct model used as the validation reference (Richardson
+   extrapolation of 16 and 24 quadratic elements per span, 241 spans, error about 1e-3).
+   Both solvers cost the same per frequency wherever the frequency lies, so the ratio is
+   measured on a subset of the 2000 points (every 10th).
 3. The paper's truncated-harmonic method (N = 200, still ~1e-3 error, tests/test_beam.py)
-   through the same Woodbury solver, for scale.
+   through the same Woodbury solver and κ quadrature, for scale.
 
 Each time is the best of ``--repeat`` runs.
 """
@@ -23,7 +30,7 @@ import os
 import numpy as np
 from timing import best_of
 
-from curvetrack_core import metro_gb60, receptance
+from curvetrack_core import metro_gb60, receptance, receptance_matrix
 from curvetrack_core.direct import DirectRail
 
 
@@ -55,10 +62,36 @@ def main() -> None:
     f = np.geomspace(10.0, 5000.0, 2000)
     print(f"cpu cores: {os.cpu_count()}, numpy {np.__version__}")
 
+    mid = track.L / 2
     t_full, (hv, hl) = best_of(lambda: spectra(track, f), args.repeat)
+    t_mat, H = best_of(lambda: receptance_matrix(track, f, positions=[mid]), args.repeat)
+    t_quad, (qv, ql) = best_of(lambda: spectra(track, f, method="quadrature"), args.repeat)
+    # rolland's case (issue 13): vertical point mobility of the straight Table 3 rail.
+    straight = metro_gb60(R=np.inf)
+
+    def vertical(**kw):
+        return receptance(
+            straight, f, load="vertical", load_z=mid, z=mid, response="vertical", **kw
+        )
+
+    t_vert, _ = best_of(vertical, args.repeat)
+    t_vert_quad, _ = best_of(lambda: vertical(method="quadrature"), args.repeat)
+    diff = max(np.max(np.abs(qv / hv - 1)), np.max(np.abs(ql / hl - 1)))
+    same = max(np.max(np.abs(H[:, 0, 0] / hv - 1)), np.max(np.abs(H[:, 1, 1] / hl - 1)))
     print(
-        f"[1] periodic, 2000 frequencies, vertical + lateral point receptance: {t_full:.3f} s"
-        f"  (target < 2 s: {'met' if t_full < 2 else 'NOT met'})"
+        f"[1] 2000 frequencies, vertical + lateral point receptance: two receptance calls "
+        f"{t_full:.3f} s, one receptance_matrix {t_mat:.3f} s"
+        f"  (target < 0.1 s: {'met' if max(t_full, t_mat) < 0.1 else 'NOT met'})"
+    )
+    print(
+        f"    κ quadrature (baseline, same run): {t_quad:.3f} s, {t_quad / t_full:.1f}x slower;"
+        f" max |H| difference {diff:.1e} (matrix against calls {same:.0e})"
+    )
+    print(
+        f"    rolland's case (straight rail, vertical point receptance): {t_vert:.3f} s against"
+        f" the quadrature's {t_vert_quad:.3f} s; rolland was 23x slower than that quadrature"
+        f" (issue 13), so about {23 * t_vert_quad / t_vert:.0f}x slower than this"
+        f" (target >= 100x)"
     )
 
     fs = f[:: args.subset]

@@ -204,7 +204,7 @@ def _even_det_coefficients(B0: np.ndarray, B1: np.ndarray) -> tuple[np.ndarray, 
     return coef[4], coef[2], coef[0]
 
 
-def _cubic_roots(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
+def cubic_roots(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
     """The three roots (F, 3) of ``s³ + a s² + b s + c`` (complex coefficients).
 
     The root of largest modulus is taken from Cardano's formula (accurate in relative
@@ -252,7 +252,7 @@ def free_waves(op: PlaneOperator, omega: np.ndarray) -> FreeWaves:
     ``det D(k)`` is a cubic in ``k²`` (``D(−k) = D(k)ᵀ``); its coefficients are formed
     exactly from the 3×3 pieces (`_even_det_coefficients`, with the DOFs scaled by
     ``1/√C_ii`` so that ``D2`` is the identity) and its roots taken in closed form
-    (`_cubic_roots`). This is some 50× faster than the eigenvalues of the 6×6 linearised
+    (`cubic_roots`). This is some 50× faster than the eigenvalues of the 6×6 linearised
     quadratic eigenproblem, to which the tests compare it. Damping (``eta > 0``) keeps every
     root off the real axis; a root within 1e-12 of it raises ValueError.
     """
@@ -266,7 +266,7 @@ def free_waves(op: PlaneOperator, omega: np.ndarray) -> FreeWaves:
     sc = 1.0 / np.sqrt(np.diag(op.D2).real)
     B0 = (sc[:, None] * sc[None, :])[None] * D0
     B1 = sc[:, None] * op.D1 * sc[None, :]
-    s_roots = _cubic_roots(*_even_det_coefficients(B0.reshape(F, 3, 3), B1))
+    s_roots = cubic_roots(*_even_det_coefficients(B0.reshape(F, 3, 3), B1))
     k = np.sqrt(s_roots)
     # Of each pair ±k keep the root that decays for z > 0.
     q = np.where(k.imag < 0, -k, k)

@@ -144,6 +144,7 @@ def decay_rate(
     direction: str,
     bands: object = None,
     points_per_band: int = 32,
+    method: str | None = None,
     rtol: float = DEFAULT_RTOL,
 ) -> DecayRates:
     """EN 15461 decay rate of ``track`` (dB/m) for vertical or lateral excitation.
@@ -155,7 +156,7 @@ def decay_rate(
     bands : third-octave centre frequencies (Hz); default 100 Hz to 5 kHz.
     points_per_band : frequencies per band for the energy average, log-spaced across the
         band (default 32, within 0.05 dB of a 3× finer average; tests/test_decay.py).
-    rtol : κ-quadrature tolerance passed to `receptance`.
+    method, rtol : solution method and κ-quadrature tolerance, passed to `receptance`.
     """
     check_direction(direction, "direction")
     centres = third_octave_centres() if bands is None else check_freqs(bands, name="bands")
@@ -172,7 +173,14 @@ def decay_rate(
     x = EN15461_OFFSETS * track.L
     load_z = 0.5 * track.L
     A = mobility(
-        track, freqs, load=direction, load_z=load_z, z=load_z + x, response=direction, rtol=rtol
+        track,
+        freqs,
+        load=direction,
+        load_z=load_z,
+        z=load_z + x,
+        response=direction,
+        method=method,
+        rtol=rtol,
     )
     power = (np.abs(A) ** 2).reshape(centres.size, n, x.size).mean(axis=1)
     rates = finite_result(decay_rate_from_levels(x, power), track, "the decay rate")

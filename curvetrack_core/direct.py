@@ -17,6 +17,7 @@ Units and signs as in `receptance`: m/N, Hz, metres from a fastener, ``e^{+iωt}
 from __future__ import annotations
 
 import numpy as np
+import scipy.linalg
 from scipy.linalg import solve_banded
 
 from .params import Track
@@ -213,6 +214,55 @@ class DirectRail:
         """Rail-head receptance (m/N), shape (F, Z); same meaning as `receptance.receptance`."""
         return self.receptances(freqs, load=load, load_z=load_z, z=z)[response][:, 0]
 
+
+
+def cell_floquet_multipliers(
+    track: Track, plane: str, freqs: object, *, elements_per_span: int = 24
+) -> np.ndarray:
+    """Floquet multipliers of one plane from the finite-element cell (Mead's transfer
+    approach), an independent check of `periodic.floquet_multipliers`.
+
+    One span of ``elements_per_span`` quadratic elements is condensed, at each frequency,
+    to its dynamic stiffness ``S`` between the end nodes a and b. A fastener acts on node a.
+    For a wave ``u_j = λ^j u`` at the fasteners, node j's equilibrium is
+    ``(S_ba/λ + S_aa + S_bb + K_f + λ S_ab) u = 0``, a quadratic eigenproblem of size 3.
+    Returns (F, 3) multipliers with ``|λ| < 1``, largest modulus first.
+    """
+    if track.support != "discrete":
+        raise ValueError("Floquet multipliers need discrete supports")
+    freqs = np.atleast_1d(np.asarray(freqs, dtype=float))
+    ne = int(elements_per_span)
+    B0, C, M = _plane_model(track, plane)
+    Ke, Me = _element(B0, C, M, track.L / ne)
+    n = 3 * (2 * ne + 1)
+    K = np.zeros((n, n))
+    Mm = np.zeros((n, n))
+    for e in range(ne):
+        sl = slice(6 * e, 6 * e + 9)
+        K[sl, sl] += Ke
+        Mm[sl, sl] += Me
+    if plane == "inplane":
+        k_s, c_s = (track.kh, track.kz), (track.ch, track.cz)
+    else:
+        k_s, c_s = (track.kv, track.kr), (track.cv, track.cr)
+    ends = np.r_[0:3, n - 3 : n]
+    inner = np.arange(3, n - 3)
+    out = np.empty((freqs.size, 3), dtype=complex)
+    for i, f in enumerate(freqs):
+        w = 2 * np.pi * f
+        D = K * (1 + 1j * track.eta) - w**2 * Mm
+        S = D[np.ix_(ends, ends)] - D[np.ix_(ends, inner)] @ np.linalg.solve(
+            D[np.ix_(inner, inner)], D[np.ix_(inner, ends)]
+        )
+        Saa, Sab, Sba, Sbb = S[:3, :3], S[:3, 3:], S[3:, :3], S[3:, 3:]
+        mid = Saa + Sbb + np.diag([k_s[0] + 1j * w * c_s[0], 0.0, k_s[1] + 1j * w * c_s[1]])
+        # λ² S_ab + λ mid + S_ba = 0, linearised as a 6×6 generalised eigenproblem.
+        A = np.block([[np.zeros((3, 3)), np.eye(3)], [-Sba, -mid]])
+        B = np.block([[np.eye(3), np.zeros((3, 3))], [np.zeros((3, 3)), Sab]])
+        lam = scipy.linalg.eigvals(A, B)
+        lam = lam[np.abs(lam) < 1.0]
+        out[i] = lam[np.argsort(-np.abs(lam))][:3]
+    return out
 
 class _MovingPointNewmark:
     """Out-of-plane finite elements of `DirectRail` stepped in time by Newmark's

@@ -19,11 +19,24 @@ for all harmonics at once, from the residues of the free waves (`beam.free_waves
 the closed-form sum of the slowly converging Timoshenko tail. With ``n_harmonics=N`` it is
 truncated to ``|m| ≤ N`` exactly as in the paper, which converges only as about 1/N.
 
-The physical response is the Brillouin-zone average ``u(z) = (L/2π) ∫ u_κ(z) dκ``. The
-integrand is smooth and periodic in κ, so the trapezoidal rule on ``λ_j = e^{2πij/M}``
-converges geometrically, at a rate set by the attenuation per cell of the least attenuated
-Floquet wave. M is doubled (reusing every earlier point) until two successive estimates
-agree to ``rtol``; see `transfer`.
+The physical response is the Brillouin-zone average ``u(z) = (L/2π) ∫ u_κ(z) dκ``, a contour
+integral ``(1/2πi) ∮ u_λ(z) dλ/λ`` on ``|λ| = 1``. Two ways of taking it are provided:
+
+* ``method="floquet"`` (the default, no quadrature). ``u_λ`` is a rational function of λ.
+  Its poles are the free-wave multipliers ``μ_p = e^{i q_p L}``, the roots of
+  ``det(I + G(0; λ)K) = 0`` and λ = 0. The roots inside the unit circle are the Floquet
+  multipliers ``Λ_w`` of the three waves that decay to the right. On the source-free side
+  ``z ≥ z'`` the field decays to +∞ and is a pure combination of those three Floquet waves.
+  So the residues at ``μ_p`` and at 0 cancel, and the average is exactly the sum of the three
+  residues at ``Λ_w`` (`floquet_transfer`). For ``z < z'`` the same holds outside the circle,
+  at ``1/Λ_w``. The multipliers come from a cubic in ``t = (λ + 1/λ)/2``, refined by Newton
+  steps on the determinant itself (`floquet_multipliers`). This is Mead's wave description of
+  the periodic structure, evaluated through the closed-form lattice sums.
+* ``method="quadrature"``: the trapezoidal rule on ``λ_j = e^{2πij/M}``. It converges
+  geometrically, at a rate set by the attenuation per cell of the least attenuated Floquet
+  wave. M is doubled (reusing every earlier point) until two successive estimates agree to
+  ``rtol``. This is the paper's κ integral. It is kept as an independent check of the
+  residues and for the truncated harmonic sums (``n_harmonics``), which are not rational in λ.
 """
 
 from __future__ import annotations
@@ -34,7 +47,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .beam import SUPPORT_DOFS, FreeWaves, PlaneOperator, free_green, free_waves
+from .beam import SUPPORT_DOFS, FreeWaves, PlaneOperator, cubic_roots, free_green, free_waves
 
 SUP = list(SUPPORT_DOFS)
 _P = np.eye(3)[:, SUP]  # selects the supported DOFs
@@ -57,18 +70,26 @@ class PlaneTransfer:
     ----------
     U : (F, Z, r, c) complex; ``U[f, i, a, b]`` is response ``a`` (column ``a`` of ``left``)
         at ``z[i]`` to load ``b`` (column ``b`` of ``right``), e.g. m/N, rad/N, rad/(N·m).
-    kappa_points : (F,) number of κ points used per Brillouin zone (0 for continuous support).
+    kappa_points : (F,) number of κ points used per Brillouin zone (0 when no quadrature was
+        needed: the Floquet residues, or continuous support).
     """
 
     U: np.ndarray
     kappa_points: np.ndarray
 
 
+def _sandwich(left: np.ndarray, R: np.ndarray, right: np.ndarray) -> np.ndarray:
+    """``leftᵀ · R · right`` for stacked ``R`` (..., 3, 3), as two flat matrix products (far
+    faster than numpy's stacked 3×3 products)."""
+    lead = R.shape[:-2]
+    Rr = (R.reshape(-1, 3) @ right).reshape(*lead, 3, right.shape[1])
+    out = np.swapaxes(Rr, -1, -2).reshape(-1, 3) @ left  # (..., c, r)
+    return np.swapaxes(out.reshape(*lead, right.shape[1], left.shape[1]), -1, -2)
+
+
 def _project(R: np.ndarray, left: np.ndarray, right: np.ndarray) -> tuple[np.ndarray, ...]:
     """Residues seen through ``leftᵀ · R_p · right`` and ``leftᵀ · R_pᵀ · right``."""
-    Rp = left.T @ R @ right
-    RpT = left.T @ np.swapaxes(R, -1, -2) @ right
-    return Rp, RpT
+    return _sandwich(left, R, right), np.swapaxes(_sandwich(right, R, left), -1, -2)
 
 
 def lattice_green(
@@ -139,6 +160,179 @@ def _split(z: np.ndarray, L: float) -> tuple[np.ndarray, np.ndarray]:
     return n.astype(int), a
 
 
+@dataclass(frozen=True)
+class _SupportTerms:
+    """The lattice sum at the fastener as six rank-one terms, ``G_0(λ) = Σ_m c_m(λ) E_m``.
+
+    ``E_m`` is ``i PᵀR_pP`` (m = p) or its transpose (m = 3 + p), with the weights
+    ``c_p = λ/(λ − μ_p)`` and ``c_{3+p} = μ_pλ/(1 − μ_pλ)`` (`lattice_green`). Only the
+    weights depend on λ. Everything else is formed once per frequency.
+
+    Attributes
+    ----------
+    mu : (F, 3) free-wave multipliers ``e^{i q_p L}``.
+    X : (F, 6, 4) the terms times the fastener stiffness, ``E_m K``, each flattened.
+    trace : (F, 6) ``tr X_m``.
+    cross : (F, 6, 6) ``tr(adj(X_m) X_n)``, zero on the diagonal (``2 det X_m = 0``).
+    """
+
+    mu: np.ndarray
+    X: np.ndarray
+    trace: np.ndarray
+    cross: np.ndarray
+
+
+def _support_terms(waves: FreeWaves, L: float, ks: np.ndarray) -> _SupportTerms:
+    """`_SupportTerms` of the free waves ``waves`` with fastener stiffness ``ks`` (F, 2)."""
+    R = waves.residue[:, :, SUP][:, :, :, SUP]  # (F, p, 2, 2)
+    X = 1j * np.concatenate([R, np.swapaxes(R, -1, -2)], axis=1) * ks[:, None, None, :]
+    flat = np.ascontiguousarray(X.reshape(-1, 6, 4))  # entries 00, 01, 10, 11
+    # tr(adj(X_m) X_n) = m11 n00 + m00 n11 − m01 n10 − m10 n01, as one product.
+    cross = (flat[:, :, [3, 0, 1, 2]] * np.array([1, 1, -1, -1])) @ np.swapaxes(
+        flat[:, :, [0, 3, 2, 1]], 1, 2
+    )
+    cross[:, np.arange(6), np.arange(6)] = 0.0  # exactly, for rank-one terms
+    return _SupportTerms(np.exp(1j * waves.q * L), flat, flat[..., 0] + flat[..., 3], cross)
+
+
+def _support_determinant(
+    terms: _SupportTerms, lam: np.ndarray, *, adjugate: bool = True
+) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """``det A``, ``d(det A)/dλ`` and ``adj A`` (None unless ``adjugate``) of
+    ``A(λ) = I + G_0(λ) K`` at ``lam`` (F, K), anywhere off the free-wave poles. Shapes
+    (F, K), (F, K), (F, K, 2, 2).
+
+    Near a free-wave multiplier ``μ_p`` the entries of ``A`` grow like ``1/(λ − μ_p)``.
+    ``det A`` keeps only a simple pole there, because the pole's residue is rank one, so
+    multiplying out the entries would cancel two large products. The determinant is instead
+    expanded in the rank-one terms ``c_m X_m``. For 2×2 matrices with ``det X_m = 0``,
+    ``det(I + Σ c_m X_m) = 1 + Σ_m c_m tr X_m + Σ_{m<n} c_m c_n tr(adj(X_m) X_n)``. No
+    product of two weights with the same pole appears in it.
+    """
+    mu = terms.mu[:, None, :]  # (F, 1, p)
+    lk = lam[:, :, None]
+    u, v = 1.0 / (lk - mu), 1.0 / (1.0 - mu * lk)
+    c = np.concatenate([lk * u, mu * lk * v], axis=2)  # (F, K, 6)
+    dc = np.concatenate([-mu * u * u, mu * v * v], axis=2)
+    K = lam.shape[1]
+    both = np.concatenate([c, dc], axis=1)  # (F, 2K, 6)
+    lin = (both @ terms.trace[:, :, None])[..., 0]  # (F, 2K)
+    cc = c @ terms.cross  # (F, K, 6)
+    quad = np.einsum("fkm,fkm->fk", both, np.concatenate([0.5 * cc, cc], axis=1))
+    det = 1.0 + lin[:, :K] + quad[:, :K]
+    ddet = lin[:, K:] + quad[:, K:]
+    if not adjugate:
+        return det, ddet, None
+    A = (c @ terms.X).reshape(lam.shape + (2, 2))
+    adj = np.empty_like(A)
+    adj[..., 0, 0], adj[..., 1, 1] = 1.0 + A[..., 1, 1], 1.0 + A[..., 0, 0]
+    adj[..., 0, 1], adj[..., 1, 0] = -A[..., 0, 1], -A[..., 1, 0]
+    return det, ddet, adj
+
+
+#: Newton steps on ``det(I + G_0 K)`` after the cubic's roots (one reaches rounding level;
+#: tests/test_convergence.py).
+FLOQUET_NEWTON_STEPS = 1
+
+
+def floquet_multipliers(
+    op: PlaneOperator, omega: np.ndarray, waves: FreeWaves | None = None
+) -> np.ndarray:
+    """Floquet multipliers ``Λ_w = e^{iκ_w L}`` of the three waves of one plane of the
+    fastened rail that decay towards +z, at circular frequencies ``omega`` (rad/s).
+
+    Returns (F, 3) complex with ``|Λ_w| < 1``, least attenuated first: a wave loses
+    ``−20 log10 |Λ_w|`` dB per fastener spacing. The waves decaying towards −z have ``1/Λ_w``.
+
+    ``det(I + G_0(λ) K)`` is unchanged by ``λ → 1/λ`` (reciprocity, ``G_0(1/λ) = G_0(λ)ᵀ``).
+    So it is a rational function of ``t = (λ + 1/λ)/2`` whose poles are the free waves'
+    ``t_p = cos(q_p L)``. It tends to 1 as ``t → ∞``. Its numerator
+    ``P(t) = det(I + G_0 K) · Π_p (1 + μ_p² − 2 μ_p t)`` is therefore a cubic with leading
+    coefficient ``Π_p (−2 μ_p)``. Its other three coefficients are interpolated at Chebyshev
+    nodes on the unit circle. The cubic's roots give ``Λ = 1/(t ± √(t² − 1))`` (the larger
+    denominator, free of cancellation). Newton steps on the determinant itself then remove
+    the interpolation's rounding. Continuous support has no Floquet waves (ValueError).
+    """
+    if op.continuous:
+        raise ValueError("continuous support has no Floquet waves (the free waves apply)")
+    omega = np.asarray(omega)
+    waves = free_waves(op, omega) if waves is None else waves
+    terms = _support_terms(waves, op.L, op.support_stiffness(omega))
+    return _multipliers(terms, omega)
+
+
+def _multipliers(terms: _SupportTerms, omega: np.ndarray) -> np.ndarray:
+    """The Floquet multipliers of `floquet_multipliers` from the support terms."""
+    mu = terms.mu
+    theta = np.pi * (np.arange(3) + 0.5) / 3.0
+    t = np.cos(theta)
+    samples = np.broadcast_to(np.exp(1j * theta), (mu.shape[0], 3))
+    det, _, _ = _support_determinant(terms, samples, adjugate=False)
+    poles = np.prod(1.0 + mu[:, None, :] ** 2 - 2.0 * mu[:, None, :] * t[None, :, None], axis=2)
+    lead = np.prod(-2.0 * mu, axis=1)
+    lower = np.linalg.solve(np.vander(t, 3), (det * poles - lead[:, None] * t**3).T).T
+    roots = cubic_roots(*(lower / lead[:, None]).T)
+    s = np.sqrt(roots * roots - 1.0)
+    big = np.where(np.abs(roots + s) >= np.abs(roots - s), roots + s, roots - s)
+    lam = 1.0 / big
+    for _ in range(FLOQUET_NEWTON_STEPS):
+        det, ddet, _ = _support_determinant(terms, lam, adjugate=False)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            lam = lam - np.where(ddet != 0, det / ddet, 0.0)
+    lam = np.take_along_axis(lam, np.argsort(-np.abs(lam), axis=1), axis=1)
+    ok = np.all(np.isfinite(lam) & (np.abs(lam) < 1.0), axis=1)
+    if not np.all(ok):
+        bad = np.asarray(omega)[~ok] / (2 * np.pi)
+        raise ValueError(
+            f"no decaying Floquet waves at f = {np.round(bad[:3], 3)} Hz: the track is "
+            "outside the range where the periodic solver is well conditioned"
+        )
+    return lam
+
+
+def floquet_transfer(
+    op: PlaneOperator,
+    omega: np.ndarray,
+    load_z: float,
+    z: np.ndarray,
+    left: np.ndarray,
+    right: np.ndarray,
+) -> np.ndarray:
+    """``leftᵀ U(z, load_z) right`` of the discretely supported plane from the residues at its
+    Floquet multipliers, with no κ quadrature (module docstring). Shape (F, Z, r, c).
+
+    With ``A(λ) = I + G_0(λ) K`` the only λ-dependence of the κ integrand that has a pole at
+    ``Λ_w`` is ``A⁻¹ ≈ adj A(Λ_w) / (det'A(Λ_w) (λ − Λ_w))``. So, for ``z ≥ z'``,
+
+        U(z) = −Σ_w G(z; Λ_w) P K adj A(Λ_w) Pᵀ G(−z'; Λ_w) / (Λ_w det'A(Λ_w)),
+
+    with ``G(x; λ) = Σ_n g(x − nL) λⁿ`` the lattice sums. For ``z < z'`` it is the same with
+    ``1/Λ_w`` and the opposite sign (those residues lie outside the circle).
+    """
+    omega = np.asarray(omega)
+    waves = free_waves(op, omega)
+    ks = op.support_stiffness(omega)
+    terms = _support_terms(waves, op.L, ks)
+    lam_in = _multipliers(terms, omega)
+    n_src, a_src = _split(np.array([-load_z]), op.L)
+    n_z, a_z = _split(z, op.L)
+    ahead = z - load_z >= 0.0
+    U = np.zeros((omega.size, z.size, left.shape[1], right.shape[1]), dtype=complex)
+    for side, lam, sign in ((ahead, lam_in, 1.0), (~ahead, 1.0 / lam_in, -1.0)):
+        if not np.any(side):
+            continue
+        _, ddet, adj = _support_determinant(terms, lam)
+        G_z = lattice_green(waves, op.L, a_z[side], lam, left, _P)  # (F, 3, Z, r, 2)
+        G_s = lattice_green(waves, op.L, a_src, lam, _P, right)[:, :, 0]  # (F, 3, 2, c)
+        src = (ks[:, None, :, None] * adj) @ G_s / (lam * ddet)[:, :, None, None]
+        # λ^(n_z + n_src) is the phase between the response and load cells; its exponent is
+        # ≥ −1 ahead of the load and ≤ 0 behind it, so it never overflows.
+        power = lam[:, :, None] ** (n_z[side] + n_src[0])[None, None, :]  # (F, 3, Z)
+        residues = (G_z @ src[:, :, None]) * power[..., None, None]
+        U[:, side] = -sign * residues.sum(axis=1)
+    return U
+
+
 GreenFunction = Callable[[np.ndarray, np.ndarray, np.ndarray, np.ndarray], np.ndarray]
 
 
@@ -174,6 +368,7 @@ def transfer(
     *,
     left: np.ndarray | None = None,
     right: np.ndarray | None = None,
+    method: str | None = None,
     n_harmonics: int | None = None,
     rtol: float = DEFAULT_RTOL,
     floor: float = DEFAULT_FLOOR,
@@ -192,16 +387,21 @@ def transfer(
     z : (Z,) response positions (m).
     left, right : (3, r) response and (3, c) load vectors on the plane's DOFs; identity
         (the full centroid matrix) when omitted.
+    method : ``"floquet"`` (the default unless ``n_harmonics`` is given): exact, from the
+        residues at the Floquet multipliers (`floquet_transfer`). ``"quadrature"``: the κ
+        integral by the trapezoidal rule, to ``rtol`` (the paper's method; an independent
+        check, and the only way to use ``n_harmonics``).
     n_harmonics : None for the exact lattice sum (default), or N to truncate it to 2N+1
-        Floquet harmonics as in the paper.
-    rtol : relative tolerance between successive κ-point doublings (default 1e-5; the
-        geometric convergence makes the final error far smaller, see
+        Floquet harmonics as in the paper (needs the quadrature).
+    rtol : quadrature only: relative tolerance between successive κ-point doublings (default
+        1e-5; the geometric convergence makes the final error far smaller, see
         tests/test_convergence.py).
-    floor : an entry smaller than ``floor`` times the largest requested entry of its row and
-        column at that frequency is converged to ``rtol·floor`` of that entry (default 1e-4),
-        so far transfer points, decayed by many orders, do not drive the cost.
-    m0, m_max : first and largest number of κ points per Brillouin zone.
-    chunk_bytes : working-memory budget per vectorised block (bytes).
+    floor : quadrature only: an entry smaller than ``floor`` times the largest requested
+        entry of its row and column at that frequency is converged to ``rtol·floor`` of that
+        entry (default 1e-4), so far transfer points, decayed by many orders, do not drive
+        the cost.
+    m0, m_max : quadrature only: first and largest number of κ points per Brillouin zone.
+    chunk_bytes : quadrature only: working-memory budget per vectorised block (bytes).
 
     Continuous support needs no κ integral: the response is the free Green's function of
     the beam on its foundation.
@@ -212,9 +412,13 @@ def transfer(
     left = eye if left is None else np.asarray(left, dtype=complex).reshape(3, -1)
     right = eye if right is None else np.asarray(right, dtype=complex).reshape(3, -1)
     F, Z, r, c = omega.size, z.size, left.shape[1], right.shape[1]
+    method = check_method(method, n_harmonics)
     if op.continuous:
         g = free_green(free_waves(op, omega), z - load_z)
         U = np.einsum("ir,fzij,jc->fzrc", left, g, right)
+        return PlaneTransfer(U, np.zeros(F, dtype=int))
+    if method == "floquet":
+        U = floquet_transfer(op, omega, load_z, z, left, right)
         return PlaneTransfer(U, np.zeros(F, dtype=int))
 
     ks_all = op.support_stiffness(omega)
@@ -277,6 +481,24 @@ def transfer(
         new_index = 2 * np.arange(M) + 1
         M *= 2
     return PlaneTransfer(U, used)
+
+
+METHODS = ("floquet", "quadrature")
+
+
+def check_method(method: str | None, n_harmonics: int | None = None) -> str:
+    """The solution method for ``method`` (None: ``"floquet"``, or ``"quadrature"`` when
+    ``n_harmonics`` truncates the lattice sum); ValueError for anything else."""
+    if method is None:
+        return "floquet" if n_harmonics is None else "quadrature"
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {METHODS} or None, got {method!r}")
+    if method == "floquet" and n_harmonics is not None:
+        raise ValueError(
+            "n_harmonics truncates the lattice sum, which only the κ quadrature can integrate: "
+            "use method='quadrature' (or None)"
+        )
+    return method
 
 
 def _woodbury(G_0: np.ndarray, ks: np.ndarray) -> np.ndarray:

@@ -16,7 +16,7 @@ import numpy as np
 from .beam import PLANE_DOFS, PLANES, plane_operator
 from .csvfile import track_lines, write_csv
 from .params import Track
-from .periodic import DEFAULT_RTOL, transfer
+from .periodic import DEFAULT_RTOL, check_method, transfer
 from .railhead import DIRECTIONS, check_direction, railhead_vectors
 
 #: Frequency range of the solver (Hz). Below F_MIN_HZ the free-wave expansion degenerates
@@ -85,23 +85,24 @@ def finite_result(values: np.ndarray, track: Track, what: str) -> np.ndarray:
     return values
 
 
-def _check_controls(n_harmonics: int | None, rtol: float) -> None:
+def _check_controls(n_harmonics: int | None, rtol: float, method: str | None = None) -> None:
     if n_harmonics is not None and (
         isinstance(n_harmonics, bool) or int(n_harmonics) != n_harmonics or n_harmonics < 1
     ):
         raise ValueError(f"n_harmonics must be None or an integer >= 1, got {n_harmonics!r}")
     if not (isinstance(rtol, (int, float)) and 1e-12 <= rtol <= 1e-1):
         raise ValueError(f"rtol must be between 1e-12 and 0.1, got {rtol!r}")
+    check_method(method, n_harmonics)
 
 
-def _load_case(freqs, z, load_z, load, n_harmonics, rtol):
+def _load_case(freqs, z, load_z, load, n_harmonics, rtol, method):
     """Validated frequencies (Hz), response positions and load position (m), load
     direction; every argument is checked before any work."""
     f = check_freqs(freqs)
     zz = check_positions(z, name="z")
     lz = check_position(load_z, name="load_z")
     check_direction(load, "load")
-    _check_controls(n_harmonics, rtol)
+    _check_controls(n_harmonics, rtol, method)
     return f, zz, lz, load
 
 
@@ -115,6 +116,7 @@ def plane_transfers(
     left: np.ndarray | None = None,
     right: np.ndarray | None = None,
     n_harmonics: int | None = None,
+    method: str | None = None,
     rtol: float = DEFAULT_RTOL,
 ) -> dict[str, np.ndarray]:
     """Transfer matrices per plane, ``leftᵀ U right`` of shape (F, Z, r, c), for a load at
@@ -124,7 +126,15 @@ def plane_transfers(
     for plane in planes:
         op = plane_operator(track, plane)
         out[plane] = transfer(
-            op, omega, load_z, z, left=left, right=right, n_harmonics=n_harmonics, rtol=rtol
+            op,
+            omega,
+            load_z,
+            z,
+            left=left,
+            right=right,
+            n_harmonics=n_harmonics,
+            method=method,
+            rtol=rtol,
         ).U
     return out
 
@@ -138,6 +148,7 @@ def receptance(
     z: object,
     response: str,
     n_harmonics: int | None = None,
+    method: str | None = None,
     rtol: float = DEFAULT_RTOL,
 ) -> np.ndarray:
     """Rail-head receptance of the infinite curved track, m/N.
@@ -152,14 +163,19 @@ def receptance(
     z : response position(s) (m from a fastener); any real values, other cells included.
     response : ``"vertical"`` (displacement at A) or ``"lateral"`` (displacement at B).
     n_harmonics : None (default) sums all Floquet harmonics exactly; an integer N truncates
-        to 2N+1 harmonics as in the paper (for comparison; converges as about 1/N).
-    rtol : tolerance of the κ quadrature (default 1e-5, giving well under 0.1 % in |H|).
+        to 2N+1 harmonics as in the paper (for comparison; converges as about 1/N; implies
+        the κ quadrature).
+    method : None or ``"floquet"`` (default): exact, from the residues at the Floquet
+        multipliers, no κ quadrature. ``"quadrature"``: the κ integral to ``rtol``, the
+        independent check (`periodic.transfer`).
+    rtol : tolerance of the κ quadrature when it is used (default 1e-5, giving well under
+        0.1 % in |H|).
 
     Returns
     -------
     complex ndarray of shape (len(freqs), len(z)); ``e^{+iωt}`` convention.
     """
-    f, zz, lz, load = _load_case(freqs, z, load_z, load, n_harmonics, rtol)
+    f, zz, lz, load = _load_case(freqs, z, load_z, load, n_harmonics, rtol, method)
     check_direction(response, "response")
     fl = railhead_vectors(track, load)
     fr = railhead_vectors(track, response)
@@ -176,6 +192,7 @@ def receptance(
                 left=fr[p],
                 right=fl[p],
                 n_harmonics=n_harmonics,
+                method=method,
                 rtol=rtol,
             )[p]
         H += U[..., 0, 0]
@@ -226,7 +243,9 @@ def mobility(track: Track, freqs: object, **kwargs: object) -> np.ndarray:
     return 2j * np.pi * f[:, None] * receptance(track, f, **kwargs)  # type: ignore[arg-type]
 
 
-def _matrix(track: Track, omega: np.ndarray, positions: np.ndarray, rtol: float) -> np.ndarray:
+def _matrix(
+    track: Track, omega: np.ndarray, positions: np.ndarray, method: str | None, rtol: float
+) -> np.ndarray:
     """Rail-head receptance matrix (F, 2n, 2n) at (possibly complex) circular frequencies."""
     n = positions.size
     vec = {d: railhead_vectors(track, d) for d in DIRECTIONS}
@@ -235,30 +254,40 @@ def _matrix(track: Track, omega: np.ndarray, positions: np.ndarray, rtol: float)
         op = plane_operator(track, plane)
         vecs = np.column_stack([vec[d][plane] for d in DIRECTIONS])  # (3, 2)
         for j, zj in enumerate(positions):
-            U = transfer(op, omega, float(zj), positions, left=vecs, right=vecs, rtol=rtol).U
+            U = transfer(
+                op, omega, float(zj), positions, left=vecs, right=vecs, method=method, rtol=rtol
+            ).U
             for i in range(n):
                 H[:, 2 * i : 2 * i + 2, 2 * j : 2 * j + 2] += U[:, i]
     return H
 
 
 def receptance_matrix(
-    track: Track, freqs: object, *, positions: object, rtol: float = DEFAULT_RTOL
+    track: Track,
+    freqs: object,
+    *,
+    positions: object,
+    method: str | None = None,
+    rtol: float = DEFAULT_RTOL,
 ) -> np.ndarray:
     """Full rail-head receptance matrix between rail-head points at ``positions`` (m/N).
 
     Returns (len(freqs), 2n, 2n), rows (responses) and columns (unit forces) ordered
     ``[vertical_1, lateral_1, vertical_2, lateral_2, ...]``: vertical at A (downward),
     lateral at B (outward). Point, transfer and vertical/lateral cross terms included.
+    ``method`` and ``rtol`` as in `receptance`.
     """
     f = check_freqs(freqs)
     z = check_positions(positions, name="positions")
-    _check_controls(None, rtol)
+    _check_controls(None, rtol, method)
     with np.errstate(all="ignore"):
-        H = _matrix(track, 2 * np.pi * f, z, rtol)
+        H = _matrix(track, 2 * np.pi * f, z, method, rtol)
     return finite_result(H, track, "the receptance matrix")
 
 
-def static_receptance_matrix(track: Track, *, positions: object, rtol: float = 1e-7) -> np.ndarray:
+def static_receptance_matrix(
+    track: Track, *, positions: object, method: str | None = None, rtol: float = 1e-7
+) -> np.ndarray:
     """Static compliance matrix (m/N) between rail-head points, ordered as
     `receptance_matrix`.
 
@@ -266,11 +295,13 @@ def static_receptance_matrix(track: Track, *, positions: object, rtol: float = 1
     ``s = σ`` and ``2σ`` (σ = 2π·1 rad/s, where every wave is evanescent and the loss factor
     plays no part) and extrapolated to ``s = 0``, which removes the O(σ) fastener-damping
     term; the O(σ²) remainder is (σ/ω₀)² ≈ 1e-6 of the result for ω₀ ≥ 2π·100 Hz.
+    ``method`` as in `receptance`; ``rtol`` applies to the quadrature only.
     """
     z = check_positions(positions, name="positions")
+    _check_controls(None, rtol, method)
     sigma = 2 * np.pi * 1.0
     with np.errstate(all="ignore"):
-        H = _matrix(track, np.array([-1j * sigma, -2j * sigma]), z, rtol)
+        H = _matrix(track, np.array([-1j * sigma, -2j * sigma]), z, method, rtol)
     return finite_result((2 * H[0] - H[1]).real, track, "the static compliance")
 
 
@@ -302,10 +333,11 @@ def centroid_response(
     load_z: float,
     z: object,
     n_harmonics: int | None = None,
+    method: str | None = None,
     rtol: float = DEFAULT_RTOL,
 ) -> CentroidResponse:
     """Response of the six centroid DOFs to a unit rail-head force (see `receptance`)."""
-    f, zz, lz, load = _load_case(freqs, z, load_z, load, n_harmonics, rtol)
+    f, zz, lz, load = _load_case(freqs, z, load_z, load, n_harmonics, rtol, method)
     fl = railhead_vectors(track, load)
     values = {}
     for plane in PLANES:
@@ -318,6 +350,7 @@ def centroid_response(
                 planes=(plane,),
                 right=fl[plane],
                 n_harmonics=n_harmonics,
+                method=method,
                 rtol=rtol,
             )[plane]
             resp = U[..., 0]

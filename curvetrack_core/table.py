@@ -200,7 +200,13 @@ class ReceptanceTable:
 
 
 def _refine_at_peaks(
-    track: Track, z: np.ndarray, f: np.ndarray, H: np.ndarray, span: int = 4, factor: int = 4
+    track: Track,
+    z: np.ndarray,
+    f: np.ndarray,
+    H: np.ndarray,
+    method: str | None,
+    span: int = 4,
+    factor: int = 4,
 ):
     """Add points around every peak of a point receptance: the ``span`` intervals either
     side of it get ``factor`` times the density."""
@@ -215,20 +221,23 @@ def _refine_at_peaks(
     lo = np.array(sorted(idx))
     frac = np.arange(1, factor) / factor
     new = (f[lo, None] * (f[lo + 1, None] / f[lo, None]) ** frac[None, :]).ravel()
-    H_new = receptance_matrix(track, new, positions=z)
+    H_new = receptance_matrix(track, new, positions=z, method=method)
     f_all = np.concatenate([f, new])
     order = np.argsort(f_all)
     return f_all[order], np.concatenate([H, H_new])[order]
 
 
-def build_table(track: Track, contacts: object, freqs: object = None) -> ReceptanceTable:
+def build_table(
+    track: Track, contacts: object, freqs: object = None, *, method: str | None = None
+) -> ReceptanceTable:
     """Receptance table between the contact points ``contacts`` (m from a fastener).
 
     ``freqs`` (Hz) defaults to `default_freqs` (20 Hz–6 kHz, 0.23 % steps), refined to 4×
     the density over four steps either side of every peak of the point receptances, so the
     sharpest resonance is resolved (linear interpolation within 1 %, tests/test_table.py).
     Given ``freqs`` are used as they are. The static compliance comes from
-    `receptance.static_receptance_matrix`.
+    `receptance.static_receptance_matrix`. ``method`` is the periodic solver's method
+    (`receptance.receptance`; default the exact Floquet residues).
     """
     z = check_positions(contacts, name="contacts")
     if np.unique(z).size != z.size:
@@ -236,11 +245,13 @@ def build_table(track: Track, contacts: object, freqs: object = None) -> Recepta
     f = default_freqs() if freqs is None else check_freqs(freqs)
     if np.any(np.diff(f) <= 0):
         raise ValueError("freqs must be strictly increasing")
-    H = receptance_matrix(track, f, positions=z)
+    H = receptance_matrix(track, f, positions=z, method=method)
     if freqs is None:
-        f, H = _refine_at_peaks(track, z, f, H)
-    H = 0.5 * (H + np.swapaxes(H, 1, 2))  # reciprocity holds to the quadrature tolerance
-    S = static_receptance_matrix(track, positions=z)
+        f, H = _refine_at_peaks(track, z, f, H, method)
+    # Reciprocity holds to rounding (to rtol with the quadrature); the symmetric part gives
+    # the fit an exactly reciprocal table.
+    H = 0.5 * (H + np.swapaxes(H, 1, 2))
+    S = static_receptance_matrix(track, positions=z, method=method)
     S = 0.5 * (S + S.T)
     return ReceptanceTable(freqs=f, H=H, static=S, track=track, contacts=z)
 

@@ -25,6 +25,8 @@ from curvetrack_core import centroid_response, mobility, receptance
         (dict(load_z=np.nan), "load_z must be finite"),
         (dict(n_harmonics=0), "n_harmonics"),
         (dict(rtol=0.5), "rtol"),
+        (dict(method="residues"), "method must be one of"),
+        (dict(method="floquet", n_harmonics=4), "n_harmonics .* method='quadrature'"),
     ],
 )
 def test_receptance_rejects_bad_input(gb60, kwargs, message):

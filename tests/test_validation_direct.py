@@ -16,8 +16,10 @@ import numpy as np
 import pytest
 from conftest import outside_bands, sharp_peaks
 
-from curvetrack_core import receptance
-from curvetrack_core.direct import DirectRail
+from curvetrack_core import kostovasilis, metro_gb60, receptance
+from curvetrack_core.beam import plane_operator
+from curvetrack_core.direct import DirectRail, cell_floquet_multipliers
+from curvetrack_core.periodic import floquet_multipliers
 
 FREQS = np.geomspace(20.0, 3000.0, 120)
 TOL = 0.005
@@ -100,3 +102,27 @@ def test_peak_frequencies_match_direct_model(reference, load, response):
         fp_p = fine[np.argmax(np.abs(Hp[:, 0]))]
         fp_d = fine[np.argmax(np.abs(Hd[:, 0]))]
         assert abs(fp_p / fp_d - 1) < 0.01, f"peak {fp_p:.1f} Hz vs direct {fp_d:.1f} Hz"
+
+
+@pytest.mark.parametrize("track", [metro_gb60(), metro_gb60(R=15.0), kostovasilis()])
+@pytest.mark.parametrize("plane", ["inplane", "outofplane"])
+def test_floquet_multipliers_match_the_finite_element_cell(track, plane):
+    """The Floquet multipliers that the default solver takes its residues at (from the
+    lattice sums' determinant) against Mead's cell method on the finite-element span
+    (`direct.cell_floquet_multipliers`), 5 Hz to 5 kHz. They share no code. The
+    finite-element error falls as h⁴: from 32 to 64 elements per span it must drop at
+    least 8-fold (16 in theory), towards our multipliers. The Richardson extrapolation of
+    the two must then lie within 1e-4 of them (at most 6e-5 seen)."""
+    f = np.geomspace(5.0, 5000.0, 25)
+    ours = floquet_multipliers(plane_operator(track, plane), 2 * np.pi * f)
+
+    def cell(ne):
+        lam = cell_floquet_multipliers(track, plane, f, elements_per_span=ne)
+        nearest = np.abs(ours[:, :, None] - lam[:, None, :]).argmin(axis=2)
+        return np.take_along_axis(lam, nearest, axis=1)
+
+    coarse, fine = cell(32), cell(64)
+    e_coarse, e_fine = np.abs(coarse - ours).max(), np.abs(fine - ours).max()
+    assert e_fine < e_coarse / 8
+    assert np.abs((16 * fine - coarse) / 15 - ours).max() < 1e-4
+    assert np.all(np.abs(ours) < 1.0)
