@@ -34,6 +34,7 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_fmu.py
 	$(BIN)/python benchmarks/bench_cosim.py
 	$(BIN)/python benchmarks/bench_rolling.py
+	$(BIN)/python benchmarks/bench_sweep.py
 
 clean:
 	rm -rf results .pytest_cache build *.egg-info

@@ -38,11 +38,20 @@ def test_shipped_references_pass(name, cache, tmp_path):
 
 def test_stiffer_fastener_fails_the_check(cache, tmp_path):
     """A fastener stiffness 20 % higher moves the forces out of the band: `check` reports
-    FAIL and the CLI exits non-zero with the per-channel table."""
-    text = builtin("sinusoid").read_text().replace("R = 300.0", "R = 300.0\nkv = 72e6")
+    FAIL and the CLI exits non-zero with the per-channel table. The sinusoid scenario runs
+    with fixed contacts here, against a reference recorded in the same way: the stationary
+    track FMU of each track builds in seconds, where a rolling one takes over a minute, and
+    the check compares forces whatever the contact mode."""
+    base = builtin("sinusoid").read_text()
+    assert 'contact = "rolling"' in base
+    base = base.replace('contact = "rolling"', 'contact = "fixed"')
+    (tmp_path / "base").mkdir()
+    (tmp_path / "base" / "sinusoid.toml").write_text(base)
+    ref = regress.record(tmp_path / "base" / "sinusoid.toml", tmp_path / "ref", cache=cache)
+    assert regress.check(tmp_path / "base" / "sinusoid.toml", ref, cache=cache).passed
     scen = tmp_path / "sinusoid.toml"
-    scen.write_text(text)
-    res = regress.check(scen, REFS / "sinusoid", cache=cache)
+    scen.write_text(base.replace("R = 300.0", "R = 300.0\nkv = 72e6"))
+    res = regress.check(scen, ref, cache=cache)
     assert not res.passed
     assert max(c.max_deviation for c in res.channels if "vertical" in c.name) > 50.0
     proc = subprocess.run(
@@ -55,7 +64,7 @@ def test_stiffer_fastener_fails_the_check(cache, tmp_path):
             "--scenario",
             str(scen),
             "--reference",
-            str(REFS / "sinusoid"),
+            str(ref),
             "--cache",
             str(cache),
             "--plot-dir",
