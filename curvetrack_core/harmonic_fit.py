@@ -214,20 +214,29 @@ def fit_moving_table_checked(table, *, tol: float = 0.01, rounds: int = 3):
 
     added: list[float] = []
     worst = np.inf
+    # Exact harmonics at midpoints already evaluated. A refit adds samples only where the
+    # check failed, so most midpoints of the next round are the same numbers (the same
+    # neighbours give the same float) and are not integrated again.
+    known: dict[float, np.ndarray] = {}
+    orders = table.n
     for done in range(rounds + 1):
         fits = fit_moving_table(table, tol=tol)
         f = table.freqs
         mid = np.sqrt(f[1:] * f[:-1])[f[:-1] > 0]
-        res = moving_transfer_harmonics(
-            table.track,
-            mid,
-            speed=table.speed,
-            contacts=table.contacts,
-            n_harmonics=int(table.n.max()),
-        )
+        new = np.array([x for x in mid if float(x) not in known])
+        if new.size:
+            res = moving_transfer_harmonics(
+                table.track,
+                new,
+                speed=table.speed,
+                contacts=table.contacts,
+                n_harmonics=int(table.n.max()),
+            )
+            known.update(zip(new.tolist(), res.A, strict=True))
+            orders = res.n
         check = MovingTable(
-            freqs=mid, n=res.n, A=res.A, track=table.track, contacts=table.contacts,
-            speed=table.speed,
+            freqs=mid, n=orders, A=np.stack([known[float(x)] for x in mid]),
+            track=table.track, contacts=table.contacts, speed=table.speed,
         )  # fmt: skip
         scale = check.point_scale()
         err = np.zeros(mid.size)

@@ -597,11 +597,14 @@ def moving_pairs(
     # per harmonic cost most of the moving table.
     waves = free_waves(op, omega)
     q, R = waves.q, waves.residue  # (F, 3), (F, 3, 3, 3)
-    RT = np.swapaxes(R, -1, -2)
+    F, r, c = omega.size, left.shape[1], right.shape[1]
     k0 = -kappa[:, None]
-    Dinv_right = np.einsum("fp,fpic->fic", 1.0 / (k0 - q), R @ right) - np.einsum(
-        "fp,fpic->fic", 1.0 / (k0 + q), RT @ right
-    )  # D(−κ)⁻¹ right, (F, 3, c)
+    # D(−κ)⁻¹ right, (F, 3, c): the six partial fractions in one product. The stacked
+    # 3×3 products are written as flat ones (`_sandwich`), which numpy does far faster.
+    Rr = (R.reshape(-1, 3) @ right).reshape(F, 3, 3 * c)
+    RTr = (np.swapaxes(R, -1, -2).reshape(-1, 3) @ right).reshape(F, 3, 3 * c)
+    weights = np.concatenate([1.0 / (k0 - q), -1.0 / (k0 + q)], axis=1)[:, None, :]
+    Dinv_right = (weights @ np.concatenate([Rr, RTr], axis=1)).reshape(F, 3, c)
     shift = np.exp(-1j * kappa[:, None] * d[None, :])  # (F, P)
     direct = left.T @ Dinv_right  # (F, r, c)
     zero = int(np.flatnonzero(harmonics == 0)[0]) if np.any(harmonics == 0) else None
@@ -618,10 +621,9 @@ def moving_pairs(
         k_h = -kappa[:, None, None] + 2 * np.pi * harmonics[None, :, None] / op.L  # (F, K, 1)
         # leftᵀ D(k_h)⁻¹ P src / L as one product over the six partial fractions.
         fractions = np.concatenate([1.0 / (k_h - q[:, None]), -1.0 / (k_h + q[:, None])], axis=2)
-        parts = np.concatenate(
-            [left.T @ R[..., SUP] @ src[:, None], left.T @ RT[..., SUP] @ src[:, None]], axis=1
-        )
-        r, c = left.shape[1], right.shape[1]
+        LR = np.concatenate(_project(R, left, _P), axis=1)  # leftᵀ R_p P, leftᵀ R_pᵀ P
+        # (F, 6, r, 2) @ (F, 2, c) as its two terms.
+        parts = LR[..., 0, None] * src[:, None, None, 0] + LR[..., 1, None] * src[:, None, None, 1]
         term = (fractions @ parts.reshape(-1, 6, r * c)).reshape(-1, harmonics.size, r, c) / op.L
         phase = np.exp(2j * np.pi * harmonics[None, :] * (z0 + d)[:, None] / op.L)  # (P, K)
         factor = -phase[None] * shift[:, :, None]  # (F, P, K)

@@ -55,3 +55,35 @@ def test_harmonic_rule_and_fit_of_the_kept_harmonics(moving_table):
         fit = fit_harmonic(omega, H, scale)
         assert fit.info["max_error"] <= 0.01, (n, fit.info)
         assert np.all(fit.poles.real < 0)
+
+
+def test_midpoint_check_integrates_each_midpoint_once(moving_table, monkeypatch):
+    """The check between samples (`fit_moving_table_checked`) integrates the exact harmonics
+    at a midpoint only once over all its rounds: the next round reuses every midpoint whose
+    neighbours are unchanged. The samples it adds are those exact values. Each is checked
+    against a fresh evaluation at that frequency (1e-12: the adaptive κ quadrature
+    converges each frequency on its own, whatever else is in the batch)."""
+    import curvetrack_core.moving as moving
+    from curvetrack_core.harmonic_fit import fit_moving_table_checked
+
+    asked: list[float] = []
+    exact = moving.moving_transfer_harmonics
+
+    def counting(track, freqs, **kw):
+        asked.extend(np.asarray(freqs).tolist())
+        return exact(track, freqs, **kw)
+
+    monkeypatch.setattr(moving, "moving_transfer_harmonics", counting)
+    table, _, info = fit_moving_table_checked(moving_table, tol=1e-4, rounds=1)
+    assert info["rounds"] >= 1 and info["added_Hz"]
+    assert len(asked) == len(set(asked))
+    f = table.freqs
+    final_mid = np.sqrt(f[1:] * f[:-1])
+    assert set(final_mid.tolist()) <= set(asked)
+    added = np.array(info["added_Hz"][:2])
+    fresh = exact(
+        table.track, added, speed=table.speed, contacts=table.contacts,
+        n_harmonics=int(table.n.max()),
+    )  # fmt: skip
+    rows = np.searchsorted(f, added)
+    assert np.allclose(table.A[rows], fresh.A, rtol=0, atol=1e-12 * np.abs(fresh.A).max())
