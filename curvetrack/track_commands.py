@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from curvetrack_core.decay import decay_rate, third_octave_centres
+from curvetrack_core.periodic import METHODS
 from curvetrack_core.receptance import receptance, resonance_peaks, write_receptance_csv
 
 from .options import (
@@ -36,7 +37,9 @@ def cmd_receptance(args: argparse.Namespace) -> int:
     f = freq_grid(args)
     load_z = position(args.load_z, track)
     z = load_z if args.z is None else position(args.z, track)
-    H = receptance(track, f, load=args.load, load_z=load_z, z=z, response=args.response)[:, 0]
+    H = receptance(
+        track, f, load=args.load, load_z=load_z, z=z, response=args.response, method=args.method
+    )[:, 0]
     out = write_receptance_csv(
         _parent(args.out), track, f, H, load=args.load, load_z=load_z, response=args.response, z=z
     )
@@ -60,7 +63,10 @@ def cmd_decay(args: argparse.Namespace) -> int:
     if not (args.fmin > 0 and args.fmax >= args.fmin):
         raise CliError(f"band range must satisfy 0 < fmin <= fmax Hz, got {args.fmin}..{args.fmax}")
     d = decay_rate(
-        track, direction=args.direction, bands=third_octave_centres(args.fmin, args.fmax)
+        track,
+        direction=args.direction,
+        bands=third_octave_centres(args.fmin, args.fmax),
+        method=args.method,
     )
     out = d.to_csv(_parent(args.out), track)
     print(f"wrote {out} ({d.centres.size} bands)")
@@ -135,6 +141,16 @@ def cmd_demo_mobility(args: argparse.Namespace) -> int:
     return 0
 
 
+def _add_method_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--method",
+        choices=METHODS,
+        default="floquet",
+        help="periodic solver: residues at the Floquet multipliers (floquet, exact, the "
+        "default) or the κ quadrature to rtol 1e-5 (quadrature, the independent check)",
+    )
+
+
 def register(sub: argparse._SubParsersAction) -> None:
     """Add the track-response commands to the top-level parser's subcommands."""
     r = sub.add_parser("receptance", help="rail-head receptance spectrum to CSV")
@@ -149,6 +165,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     r.add_argument("--fmin", type=float, default=10.0, help="lowest frequency, Hz (default 10)")
     r.add_argument("--fmax", type=float, default=5000.0, help="highest frequency, Hz")
     r.add_argument("--n", type=int, default=1000, help="number of log-spaced frequencies")
+    _add_method_option(r)
     add_out_option(r, "results/receptance.csv", "CSV file to write")
     add_plot_option(r)
     r.set_defaults(func=cmd_receptance)
@@ -158,6 +175,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_direction_options(d, "direction")
     d.add_argument("--fmin", type=float, default=100.0, help="lowest band centre, Hz")
     d.add_argument("--fmax", type=float, default=5000.0, help="highest band centre, Hz")
+    _add_method_option(d)
     add_out_option(d, "results/decay.csv", "CSV file to write")
     add_plot_option(d)
     d.set_defaults(func=cmd_decay)

@@ -82,6 +82,14 @@ def test_cli_receptance_csv(tmp_path):
     assert data.shape == (20, 4)
     assert np.allclose(data[:, 3], np.hypot(data[:, 1], data[:, 2]), rtol=1e-8)
     assert out.with_suffix(".png").exists()
+    # The κ quadrature (--method quadrature) gives the same spectrum to its tolerance
+    # (rtol 1e-5 between doublings; tests/test_convergence.py).
+    quad = tmp_path / "q.csv"
+    assert main(["receptance", "--set", "R=20", "--n", "20", "--method", "quadrature",
+                 "-o", str(quad)]) == 0  # fmt: skip
+    rows = [ln for ln in quad.read_text().splitlines() if not ln.startswith("#")][1:]
+    q = np.array([[float(v) for v in row.split(",")] for row in rows])
+    assert np.allclose(q[:, 1:3], data[:, 1:3], rtol=0, atol=1e-5 * np.abs(data[:, 3]).max())
 
 
 def test_cli_decay_and_track_file(tmp_path, gb60):
