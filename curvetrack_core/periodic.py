@@ -223,10 +223,10 @@ def _support_determinant(
     ddet = lin[:, K:] + quad[:, K:]
     if not adjugate:
         return det, ddet, None
-    A = (c @ terms.X).reshape(lam.shape + (2, 2))
-    adj = np.empty_like(A)
-    adj[..., 0, 0], adj[..., 1, 1] = 1.0 + A[..., 1, 1], 1.0 + A[..., 0, 0]
-    adj[..., 0, 1], adj[..., 1, 0] = -A[..., 0, 1], -A[..., 1, 0]
+    GK = (c @ terms.X).reshape(lam.shape + (2, 2))  # G_0 K = A − I
+    adj = np.empty_like(GK)
+    adj[..., 0, 0], adj[..., 1, 1] = 1.0 + GK[..., 1, 1], 1.0 + GK[..., 0, 0]
+    adj[..., 0, 1], adj[..., 1, 0] = -GK[..., 0, 1], -GK[..., 1, 0]
     return det, ddet, adj
 
 
