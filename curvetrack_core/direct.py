@@ -54,6 +54,14 @@ def _plane_model(track: Track, plane: str) -> tuple[np.ndarray, np.ndarray, np.n
     return B0, C, M
 
 
+def _fastener(track: Track, plane: str) -> tuple[tuple[float, float], tuple[float, float]]:
+    """Fastener stiffness and damping on the plane's DOFs 0 and 2: in plane (k_h, k_z),
+    (c_h, c_z); out of plane (k_v, k_r), (c_v, c_r)."""
+    if plane == "inplane":
+        return (track.kh, track.kz), (track.ch, track.cz)
+    return (track.kv, track.kr), (track.cv, track.cr)
+
+
 def _element(B0: np.ndarray, C: np.ndarray, M: np.ndarray, le: float):
     """Undamped element stiffness and consistent mass (9×9), exact 3-point Gauss."""
     Ke = np.zeros((9, 9))
@@ -129,10 +137,7 @@ class DirectRail:
                 cols = first + j
                 kb[_BW + rows - cols, cols] += Ke[i, j] * stiff
                 mb[_BW + rows - cols, cols] += Me[i, j]
-        if plane == "inplane":
-            k_s, c_s = (t.kh, t.kz), (t.ch, t.cz)
-        else:
-            k_s, c_s = (t.kv, t.kr), (t.cv, t.cr)
+        k_s, c_s = _fastener(t, plane)
         cb = np.zeros((2 * _BW + 1, nd))
         if t.support == "discrete":
             fast = np.flatnonzero(
@@ -241,10 +246,7 @@ def cell_floquet_multipliers(
         sl = slice(6 * e, 6 * e + 9)
         K[sl, sl] += Ke
         Mm[sl, sl] += Me
-    if plane == "inplane":
-        k_s, c_s = (track.kh, track.kz), (track.ch, track.cz)
-    else:
-        k_s, c_s = (track.kv, track.kr), (track.cv, track.cr)
+    k_s, c_s = _fastener(track, plane)
     ends = np.r_[0:3, n - 3 : n]
     inner = np.arange(3, n - 3)
     out = np.empty((freqs.size, 3), dtype=complex)

@@ -599,12 +599,10 @@ def moving_pairs(
     q, R = waves.q, waves.residue  # (F, 3), (F, 3, 3, 3)
     F, r, c = omega.size, left.shape[1], right.shape[1]
     k0 = -kappa[:, None]
-    # D(−κ)⁻¹ right, (F, 3, c): the six partial fractions in one product. The stacked
-    # 3×3 products are written as flat ones (`_sandwich`), which numpy does far faster.
-    Rr = (R.reshape(-1, 3) @ right).reshape(F, 3, 3 * c)
-    RTr = (np.swapaxes(R, -1, -2).reshape(-1, 3) @ right).reshape(F, 3, 3 * c)
+    # D(−κ)⁻¹ right, (F, 3, c): the six partial fractions in one product.
+    Rr = np.concatenate(_project(R, np.eye(3), right), axis=1).reshape(F, 6, 3 * c)
     weights = np.concatenate([1.0 / (k0 - q), -1.0 / (k0 + q)], axis=1)[:, None, :]
-    Dinv_right = (weights @ np.concatenate([Rr, RTr], axis=1)).reshape(F, 3, c)
+    Dinv_right = (weights @ Rr).reshape(F, 3, c)
     shift = np.exp(-1j * kappa[:, None] * d[None, :])  # (F, P)
     direct = left.T @ Dinv_right  # (F, r, c)
     zero = int(np.flatnonzero(harmonics == 0)[0]) if np.any(harmonics == 0) else None
