@@ -20,7 +20,7 @@ from curvetrack_core.rails import rail_names, rail_section
 from curvetrack_core.receptance import check_freqs
 from fmu_src.build import default_contacts
 from vehicle_demo.fmu_cache import DEFAULT_CACHE
-from vehicle_demo.scenario import builtin
+from vehicle_demo.scenario import builtin, builtin_names
 
 
 class CliError(Exception):
@@ -177,8 +177,7 @@ def add_scenario_option(p: argparse.ArgumentParser, *, required: bool = True) ->
         "--scenario",
         required=required,
         default=None,
-        help="scenario TOML file, or a built-in name (default, dipped_joint, sinusoid, "
-        "smooth_rail)",
+        help=f"scenario TOML file, or a built-in name ({', '.join(builtin_names())})",
     )
 
 

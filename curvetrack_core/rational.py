@@ -23,7 +23,8 @@ Fitting (`fit_table`):
 3. Residues: linear least squares with the poles fixed.
 4. Passivity is *enforced*, not only checked: the Hermitian part of the mobility
    ``G(ω) = Re(iω H(iω))`` must be positive semidefinite for all ω. Violations are found on
-   a dense grid from 0 to 10× the table's top frequency and at ω → ∞, and the residues are
+   a dense grid from 0 to 10× the table's top frequency (each local minimum of the
+   smallest eigenvalue refined between grid points) and at ω → ∞, and the residues are
    perturbed by the least-squares-smallest change (in the weighted data norm) that lifts
    every negative eigenvalue to a small positive margin (residue perturbation, Gustavsen &
    Semlyen 2001), keeping ``H(0)`` fixed; repeated until no violation remains.
@@ -55,6 +56,11 @@ DEFAULT_TOL = 0.01
 #: meets the criterion costs a whole failed fit, while 10 pairs more than needed cost
 #: nothing measurable in a step.
 DEFAULT_START_PAIRS = 70
+#: First order tried when the fit starts below `DEFAULT_F_FIT_MIN` (a soft second layer,
+#: `table.lowest_frequency`). The floating-slab preset meets the criterion at 40 pairs
+#: (0.95 %; 30 give 2.0 %), while at 70 and 80 the passivity enforcement diverges, so a
+#: search from `DEFAULT_START_PAIRS` would fail.
+LOW_START_PAIRS = 40
 ORDER_STEP = 10
 #: Vector-fitting pole relocations per order: the accuracy no longer improves after 3–5
 #: (measured on the default table: 0.84 % after 3, 0.74 % after 5, 0.82 % after 10).
@@ -313,10 +319,51 @@ def mobility_hermitian_eigs(model: RationalModel, omega: np.ndarray) -> np.ndarr
     return np.linalg.eigvalsh(0.5 * (G + np.swapaxes(G, 1, 2)))
 
 
-def _enforce_passivity(coefs, Rfac, poles, real_poles, m, f_max, static_weight, max_iter: int = 40):
-    """Residue perturbation until ``Re(iω H)`` is PSD on the grid and at infinity; the
-    change is the smallest in the weighted data norm whose triangular factors per entry
-    are ``Rfac`` (from `_solve_residues`)."""
+def _smallest_eig(model: RationalModel, omega: np.ndarray) -> np.ndarray:
+    """Smallest eigenvalue of ``Re(iω H(iω))`` at each ``omega`` (rad/s), finite ω only."""
+    G = np.real(1j * omega[:, None, None] * model(1j * omega))
+    return np.linalg.eigvalsh(0.5 * (G + np.swapaxes(G, 1, 2)))[:, 0]
+
+
+def _minima_between_grid_points(model: RationalModel, omega: np.ndarray, lmin: np.ndarray):
+    """Refine every interior local minimum of the smallest eigenvalue on the grid ``omega``
+    by golden-section search between its neighbours (all brackets at once); returns the
+    refined circular frequencies and eigenvalues. A sharp dip between two grid points (a
+    lightly damped fitted pole above the table) is found this way and not missed."""
+    i = np.flatnonzero((lmin[1:-1] <= lmin[:-2]) & (lmin[1:-1] <= lmin[2:])) + 1
+    a, b = omega[i - 1].copy(), omega[i + 1].copy()
+    g = 0.5 * (np.sqrt(5.0) - 1.0)
+    c, d = b - g * (b - a), a + g * (b - a)
+    fc, fd = _smallest_eig(model, c), _smallest_eig(model, d)
+    # 40 reductions by 0.618 shrink a bracket by 4e-9 of its width: far below any
+    # physical damping bandwidth.
+    for _ in range(40):
+        left = fc < fd
+        b = np.where(left, d, b)
+        a = np.where(left, a, c)
+        d_new = np.where(left, c, a + g * (b - a))
+        c_new = np.where(left, b - g * (b - a), d)
+        fd_new = np.where(left, fc, np.nan)
+        fc_new = np.where(left, np.nan, fd)
+        todo_c, todo_d = np.isnan(fc_new), np.isnan(fd_new)
+        if todo_c.any():
+            fc_new[todo_c] = _smallest_eig(model, c_new[todo_c])
+        if todo_d.any():
+            fd_new[todo_d] = _smallest_eig(model, d_new[todo_d])
+        c, d, fc, fd = c_new, d_new, fc_new, fd_new
+    x = np.where(fc < fd, c, d)
+    return x, np.minimum(fc, fd)
+
+
+def _enforce_passivity(
+    coefs, Rfac, poles, real_poles, m, f_max, static_weight, max_iter: int = 200
+):
+    """Residue perturbation until ``Re(iω H)`` is PSD on the grid, between its points (each
+    local minimum refined, `_minima_between_grid_points`) and at infinity; the change is
+    the smallest in the weighted data norm whose triangular factors per entry are ``Rfac``
+    (from `_solve_residues`). Returns at the first passive round, so a fit that is passive
+    from the start is not touched; ``max_iter`` rounds bound the work of a fit that cannot
+    be made passive (the caller then tries the next order)."""
     entries = _entries(m)
     omega = passivity_grid(f_max)
     # The direct term stays zero (`_solve_residues`): perturb the residues only.
@@ -331,11 +378,18 @@ def _enforce_passivity(coefs, Rfac, poles, real_poles, m, f_max, static_weight, 
         G = np.real(1j * omega[:, None, None] * model(1j * omega))
         G_inf = 2 * np.real(model.residues).sum(axis=0) + model.real_residues.sum(axis=0)
         G = np.concatenate([G, G_inf[None]])
+        if not np.all(np.isfinite(G)):
+            return coefs, False  # diverged, as below
         lam, vec = np.linalg.eigh(0.5 * (G + np.swapaxes(G, 1, 2)))
         scale = np.abs(lam).max()
         bad = lam[:, 0] < 0
         if not np.any(bad):
-            return coefs, True
+            x, lx = _minima_between_grid_points(model, omega, lam[:-1, 0])
+            if np.all(lx >= 0):
+                return coefs, True
+            # Violations between grid points join the grid for the next rounds.
+            omega = np.union1d(omega, x[lx < 0])
+            continue
         # Violation points: local minima of the smallest eigenvalue where it is negative.
         lmin = lam[:, 0]
         idx = [
@@ -372,8 +426,14 @@ def _enforce_passivity(coefs, Rfac, poles, real_poles, m, f_max, static_weight, 
         for e in range(len(entries)):
             blk[e * nb : (e + 1) * nb, e * nb : (e + 1) * nb] = Rfac[e]
         mu = 1e3 * np.linalg.norm(blk) / max(np.linalg.norm(B), 1e-300)
-        A = np.vstack([blk, mu * B, S])
-        b = np.concatenate([np.zeros(blk.shape[0]), mu * bvec, np.zeros(len(entries))])
+        with np.errstate(over="ignore", invalid="ignore"):
+            A = np.vstack([blk, mu * B, S])
+            b = np.concatenate([np.zeros(blk.shape[0]), mu * bvec, np.zeros(len(entries))])
+        if not (np.all(np.isfinite(A)) and np.all(np.isfinite(b))):
+            # The perturbations diverged (poles that small residue changes cannot make
+            # passive): this order fails with its last finite residues, and the caller
+            # tries the next order.
+            return coefs, False
         dx = lstsq(A, b, lapack_driver="gelsy", check_finite=False)[0]
         coefs = coefs + np.pad(dx.reshape(len(entries), nb), ((0, 0), (0, 1)))
     return coefs, False
@@ -476,8 +536,11 @@ def fit_table(table, **kwargs) -> RationalModel:
     """Fit `fit_rational` to a `table.ReceptanceTable` (keyword arguments passed on).
 
     ``f_fit_min`` defaults to the table's track's `table.lowest_frequency` (20 Hz unless a
-    second layer resonates lower: a floating slab's 12 Hz resonance must be fitted)."""
+    second layer resonates lower: a floating slab's 12 Hz resonance must be fitted); the
+    order search then starts at `LOW_START_PAIRS`."""
     from .table import lowest_frequency
 
     kwargs.setdefault("f_fit_min", lowest_frequency(table.track))
+    if kwargs["f_fit_min"] < DEFAULT_F_FIT_MIN:
+        kwargs.setdefault("start_pairs", LOW_START_PAIRS)
     return fit_rational(table.freqs, table.H, table.static, channels=table.channels, **kwargs)

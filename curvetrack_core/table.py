@@ -50,10 +50,11 @@ DEFAULT_POINTS_PER_DECADE = 1000
 
 
 def lowest_frequency(track: Track) -> float:
-    """The default table's (and fit's) lowest frequency for ``track`` (Hz): 20 Hz, or a
-    quarter of its second layer's lowest frequency (`Track.layer_frequency`) where that is
-    lower, so that a floating slab's resonance near 12 Hz is in the table and fitted."""
-    return min(DEFAULT_FMIN, track.layer_frequency / 4.0)
+    """The default table's (and fit's) lowest frequency for ``track`` (Hz): 20 Hz, or half
+    its second layer's lowest frequency (`Track.layer_frequency`) where that is lower, so
+    that a floating slab's resonance near 12 Hz is in the table and fitted with the half
+    octave below it (the ballasted preset's 71 Hz ballast frequency leaves 20 Hz)."""
+    return min(DEFAULT_FMIN, track.layer_frequency / 2.0)
 
 
 def default_freqs(
@@ -240,7 +241,7 @@ def build_table(
     """Receptance table between the contact points ``contacts`` (m from a fastener).
 
     ``freqs`` (Hz) defaults to `default_freqs` (20 Hz–6 kHz, 0.23 % steps; from
-    `lowest_frequency` on a second layer with resonances below 80 Hz), refined to 4×
+    `lowest_frequency` on a second layer with resonances below 40 Hz), refined to 4×
     the density over four steps either side of every peak of the point receptances, so the
     sharpest resonance is resolved (linear interpolation within 1 %, tests/test_table.py).
     Given ``freqs`` are used as they are. The static compliance comes from

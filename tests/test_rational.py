@@ -145,3 +145,35 @@ def test_relocation_subset_and_iterations_are_converged(gb60_table):
     scale = np.sqrt(d[:, :, None] * d[:, None, :])
     diff = np.abs(model.frequency_response(f) - full.frequency_response(f)) / scale
     assert diff.max() < TOL
+
+
+def test_passivity_check_finds_a_dip_between_grid_points():
+    """A violation narrower than the passivity grid's spacing is found by refining the
+    grid's local minima (`_minima_between_grid_points`), not missed. The model: a real pole
+    with a positive residue (mobility r ω²/(ω² + q²) > 0 everywhere) plus a pole pair of
+    half-bandwidth σ = 1e-3 rad/s and residue iA, so Re(iωH) ≈ −ω0 A/σ at its centre ω0, put
+    midway between two grid points (there the grid sees only ≈ ω0 A σ/δ², far below the
+    positive background). Golden-section refinement must land within a few σ of ω0 with a
+    negative eigenvalue."""
+    from curvetrack_core.rational import _minima_between_grid_points, passivity_grid
+
+    omega = passivity_grid(2000.0)
+    k = np.searchsorted(omega, 2 * np.pi * 700.0)
+    w0 = 0.5 * (omega[k] + omega[k + 1])
+    sigma, amp = 1e-3, 1e-3
+    model = RationalModel(
+        poles=np.array([-sigma + 1j * w0]),
+        residues=np.array([[[1j * amp]]]),  # iω0·iA/(σ + i(ω − ω0)) ≈ −ω0 A/σ at ω0
+        real_poles=np.array([-2 * np.pi * 10.0]),
+        real_residues=np.array([[[1.0]]]),
+        D=np.zeros((1, 1)),
+        channels=("0",),
+        info={},
+    )
+    lam = mobility_hermitian_eigs(model, omega)[:-1, 0]
+    assert lam.min() > 0  # the grid alone sees a passive model
+    x, lx = _minima_between_grid_points(model, omega, lam)
+    j = np.argmin(lx)
+    assert lx[j] < -0.1 * w0 * amp / sigma
+    assert abs(x[j] - w0) < 5 * sigma
+    assert mobility_hermitian_eigs(model, x[j : j + 1])[0, 0] < 0

@@ -354,21 +354,21 @@ def test_critical_speed_counts_travelling_waves_only(gb60):
 # ------------------------------------------------------------------ table, fit and FMUs
 
 
-@pytest.fixture(scope="module")
-def layered_fit():
-    """The ballasted preset's stationary table and fit. (The floating slab's fit does not
-    meet the 1 % criterion: a known limitation, stated in the README.)"""
+@pytest.fixture(scope="module", params=["ballasted", "slab"])
+def layered_fit(request):
+    """The stationary table and fit of the ballasted and the floating-slab preset."""
     from curvetrack_core import build_table, fit_table
     from fmu_src.build import default_contacts
 
-    track = ballasted_60e1()
+    track = ballasted_60e1() if request.param == "ballasted" else floating_slab()
     table = build_table(track, default_contacts(track))
     return table, fit_table(table)
 
 
 def test_fit_of_layered_table_meets_criterion_and_is_passive(layered_fit):
-    """The stationary table of the ballasted preset (from 17.7 Hz, a quarter of its lowest
-    ballast frequency, `table.lowest_frequency`) is fitted to the default criterion (point
+    """The stationary tables of the ballasted preset (from 20 Hz) and of the floating slab
+    (from 5.8 Hz, half its 11.7 Hz isolator frequency, `table.lowest_frequency`, so that its
+    resonance is fitted) are fitted to the default criterion (point
     terms within 1 % of |H|, cross and transfer terms within 1 % of √(|H_ii||H_jj|)) and
     the fit is passive: Re(iω H(iω)) positive semidefinite from 0
     to 10× the table's top frequency on a grid independent of the enforcement's
@@ -389,10 +389,10 @@ def test_fit_of_layered_table_meets_criterion_and_is_passive(layered_fit):
 
 
 def test_layered_fmus_agree_between_runtimes_and_state_the_layer(layered_fit, tmp_path):
-    """Both runtimes of the ballasted track's FMU declare every numeric Track field as a
-    calculated parameter ``track_<field>`` with the build's value and unit (the second
-    layer among them), and step the same model file to the same displacements (1e-12 of
-    the largest, 400 steps of random forces)."""
+    """Both runtimes of the ballasted and the floating-slab track's FMU declare every
+    numeric Track field as a calculated parameter ``track_<field>`` with the build's value
+    and unit (the second layer among them), and step the same model file to the same
+    displacements (1e-12 of the largest, 400 steps of random forces)."""
     from fmpy import read_model_description
     from test_fmu import CHANNELS
     from test_fmu import Track as FmuTrack

@@ -329,11 +329,14 @@ def load(path: str | Path) -> Scenario:
     return from_mapping(read_toml(path, "scenario file"), source=str(path))
 
 
+def builtin_names() -> list[str]:
+    """Names of the shipped scenarios (the TOML files in `SCENARIO_DIR`), sorted."""
+    return sorted(p.stem for p in SCENARIO_DIR.glob("*.toml"))
+
+
 def builtin(name: str) -> Path:
-    """Path of a shipped scenario (``default``, ``dipped_joint``, ``sinusoid``,
-    ``smooth_rail``)."""
+    """Path of a shipped scenario (one of `builtin_names`)."""
     path = SCENARIO_DIR / f"{name}.toml"
     if not path.exists():
-        names = sorted(p.stem for p in SCENARIO_DIR.glob("*.toml"))
-        raise ValueError(f"no built-in scenario {name!r}; available: {names}")
+        raise ValueError(f"no built-in scenario {name!r}; available: {builtin_names()}")
     return path
