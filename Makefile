@@ -5,7 +5,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test test-slow lint bench clean
+.PHONY: demo test test-slow lint bench headers clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -35,6 +35,12 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_cosim.py
 	$(BIN)/python benchmarks/bench_rolling.py
 	$(BIN)/python benchmarks/bench_sweep.py
+
+# The C headers of FMU value references, from the variable tables (tests/test_variables.py
+# fails while a committed header differs from its table).
+headers: $(STAMP)
+	$(BIN)/python -m fmu_src.track_variables
+	$(BIN)/python -m vehicle_demo.vehicle_variables
 
 clean:
 	rm -rf results .pytest_cache build *.egg-info

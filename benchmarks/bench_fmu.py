@@ -12,7 +12,7 @@ Run with ``.venv/bin/python benchmarks/bench_fmu.py``.
    interface that does nothing (the overhead floor of pythonfmu + fmpy), (c) the native
    CurvedTrack (target: at most 1.5x (d)), (d) the native runtime with a one-pole model
    (the overhead floor of a native FMU + fmpy), and (e) the model stepped in plain Python
-   without an FMU (`fmu_src.stepper`).
+   without an FMU (`fmu_src.track_runtime.stepper`).
 3. The native CurvedTrack in the plain C host of the tests (``tests/native/host.c``,
    compiled here with ``-O2``): fmi2Instantiate + fmi2FreeInstance (target: at most 5 ms)
    and one step (target: at most 1 µs).
@@ -41,8 +41,8 @@ from curvetrack_core.rational import fit_table
 from curvetrack_core.table import build_table
 from fmu_src import native_build
 from fmu_src.build import build_description, build_fmu, default_contacts, read_fmu_model
-from fmu_src.model_file import model_text
-from fmu_src.stepper import Stepper
+from fmu_src.track_runtime.model_file import model_text
+from fmu_src.track_runtime.stepper import Stepper
 
 HERE = Path(__file__).resolve().parent
 HOST = HERE.parent / "tests" / "native" / "host.c"

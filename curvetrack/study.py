@@ -51,7 +51,7 @@ import numpy as np
 from curvetrack_core.params import Track, field_unit, read_toml
 from fmu_src.build import RUNTIMES
 from vehicle_demo.scenario import ROUGHNESS_UNITS, builtin, load
-from vehicle_demo.vehicle import VehicleParams
+from vehicle_demo.vehicle_runtime.vehicle import VehicleParams
 
 KINDS = ("co-simulation", "frequency")
 STUDY_KEYS = {"name", "kind", "base", "runtime", "zip", "decay"}

@@ -3,10 +3,11 @@
 The chain: track → `curvetrack_core.table.build_table` → `curvetrack_core.rational` fit →
 the FMU resources:
 
-* ``curvetrack_model.txt`` — the model file (`fmu_src.model_file`): the fitted model and
+* ``curvetrack_model.txt`` — the model file (`track_runtime.model_file`): the fitted model and
   the build (contacts, radius, spacing, order, track parameters), checksummed;
-* pythonfmu runtime: the runtime package ``curvetrack_track_runtime`` (`fmu_src.stepper`,
-  `fmu_src.model_file`, `curvetrack_core.channels`) and the slave module
+* ``variables.json`` (pythonfmu) — the variables, from the table `fmu_src.track_variables`;
+* pythonfmu runtime: the runtime package ``curvetrack_track_runtime`` (the folders
+  `fmu_src.protocol` and `fmu_src.track_runtime`) and the slave module
   ``curvetrack_curvedtrack_slave.py``; native runtime: see `fmu_src.native_build`.
 
 The receptance table itself is not stored (``curvetrack table --csv`` exports it);
@@ -20,31 +21,21 @@ from pathlib import Path
 
 import numpy as np
 
-import curvetrack_core.channels
-import curvetrack_core.fields
 from curvetrack_core.params import Track
 from curvetrack_core.rational import RationalModel, fit_table
 from curvetrack_core.table import ReceptanceTable, build_table
 
 from .description import TRACK_STEP
-from .model_file import model_text, read_model, rolling_text
 from .packaging import build_pythonfmu
-
-CHANNELS_SOURCE = Path(curvetrack_core.channels.__file__)
-FIELDS_SOURCE = Path(curvetrack_core.fields.__file__)
+from .track_runtime.model_file import model_text, read_model, rolling_text
+from .track_variables import track_rows
+from .variables import VARIABLES_FILE, rows_json
 
 HERE = Path(__file__).resolve().parent
 SLAVE = HERE / "curvetrack_curvedtrack_slave.py"
-#: The FMU's runtime package (see `fmu_src.packaging`) and its modules.
+#: The FMU's runtime package (see `fmu_src.packaging`) and the folders it is made of.
 RUNTIME_PACKAGE = "curvetrack_track_runtime"
-RUNTIME_MODULES = {
-    "stepper.py": HERE / "stepper.py",
-    "model_file.py": HERE / "model_file.py",
-    "channels.py": CHANNELS_SOURCE,
-    "fields.py": FIELDS_SOURCE,
-    "guard.py": HERE / "guard.py",
-    "rolling.py": HERE / "rolling.py",
-}
+RUNTIME_FOLDERS = {"protocol": HERE / "protocol", "model": HERE / "track_runtime"}
 MODEL_FILE = "curvetrack_model.txt"
 MODEL_IDENTIFIER = "CurvedTrack"
 RUNTIMES = ("pythonfmu", "native")
@@ -117,8 +108,11 @@ def package_track(text: str, out: str | Path, runtime: str = "pythonfmu") -> Pat
         SLAVE,
         out,
         package=RUNTIME_PACKAGE,
-        modules=RUNTIME_MODULES,
-        data={MODEL_FILE: text},
+        folders=RUNTIME_FOLDERS,
+        data={
+            MODEL_FILE: text,
+            VARIABLES_FILE: rows_json(track_rows(read_model(text), "pythonfmu")),
+        },
         canGetAndSetFMUstate=True,
         canSerializeFMUstate=True,
         canHandleVariableCommunicationStepSize=True,

@@ -9,7 +9,7 @@
   compile it for its own platform;
 * ``binaries/<platform>/CurvedTrack.<so|dll|dylib>`` — compiled on the build machine with
   the system C compiler (``$CC``, else ``cc``), ``-std=c99 -O2``; a C compiler is required;
-* ``resources/curvetrack_model.txt`` — the model file (`fmu_src.model_file`), the same file
+* ``resources/curvetrack_model.txt`` — the model file (`track_runtime.model_file`), the same file
   the pythonfmu runtime reads; its CRC-32 is part of the GUID and checked at
   instantiation.
 
@@ -30,11 +30,10 @@ import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
-from curvetrack_core.channels import channel_names
-from curvetrack_core.fields import track_parameter
-
-from .description import TRACK_STEP, add_units, add_variable, set_default_experiment
-from .model_file import read_model, track_parameters
+from .description import TRACK_STEP, add_units, set_default_experiment
+from .track_runtime.model_file import read_model
+from .track_variables import track_rows
+from .variables import add_model_variables, by_group
 
 NATIVE = Path(__file__).resolve().parent / "native"
 #: The FMI plumbing every native model is compiled with (``native/fmi2_model.h``).
@@ -65,7 +64,7 @@ class NativeRuntime:
 TRACK_RUNTIME = NativeRuntime(
     "CurvedTrack",
     (NATIVE / "curvetrack_model.c", NATIVE / "curvetrack_fmi.c"),
-    (NATIVE / "curvetrack_model.h",),
+    (NATIVE / "curvetrack_model.h", NATIVE / "curvetrack_vr.h"),
 )
 MODEL_IDENTIFIER = TRACK_RUNTIME.model_identifier
 
@@ -145,12 +144,11 @@ def guid(crc: int) -> str:
 
 
 def model_description(text: str) -> bytes:
-    """modelDescription.xml for the model file ``text`` (variables as in
-    ``native/curvetrack_fmi.c``)."""
+    """modelDescription.xml for the model file ``text``: the variables of the table
+    `fmu_src.track_variables` (whose value references ``native/curvetrack_vr.h`` gives the
+    C runtime)."""
     md = read_model(text)
     crc = int(text.rstrip().rsplit(" ", 1)[1], 16)
-    m, n = md["channels"], len(md["contacts_m"])
-    chans = channel_names(n)
     rolling = "speed_m_per_s" in md
     root = ET.Element(
         "fmiModelDescription",
@@ -183,175 +181,41 @@ def model_description(text: str) -> bytes:
         )
         source_files_element(el, TRACK_RUNTIME)
     set_default_experiment(root, step_size=TRACK_STEP, stop_time=1.0)
-    mv = ET.SubElement(root, "ModelVariables")
-    index: dict[str, int] = {}
-
-    def var(name, desc, **kw):
-        index[name] = add_variable(mv, name, desc, **kw)
-
-    def sign(c):
-        return (
-            "positive downward"
-            if c.startswith("vertical")
-            else ("positive outward (away from the curve centre)")
-        )
-
-    vr = 0
-    for c in chans:
-        var(
-            f"force_{c}",
-            f"Force of the wheel on the rail, {c} [N], {sign(c)}",
-            vr=vr,
-            causality="input",
-            variability="continuous",
-            start="0.0",
-        )
-        vr += 1
-    out = dict(causality="output", variability="continuous", initial="calculated")
-    for c in chans:
-        var(f"disp_{c}", f"Rail-head displacement {c} [m], {sign(c)}", vr=vr, **out)
-        vr += 1
-    for c in chans:
-        var(f"vel_{c}", f"Rail-head velocity {c} [m/s], {sign(c)}", vr=vr, **out)
-        vr += 1
-    for a in chans:
-        for b in chans:
-            var(
-                f"compliance_{a}__{b}",
-                f"One-step compliance d(disp_{a})/d(force_{b}) at the current communication "
-                "point [m/N] (co-simulation); the instantaneous feedthrough D in model "
-                "exchange",
-                vr=vr,
-                **out,
-            )
-            vr += 1
-    if rolling:
-        var(
-            "travelled_m",
-            "Distance the contacts have rolled since the start [m]: contact i is at "
-            "contact_position_i_m + travelled_m along the rail",
-            vr=vr,
-            **out,
-        )
-        vr += 1
-    calc = dict(causality="calculatedParameter", variability="fixed", initial="calculated")
-    var(
-        "radius_m",
-        "Radius of curvature of the track [m] (1e300: straight); fixed by the build",
-        vr=vr,
-        **calc,
-    )
-    var("fastener_spacing_m", "Fastener spacing [m]; fixed by the build", vr=vr + 1, **calc)
-    vr += 2
-    for i in range(n):
-        var(
-            f"contact_position_{i + 1}_m",
-            f"Position of contact {i + 1} along the rail from a fastener [m]; fixed by the build",
-            vr=vr,
-            **calc,
-        )
-        vr += 1
-    var("fit_order", "Number of poles of the rational model [-]", vr=vr, **calc)
-    vr += 1
-    if rolling:
-        var(
-            "speed_m_per_s",
-            "Speed at which the contacts roll along the rail [m/s]; fixed by the build",
-            vr=vr,
-            **calc,
-        )
-        vr += 1
-    for field, _ in track_parameters(md):
-        name, desc = track_parameter(field)
-        var(name, desc, vr=vr, **calc)
-        vr += 1
-    # Continuous states, in the runtime's order: harmonic 0's poles, then each harmonic's.
-    states = []  # (name, force channel, description)
-    sets = [("", "", md["poles"])] + [
-        (f"harmonic_{h['n']}_", f" of harmonic {h['n']}", h["poles"])
-        for h in md.get("harmonics", [])
-    ]
-    for prefix, of, p in sets:
-        for k in range(p.size):
-            for c in chans:
-                parts = ("re", "im") if p[k].imag != 0 else ("",)
-                for part in parts:
-                    name = f"{prefix}mode_{k + 1}_{c}" + (f"_{part}" if part else "")
-                    desc = f"Modal state of pole {k + 1}{of} driven by force_{c} [N.s]"
-                    states.append((name, c, desc))
-    first_state = vr
-    for name, _, desc in states:
-        var(
-            name,
-            desc,
-            vr=vr,
-            causality="local",
-            variability="continuous",
-            initial="calculated",
-        )
-        vr += 1
-    for name, _, _ in states:
-        var(
-            f"der({name})",
-            f"Time derivative of {name} [N]",
-            vr=vr,
-            causality="local",
-            variability="continuous",
-            initial="calculated",
-            derivative=index[name],
-        )
-        vr += 1
-    # The C runtime's value-reference layout (curvetrack_fmi.c: S = P + 3 + n + r + n_track).
-    assert first_state == 3 * m + m * m + 3 + n + 2 * rolling + len(track_parameters(md))
-    var(
-        "start_in_equilibrium",
-        "Start from static equilibrium under the initial forces "
-        "(true) or from rest with zero state (false)",
-        vr=0,
-        causality="parameter",
-        variability="fixed",
-        initial="exact",
-        start="true",
-        kind="Boolean",
-    )
-
+    variables = track_rows(md, "native")
+    index = add_model_variables(root, variables)
     add_units(root)
+    groups = by_group(variables)
     ms = ET.SubElement(root, "ModelStructure")
     outs = ET.SubElement(ms, "Outputs")
-    forces = [index[f"force_{c}"] for c in chans]
-    state_idx = [index[s] for s, _, _ in states]
-    feed = " ".join(str(i) for i in forces + state_idx)
-    for c in chans:
-        for pre in ("disp", "vel"):
-            ET.SubElement(outs, "Unknown", index=str(index[f"{pre}_{c}"]), dependencies=feed)
-    for a in chans:
-        for b in chans:
-            ET.SubElement(
-                outs, "Unknown", index=str(index[f"compliance_{a}__{b}"]), dependencies=""
-            )
-    if rolling:
-        ET.SubElement(outs, "Unknown", index=str(index["travelled_m"]), dependencies="")
+    forces = [index[v.name] for v in groups["force"]]
+    states = groups.get("state", [])
+    feed = " ".join(str(i) for i in forces + [index[v.name] for v in states])
+    for key in ("disp", "vel"):
+        for v in groups[key]:
+            ET.SubElement(outs, "Unknown", index=str(index[v.name]), dependencies=feed)
+    for v in groups["compliance"] + groups.get("travelled", []):
+        ET.SubElement(outs, "Unknown", index=str(index[v.name]), dependencies="")
+    # Each state is driven by its own force channel and (complex poles) its partner part.
     ders = ET.SubElement(ms, "Derivatives")
-    for name, c, _ in states:
-        deps = [index[name], index[f"force_{c}"]]
-        if name.endswith("_re"):
-            deps.append(index[name[:-3] + "_im"])
-        elif name.endswith("_im"):
-            deps = [index[name[:-3] + "_re"], index[name]]
+    force_of = {v.name.removeprefix("force_"): index[v.name] for v in groups["force"]}
+    for der in groups.get("derivative", []):
+        name = der.derivative_of
+        base = name.removesuffix("_re").removesuffix("_im")
+        channel = next(c for c in force_of if base.endswith(f"_{c}"))
+        deps = {index[name], force_of[channel]}
+        for part, other in (("_re", "_im"), ("_im", "_re")):
+            if name.endswith(part):
+                deps.add(index[name[: -len(part)] + other])
         ET.SubElement(
             ders,
             "Unknown",
-            index=str(index[f"der({name})"]),
+            index=str(index[der.name]),
             dependencies=" ".join(map(str, sorted(deps))),
         )
     init = ET.SubElement(ms, "InitialUnknowns")
-    unknown = [
-        i
-        for name, i in index.items()
-        if not name.startswith("force_") and name != "start_in_equilibrium"
-    ]
-    for i in sorted(unknown):
-        ET.SubElement(init, "Unknown", index=str(i))
+    for v in variables:
+        if v.causality not in ("input", "parameter"):
+            ET.SubElement(init, "Unknown", index=str(index[v.name]))
     ET.indent(root)
     return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
 

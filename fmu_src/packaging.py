@@ -1,10 +1,12 @@
-"""Packing a pythonfmu slave with its runtime package and data files into an FMU.
+"""Packing a pythonfmu slave with its runtime folders and data files into an FMU.
 
-Both FMUs of the project (CurvedTrack here, TwoAxleVehicle in `vehicle_demo.fmu`) are a
-pythonfmu slave script plus numpy-only modules and data files in the FMU's ``resources``.
-The modules go into a package of their own (e.g. ``curvetrack_track_runtime``), named per
-FMU so that two different FMUs loaded into one Python process cannot pick up each other's
-modules; inside it the modules keep their source names and relative imports.
+Both pythonfmu FMUs of the project (CurvedTrack here, TwoAxleVehicle in `vehicle_demo.fmu`)
+are a slave script plus numpy-only runtime folders and data files in the FMU's
+``resources``. Each runtime folder is a package of the source tree, copied whole (every
+module in it, nothing else) as a subpackage of one package named per FMU (e.g.
+``curvetrack_track_runtime.protocol`` from `fmu_src.protocol`), so that two different FMUs
+loaded into one Python process cannot pick up each other's modules. Inside a folder the
+modules import each other relatively, so they run unchanged in the FMU.
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ def build_pythonfmu(
     out: str | Path,
     *,
     package: str,
-    modules: dict[str, Path],
+    folders: dict[str, Path],
     data: dict[str, str],
     step_size: float,
     stop_time: float = 1.0,
@@ -31,7 +33,8 @@ def build_pythonfmu(
 ) -> Path:
     """Build ``out`` (``.fmu``) from the slave script ``slave``.
 
-    ``modules``: name inside ``package`` (e.g. ``"stepper.py"``) → source file;
+    ``folders``: subpackage name inside ``package`` → source package folder (see
+    `runtime_modules`);
     ``data``: file name in ``resources`` → UTF-8 text; ``step_size``, ``stop_time`` (s): the
     ``<DefaultExperiment>``; ``options``: pythonfmu's co-simulation capability flags.
     pythonfmu's modelDescription.xml is completed with the units the variable descriptions
@@ -54,8 +57,10 @@ def build_pythonfmu(
             '"""Runtime modules of the FMU (copied from the curvetrack sources)."""\n',
             encoding="utf-8",
         )
-        for name, source in modules.items():
-            shutil.copy2(source, pkg / name)
+        for sub, folder in folders.items():
+            (pkg / sub).mkdir()
+            for source in runtime_modules(folder):
+                shutil.copy2(source, pkg / sub / source.name)
         files = [pkg]
         for name, text in data.items():
             (tmp / name).write_text(text, encoding="utf-8")
@@ -69,6 +74,15 @@ def build_pythonfmu(
         finally:
             staged.unlink(missing_ok=True)
     return out
+
+
+def runtime_modules(folder: Path) -> list[Path]:
+    """The modules of the runtime folder ``folder`` (a package: ``__init__.py`` and its
+    other ``.py`` files, no subfolders), all of which ship."""
+    folder = Path(folder)
+    if not (folder / "__init__.py").is_file():
+        raise ValueError(f"runtime folder {folder} is not a package (no __init__.py)")
+    return sorted(folder.glob("*.py"))
 
 
 def _complete_description(src: Path, dst: Path, *, step_size: float, stop_time: float) -> None:

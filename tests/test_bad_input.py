@@ -413,7 +413,7 @@ def test_ctrl_c_keeps_the_results_so_far(tmp_path, rolling_track_fmu):
 # FMU refusals: (case, call on an initialised instance at t = 0, native status, pythonfmu
 # status). "error"/"discard": the call itself returns that status; "then-discard": the call
 # returns OK with an error-level message and the next doStep returns fmi2Discard (pythonfmu
-# cannot return fmi2Error without crashing the host; see fmu_src.guard).
+# cannot return fmi2Error without crashing the host; see fmu_src.protocol.guard).
 NAN = float("nan")
 FMU_CASES = [
     (
@@ -525,8 +525,8 @@ def test_variable_step_master_keeps_constant_memory(gb60_table):
     """1000 distinct step sizes: the stepper keeps at most CACHE_SIZE discretisations (it
     used to keep every size: 237 MiB for 40,000 sizes), and the state stays finite."""
     from fmu_src.build import build_description
-    from fmu_src.model_file import model_text, read_model
-    from fmu_src.stepper import CACHE_SIZE, Stepper
+    from fmu_src.track_runtime.model_file import model_text, read_model
+    from fmu_src.track_runtime.stepper import CACHE_SIZE, Stepper
 
     table, model = gb60_table
     st = Stepper(read_model(model_text(model.to_dict(), build_description(table, model))))

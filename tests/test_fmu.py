@@ -340,7 +340,7 @@ def test_step_size_change_is_rediscretised(track_fmu):
 
 def test_bad_force_and_step_are_rejected_with_message(track_fmu, capfd):
     """pythonfmu runtime: a non-finite force is refused without an exception through
-    pythonfmu (see fmu_src.guard): the call changes nothing, the logged message names the
+    pythonfmu (see fmu_src.protocol.guard): the call changes nothing, the logged message names the
     input, and the next doStep returns fmi2Discard until valid forces are set. A step <= 0 and
     setting a build parameter are refused with a message as well."""
     tr = Track(track_fmu, forces=[5e4, 0, 0, 0])

@@ -17,22 +17,6 @@ import pytest
 ROOT = Path(__file__).resolve().parent.parent
 STAGES = ["curvetrack_core", "fmu_src", "vehicle_demo", "curvetrack"]
 
-#: Modules copied into an FMU's runtime package: they may import only the standard
-#: library, numpy and each other (relative imports).
-FMU_RUNTIME = {
-    "fmu_src/stepper.py",
-    "fmu_src/rolling.py",
-    "fmu_src/guard.py",
-    "fmu_src/model_file.py",
-    "curvetrack_core/channels.py",
-    "curvetrack_core/fields.py",
-    "vehicle_demo/vehicle.py",
-    "vehicle_demo/two_rail.py",
-    "vehicle_demo/roughness.py",
-    "vehicle_demo/simulator.py",
-}
-
-
 def _imports(path: Path) -> list[tuple[str, int]]:
     """(absolute module name, line) of every import in the file."""
     tree = ast.parse(path.read_text(encoding="utf-8"))
@@ -68,17 +52,47 @@ def test_every_stage_has_modules():
         assert len(_modules(stage)) >= 2, stage
 
 
-def test_fmu_runtime_modules_are_self_contained():
-    """The modules shipped inside the FMUs import only the standard library and numpy
-    (their siblings by relative import), so the FMUs run without the project installed."""
-    allowed = set(sys.stdlib_module_names) | {"numpy"}
-    bad = [
-        f"{rel}:{line} imports {name}"
-        for rel in sorted(FMU_RUNTIME)
-        for name, line in _imports(ROOT / rel)
-        if name.split(".")[0] not in allowed
-    ]
+def _runtime_folders() -> dict[str, Path]:
+    """What ships inside the pythonfmu FMUs: the folders their builds copy whole."""
+    from fmu_src.build import RUNTIME_FOLDERS as TRACK
+    from vehicle_demo.fmu import RUNTIME_FOLDERS as VEHICLE
+
+    return {f"track {k}": v for k, v in TRACK.items()} | {
+        f"vehicle {k}": v for k, v in VEHICLE.items()
+    }
+
+
+def test_fmu_runtime_folders_are_self_contained():
+    """Each folder shipped inside a pythonfmu FMU (copied whole, `fmu_src.packaging`)
+    imports only the standard library, numpy (and pythonfmu: the FMU's own runtime) and
+    modules of the same folder, by relative import, so the FMUs run without the project
+    installed."""
+    allowed = set(sys.stdlib_module_names) | {"numpy", "pythonfmu"}
+    bad = []
+    for label, folder in _runtime_folders().items():
+        modules = sorted(folder.glob("*.py"))
+        assert (folder / "__init__.py") in modules, label
+        for path in modules:
+            tree = ast.parse(path.read_text(encoding="utf-8"))
+            for node in ast.walk(tree):
+                if isinstance(node, ast.ImportFrom) and node.level > 1:
+                    bad.append(f"{path.relative_to(ROOT)}:{node.lineno} leaves its folder")
+            bad += [
+                f"{path.relative_to(ROOT)}:{line} imports {name}"
+                for name, line in _imports(path)
+                if name.split(".")[0] not in allowed
+            ]
     assert not bad, "\n".join(bad)
+
+
+def test_fmu_runtime_check_sees_a_violation(tmp_path):
+    """The runtime check reads relative imports that leave the folder and absolute imports
+    of the project."""
+    f = tmp_path / "m.py"
+    f.write_text("from ..x import y\nimport curvetrack_core\n", encoding="utf-8")
+    tree = ast.parse(f.read_text(encoding="utf-8"))
+    assert any(isinstance(n, ast.ImportFrom) and n.level == 2 for n in ast.walk(tree))
+    assert ("curvetrack_core", 2) in _imports(f)
 
 
 def test_layout_check_sees_a_violation(tmp_path):

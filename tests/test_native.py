@@ -206,8 +206,8 @@ def test_direct_term_zero_and_compliance_positive(gb60_table):
     """The fit has no direct term (D = 0) and the one-step compliance is positive definite
     for every step size from 1 ns to 1 s: the response of a passive rail to a force ramp
     over one step is positive."""
-    from fmu_src.model_file import model_text, read_model
-    from fmu_src.stepper import Stepper
+    from fmu_src.track_runtime.model_file import model_text, read_model
+    from fmu_src.track_runtime.stepper import Stepper
 
     _, model = gb60_table
     assert np.all(model.D == 0.0)

@@ -1,4 +1,4 @@
-"""Rolling contacts in the time domain (fmu_src.rolling): the modulated causal models
+"""Rolling contacts in the time domain (fmu_src.track_runtime.rolling): the modulated causal models
 reproduce the moving-load harmonics they were fitted to."""
 
 from __future__ import annotations
@@ -11,7 +11,7 @@ import pytest
 from curvetrack_core.harmonic_fit import fit_moving_table
 from curvetrack_core.moving import moving_transfer_harmonics
 from curvetrack_core.table import build_moving_table
-from fmu_src.rolling import RollingStepper
+from fmu_src.track_runtime.rolling import RollingStepper
 
 V = 80 / 3.6
 CONTACTS = [0.3, 2.8]
@@ -316,7 +316,7 @@ def _hill_lines(sc, track, P: int, N: int) -> np.ndarray:
     `moving_transfer_harmonics` (n up to N, A_n(−ω) = conj A_{−n}(ω); ω = 0 taken at 2 Hz,
     the quasi-static point of the moving table), α_W and α_C from
     `vehicle.linear_receptances` (linearised Hertz and creep)."""
-    from vehicle_demo.vehicle import linear_receptances
+    from vehicle_demo.vehicle_runtime.vehicle import linear_receptances
 
     v, L = sc.speed, track.L
     Om = 2 * np.pi * v / L
@@ -391,7 +391,7 @@ def test_smooth_rail_force_lines_equal_the_harmonic_balance_solution(tmp_path):
 class _LinearWheel:
     """A wheel mass on a linear contact spring under a constant load, as a vehicle
     participant of `vehicle_demo.master` (channels vertical_1, lateral_1 of one contact;
-    no lateral contact). Stepped like `vehicle_demo.simulator`: the rail displacement
+    no lateral contact). Stepped like `vehicle_runtime.simulator`: the rail displacement
     extrapolated linearly over the step, classical Runge–Kutta in 4 substeps."""
 
     def __init__(self, mass: float, stiffness: float, load: float) -> None:

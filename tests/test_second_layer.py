@@ -398,7 +398,7 @@ def test_layered_fmus_agree_between_runtimes_and_state_the_layer(layered_fit, tm
     from test_fmu import Track as FmuTrack
 
     from fmu_src.build import build_description, model_track, package_track, read_fmu_model
-    from fmu_src.model_file import model_text
+    from fmu_src.track_runtime.model_file import model_text
 
     table, model = layered_fit
     text = model_text(model.to_dict(), build_description(table, model))

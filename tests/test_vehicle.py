@@ -12,14 +12,14 @@ from fmu_src.build import read_fmu_model
 from vehicle_demo import cosim, master, participants, results
 from vehicle_demo.fmu import build_vehicle_fmu, vehicle_config
 from vehicle_demo.native_vehicle import build_native_vehicle_fmu
-from vehicle_demo.roughness import (
+from vehicle_demo.scenario import builtin, from_mapping, load
+from vehicle_demo.vehicle_runtime.roughness import (
     ISO3095_LIMIT_DB,
     RandomProfile,
     synthesise,
     third_octave_spectrum,
 )
-from vehicle_demo.scenario import builtin, from_mapping, load
-from vehicle_demo.vehicle import linear_receptances
+from vehicle_demo.vehicle_runtime.vehicle import linear_receptances
 
 V = 22.222
 

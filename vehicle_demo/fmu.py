@@ -1,9 +1,9 @@
 """Build the TwoAxleVehicle FMU (FMI 2.0 co-simulation, pythonfmu) for a scenario.
 
 Resources: ``vehicle_config.json`` (vehicle parameters, speed, quasi-static lateral load,
-roughness description and the synthesised track length), the runtime package
-``curvetrack_vehicle_runtime`` (`vehicle`, `two_rail`, `roughness`, `simulator` and
-`curvetrack_core.channels`, numpy-only) and the slave module
+roughness description and the synthesised track length), ``variables.json`` (from the
+table `vehicle_variables`), the runtime package ``curvetrack_vehicle_runtime`` (the folders
+`fmu_src.protocol` and `vehicle_runtime`, numpy-only) and the slave module
 ``curvetrack_vehicle_slave.py``.
 """
 
@@ -13,21 +13,20 @@ import json
 import math
 from pathlib import Path
 
-import curvetrack_core.channels
-import fmu_src.guard
+import fmu_src.protocol
 from fmu_src.packaging import build_pythonfmu
+from fmu_src.variables import VARIABLES_FILE, rows_json
 
 from .scenario import H_CG, Scenario
+from .vehicle_variables import vehicle_rows
 
 HERE = Path(__file__).resolve().parent
 SLAVE = HERE / "curvetrack_vehicle_slave.py"
-#: The FMU's runtime package (see `fmu_src.packaging`) and its modules.
+#: The FMU's runtime package (see `fmu_src.packaging`) and the folders it is made of.
 RUNTIME_PACKAGE = "curvetrack_vehicle_runtime"
-RUNTIME_MODULES = {
-    name: HERE / name for name in ("vehicle.py", "two_rail.py", "roughness.py", "simulator.py")
-} | {
-    "channels.py": Path(curvetrack_core.channels.__file__),
-    "guard.py": Path(fmu_src.guard.__file__),
+RUNTIME_FOLDERS = {
+    "protocol": Path(fmu_src.protocol.__file__).parent,
+    "model": HERE / "vehicle_runtime",
 }
 CONFIG_FILE = "vehicle_config.json"
 
@@ -65,8 +64,11 @@ def build_vehicle_fmu(sc: Scenario, out: str | Path) -> Path:
         SLAVE,
         out,
         package=RUNTIME_PACKAGE,
-        modules=RUNTIME_MODULES,
-        data={CONFIG_FILE: json.dumps(vehicle_config(sc))},
+        folders=RUNTIME_FOLDERS,
+        data={
+            CONFIG_FILE: json.dumps(vehicle_config(sc)),
+            VARIABLES_FILE: rows_json(vehicle_rows(sc, "pythonfmu")),
+        },
         canGetAndSetFMUstate=True,
         canSerializeFMUstate=True,
         canHandleVariableCommunicationStepSize=True,

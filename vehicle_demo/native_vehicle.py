@@ -31,26 +31,22 @@ import xml.etree.ElementTree as ET
 from dataclasses import fields
 from pathlib import Path
 
-from curvetrack_core.channels import rail_channel_names
-from fmu_src.description import (
-    add_initial_unknowns,
-    add_units,
-    add_variable,
-    set_default_experiment,
-)
-from fmu_src.model_file import sealed
+from fmu_src.description import add_initial_unknowns, add_units, set_default_experiment
 from fmu_src.native_build import NativeRuntime, source_files_element, write_native_fmu
+from fmu_src.track_runtime.model_file import sealed
+from fmu_src.variables import add_model_variables
 
 from .fmu import substeps
-from .roughness import DippedJoint, RandomProfile, Sinusoid, profile_from_dict
 from .scenario import H_CG, Scenario
-from .vehicle import VehicleParams
+from .vehicle_runtime.roughness import DippedJoint, RandomProfile, Sinusoid, profile_from_dict
+from .vehicle_runtime.vehicle import VehicleParams
+from .vehicle_variables import vehicle_rows
 
 NATIVE = Path(__file__).resolve().parent / "native"
 VEHICLE_RUNTIME = NativeRuntime(
     "TwoAxleVehicle",
     (NATIVE / "vehicle_model.c", NATIVE / "vehicle_fmi.c"),
-    (NATIVE / "vehicle_model.h",),
+    (NATIVE / "vehicle_model.h", NATIVE / "vehicle_vr.h"),
 )
 CONFIG_FILE = "vehicle_config.txt"
 SCHEMA = "curvetrack-vehicle/1"
@@ -93,8 +89,9 @@ def guid(text: str) -> str:
 
 
 def model_description(sc: Scenario, text: str) -> bytes:
-    """modelDescription.xml of the native vehicle (variables as in ``native/vehicle_fmi.c``,
-    named as the pythonfmu vehicle's)."""
+    """modelDescription.xml of the native vehicle: the variables of the table
+    `vehicle_variables` (whose value references ``native/vehicle_vr.h`` gives the C
+    runtime)."""
     root = ET.Element(
         "fmiModelDescription",
         fmiVersion="2.0",
@@ -121,51 +118,14 @@ def model_description(sc: Scenario, text: str) -> bytes:
     )
     source_files_element(cs, VEHICLE_RUNTIME)
     set_default_experiment(root, step_size=sc.step, stop_time=sc.duration)
-    mv = ET.SubElement(root, "ModelVariables")
-    chans = rail_channel_names(sc.rails)
-    out = dict(causality="output", variability="continuous", initial="calculated")
-
-    def sign(c):
-        return "positive downward" if "vertical" in c else "positive outward"
-
-    vr = 0
-
-    def var(name, desc, **kw):
-        nonlocal vr
-        add_variable(mv, name, desc, vr=vr, **kw)
-        vr += 1
-
-    for c in chans:
-        var(
-            f"rail_disp_{c}",
-            f"Rail displacement {c} [m], {sign(c)}",
-            causality="input",
-            variability="continuous",
-            start="0.0",
-        )
-    for c in chans:
-        var(f"force_{c}", f"Contact force {c} of the wheel on the rail [N], {sign(c)}", **out)
-    for c in chans:
-        var(f"dforce_{c}_ddisp", f"d(force_{c})/d(rail_disp_{c}) [N/m]", **out)
-    wheels = [c for c in chans if "vertical" in c]
-    for c in wheels:
-        var(f"wheel_disp_{c}", f"Wheel displacement {c} [m], positive downward", **out)
-    for c in wheels:
-        var(
-            f"roughness_{c.replace('vertical_', '')}",
-            f"Rail roughness under wheel {c} [m], positive downward (a dip)",
-            **out,
-        )
-    calc = dict(causality="calculatedParameter", variability="fixed", initial="calculated")
-    var("speed_m_per_s", "Vehicle speed [m/s]", **calc)
-    var("static_wheel_load_N", "Static wheel load [N]", **calc)
-    var("lateral_load_N", "Quasi-static lateral wheel load from cant deficiency [N]", **calc)
+    variables = vehicle_rows(sc, "native")
+    index = add_model_variables(root, variables)
     add_units(root)
     structure = ET.SubElement(root, "ModelStructure")
     outputs = ET.SubElement(structure, "Outputs")
-    for i, sv in enumerate(mv, start=1):
-        if sv.get("causality") == "output":
-            ET.SubElement(outputs, "Unknown", index=str(i))
+    for v in variables:
+        if v.causality == "output":
+            ET.SubElement(outputs, "Unknown", index=str(index[v.name]))
     add_initial_unknowns(root)
     ET.indent(root)
     return ET.tostring(root, encoding="UTF-8", xml_declaration=True)

@@ -19,10 +19,10 @@ import numpy as np
 
 from curvetrack_core.channels import channel_names
 from fmu_src.fmi import FmuInstance, RealPort, do_step_function
-from fmu_src.rolling import RollingStepper
-from fmu_src.stepper import Stepper
+from fmu_src.track_runtime.rolling import RollingStepper
+from fmu_src.track_runtime.stepper import Stepper
 
-from .simulator import VehicleSimulator
+from .vehicle_runtime.simulator import VehicleSimulator
 
 #: Channels of one CurvedTrack participant (two contacts).
 TRACK_CHANNELS = channel_names(2)

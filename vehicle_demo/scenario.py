@@ -13,8 +13,8 @@ from pathlib import Path
 from curvetrack_core.params import Track, read_toml
 from curvetrack_core.presets import preset
 
-from .roughness import profile_from_dict
-from .vehicle import VehicleParams, quasi_static_lateral
+from .vehicle_runtime.roughness import profile_from_dict
+from .vehicle_runtime.vehicle import VehicleParams, quasi_static_lateral
 
 SCENARIO_DIR = Path(__file__).resolve().parent / "scenarios"
 

@@ -1,21 +1,12 @@
 /* CurvedTrack native runtime: the model's side of the FMI interface (fmi2_model.h); the
  * equations are in curvetrack_model.c, the FMI plumbing in fmi2_plumbing.c.
  *
- * Variables (value references, all Real unless noted), for m = 2n channels of n contacts,
- * channel order vertical_1, lateral_1, ...:
- *   0 .. m-1            force_<c>        input, N (wheel on rail; down / outward positive)
- *   m .. 2m-1           disp_<c>         output, m
- *   2m .. 3m-1          vel_<c>          output, m/s
- *   3m .. 3m+m*m-1      compliance_a__b  output, m/N (one-step compliance; D in ME)
- *   (rolling only)      travelled_m      output, m (the distance the contacts have rolled)
- *   P                   radius_m, fastener_spacing_m, contact_position_i_m (n),
- *                       fit_order, (rolling only) speed_m_per_s: calculated parameters
- *   Q                   track_<field>: the model file's numeric track records (n_track),
- *                       calculated parameters
- *   S                   the n_x continuous states (every part's), then their n_x derivatives
- *   Boolean 0           start_in_equilibrium (parameter)
- * with P = 3m+m*m+r, Q = P+3+n+r, S = Q+n_track and r = 1 for rolling contacts, 0
- * otherwise: the order of the pythonfmu runtime's variables.
+ * Variables: the table fmu_src/track_variables.py, whose value references curvetrack_vr.h
+ * gives as the first one of each group (ct_vr_<group>) for the build's sizes (ct_sizes):
+ * the forces (inputs, N), displacements, velocities, one-step compliances, the rolled
+ * distance (rolling contacts), the build's and the track's calculated parameters, the
+ * Boolean start_in_equilibrium, then the continuous states and their derivatives.
+ * Channel order vertical_1, lateral_1, ...
  */
 #include <math.h>
 #include <stdio.h>
@@ -23,6 +14,7 @@
 #include <string.h>
 
 #include "curvetrack_model.h"
+#include "curvetrack_vr.h"
 #include "fmi2_model.h"
 
 const char FM_MODEL_NAME[] = "CurvedTrack";
@@ -32,6 +24,7 @@ const int FM_MODEL_EXCHANGE = 1;
 struct fm_model {
     ct_model model;
     ct_track tr;
+    ct_sizes sz; /* the variable table's sizes of this build */
     fmi2Type type;
     int start_eq;
 };
@@ -39,12 +32,8 @@ struct fm_model {
 #define SAY(...) snprintf(err, errlen, __VA_ARGS__)
 
 static int m_of(const fm_model *c) { return c->model.m; }
-static fmi2ValueReference r_of(const fm_model *c) { return c->model.rolling ? 1 : 0; }
-static fmi2ValueReference T_of(const fm_model *c) { return (fmi2ValueReference)(3 * m_of(c) + m_of(c) * m_of(c)); }
-static fmi2ValueReference P_of(const fm_model *c) { return T_of(c) + r_of(c); }
-static fmi2ValueReference Q_of(const fm_model *c) { return P_of(c) + 3 + (fmi2ValueReference)c->model.n_contacts + r_of(c); }
-static fmi2ValueReference S_of(const fm_model *c) { return Q_of(c) + (fmi2ValueReference)c->model.n_track; }
-static fmi2ValueReference end_of(const fm_model *c) { return S_of(c) + 2 * (fmi2ValueReference)ct_track_n_states(&c->tr); }
+static fmi2ValueReference vr_bool(const fm_model *c) { return ct_vr_start_in_equilibrium(&c->sz); }
+static fmi2ValueReference vr_end(const fm_model *c) { return ct_vr_end(&c->sz); }
 
 fm_model *fm_instantiate(const char *path, const char *guid, fmi2Type type, char *err,
                          size_t errlen)
@@ -75,6 +64,11 @@ fm_model *fm_instantiate(const char *path, const char *guid, fmi2Type type, char
         free(c);
         return NULL;
     }
+    c->sz.m = (unsigned)c->model.m;
+    c->sz.n = (unsigned)c->model.n_contacts;
+    c->sz.r = c->model.rolling ? 1u : 0u;
+    c->sz.n_track = (unsigned)c->model.n_track;
+    c->sz.n_x = (unsigned)ct_track_n_states(&c->tr);
     return c;
 }
 
@@ -120,18 +114,19 @@ fmi2Status fm_get_real(fm_model *c, fm_phase ph, double t, const fmi2ValueRefere
     const int m = m_of(c), me = c->type == fmi2ModelExchange;
     size_t i;
     for (i = 0; i < nvr; i++) {
-        if (vr[i] >= end_of(c)) {
-            SAY("valueReference %u is not a Real variable (valid: 0..%u)", (unsigned)vr[i],
-                (unsigned)end_of(c) - 1);
+        if (vr[i] >= vr_end(c) || vr[i] == vr_bool(c)) {
+            SAY("valueReference %u is not a Real variable (valid: 0..%u and %u..%u)",
+                (unsigned)vr[i], (unsigned)vr_bool(c) - 1, (unsigned)vr_bool(c) + 1,
+                (unsigned)vr_end(c) - 1);
             return fmi2Error;
         }
     }
     equilibrium_preview(c, ph);
     for (i = 0; i < nvr; i++) {
         const fmi2ValueReference r = vr[i];
-        if (r < (fmi2ValueReference)m) {
+        if (r < ct_vr_disp(&c->sz)) {
             value[i] = c->tr.u[r];
-        } else if (r < (fmi2ValueReference)(2 * m)) {
+        } else if (r < ct_vr_vel(&c->sz)) {
             if (!have_y) {
                 if (me) {
                     ct_track_me_outputs(&c->tr, t, y, NULL);
@@ -140,8 +135,8 @@ fmi2Status fm_get_real(fm_model *c, fm_phase ph, double t, const fmi2ValueRefere
                 }
                 have_y = 1;
             }
-            value[i] = y[r - m];
-        } else if (r < (fmi2ValueReference)(3 * m)) {
+            value[i] = y[r - ct_vr_disp(&c->sz)];
+        } else if (r < ct_vr_compliance(&c->sz)) {
             if (!have_v) {
                 if (me) {
                     ct_track_me_outputs(&c->tr, t, NULL, v);
@@ -150,8 +145,8 @@ fmi2Status fm_get_real(fm_model *c, fm_phase ph, double t, const fmi2ValueRefere
                 }
                 have_v = 1;
             }
-            value[i] = v[r - 2 * m];
-        } else if (r < T_of(c)) {
+            value[i] = v[r - ct_vr_vel(&c->sz)];
+        } else if (r < ct_vr_travelled(&c->sz)) {
             if (!have_C) {
                 if (me) {
                     memcpy(C, c->model.D, sizeof(double) * (size_t)(m * m));
@@ -160,23 +155,21 @@ fmi2Status fm_get_real(fm_model *c, fm_phase ph, double t, const fmi2ValueRefere
                 }
                 have_C = 1;
             }
-            value[i] = C[r - 3 * m];
-        } else if (r < P_of(c)) {
+            value[i] = C[r - ct_vr_compliance(&c->sz)];
+        } else if (r < ct_vr_build(&c->sz)) {
             value[i] = c->model.speed * (me ? t : c->tr.t); /* travelled_m */
-        } else if (r == P_of(c)) {
-            value[i] = c->model.radius;
-        } else if (r == P_of(c) + 1) {
-            value[i] = c->model.spacing;
-        } else if (r < P_of(c) + 2 + (fmi2ValueReference)c->model.n_contacts) {
-            value[i] = c->model.contacts[r - P_of(c) - 2];
-        } else if (r == P_of(c) + 2 + (fmi2ValueReference)c->model.n_contacts) {
-            value[i] = c->model.fit_order;
-        } else if (r < Q_of(c)) {
-            value[i] = c->model.speed;
-        } else if (r < S_of(c)) {
-            value[i] = c->model.track[r - Q_of(c)];
+        } else if (r < ct_vr_track(&c->sz)) {
+            /* radius, spacing, the contact positions, fit order, (rolling) speed */
+            const unsigned k = r - ct_vr_build(&c->sz), n = c->sz.n;
+            value[i] = k == 0      ? c->model.radius
+                       : k == 1    ? c->model.spacing
+                       : k < 2 + n ? c->model.contacts[k - 2]
+                       : k == 2 + n ? (double)c->model.fit_order
+                                    : c->model.speed;
+        } else if (r < ct_vr_start_in_equilibrium(&c->sz)) {
+            value[i] = c->model.track[r - ct_vr_track(&c->sz)];
         } else {
-            const size_t nx = (size_t)ct_track_n_states(&c->tr);
+            const size_t nx = c->sz.n_x;
             if (!have_x) {
                 xs = malloc(sizeof(double) * 2 * nx);
                 if (xs == NULL) {
@@ -187,7 +180,7 @@ fmi2Status fm_get_real(fm_model *c, fm_phase ph, double t, const fmi2ValueRefere
                 ct_track_me_derivatives(&c->tr, xs + nx);
                 have_x = 1;
             }
-            value[i] = xs[r - S_of(c)];
+            value[i] = xs[r - ct_vr_state(&c->sz)];
         }
     }
     free(xs);
@@ -201,7 +194,7 @@ fmi2Status fm_set_real(fm_model *c, fm_phase ph, const fmi2ValueReference vr[], 
     size_t i;
     (void)ph;
     for (i = 0; i < nvr; i++) {
-        if (vr[i] >= (fmi2ValueReference)m_of(c)) {
+        if (vr[i] >= ct_vr_disp(&c->sz)) {
             SAY("valueReference %u cannot be set: only the forces (0..%d) are inputs; the "
                 "build parameters describe the FMU (rebuild it with curvetrack build-fmu to "
                 "change them)", (unsigned)vr[i], m_of(c) - 1);
@@ -225,13 +218,14 @@ fmi2Status fm_set_real(fm_model *c, fm_phase ph, const fmi2ValueReference vr[], 
     return fmi2OK;
 }
 
-static fmi2Status booleans_exist(const fmi2ValueReference vr[], size_t nvr, char *err,
-                                 size_t errlen)
+static fmi2Status booleans_exist(const fm_model *c, const fmi2ValueReference vr[], size_t nvr,
+                                 char *err, size_t errlen)
 {
     size_t i;
     for (i = 0; i < nvr; i++) {
-        if (vr[i] != 0) {
-            SAY("Boolean valueReference %u does not exist (valid: 0)", (unsigned)vr[i]);
+        if (vr[i] != vr_bool(c)) {
+            SAY("Boolean valueReference %u does not exist (valid: %u, start_in_equilibrium)",
+                (unsigned)vr[i], (unsigned)vr_bool(c));
             return fmi2Error;
         }
     }
@@ -242,7 +236,7 @@ fmi2Status fm_get_boolean(fm_model *c, const fmi2ValueReference vr[], size_t nvr
                           fmi2Boolean value[], char *err, size_t errlen)
 {
     size_t i;
-    if (booleans_exist(vr, nvr, err, errlen) != fmi2OK) {
+    if (booleans_exist(c, vr, nvr, err, errlen) != fmi2OK) {
         return fmi2Error;
     }
     for (i = 0; i < nvr; i++) {
@@ -255,7 +249,7 @@ fmi2Status fm_set_boolean(fm_model *c, fm_phase ph, const fmi2ValueReference vr[
                           const fmi2Boolean value[], char *err, size_t errlen)
 {
     size_t i;
-    if (booleans_exist(vr, nvr, err, errlen) != fmi2OK) {
+    if (booleans_exist(c, vr, nvr, err, errlen) != fmi2OK) {
         return fmi2Error;
     }
     if (nvr > 0 && ph != FM_INSTANTIATED && ph != FM_INIT) {

@@ -1,15 +1,12 @@
 /* TwoAxleVehicle native runtime: the model's side of the FMI interface (fmi2_model.h, in
  * fmu_src/native); the equations are in vehicle_model.c. Co-simulation only.
  *
- * Variables (value references, all Real), n = 4 channels per rail in the order of
- * curvetrack_core.channels.rail_channel_names (the pythonfmu vehicle's order):
- *   0 .. n-1           rail_disp_<c>        input, m
- *   n .. 2n-1          force_<c>            output, N (wheel on rail)
- *   2n .. 3n-1         dforce_<c>_ddisp     output, N/m
- *   3n .. 3n+n/2-1     wheel_disp_<c>       output, m (vertical channels)
- *   3n+n/2 .. 4n-1     roughness_<wheel>    output, m
- *   4n .. 4n+2         speed_m_per_s, static_wheel_load_N, lateral_load_N: calculated
- *                      parameters
+ * Variables: the table vehicle_demo/vehicle_variables.py, whose value references
+ * vehicle_vr.h gives as the first one of each group (vm_vr_<group>) for n channels (4 per
+ * rail, in the order of curvetrack_core.channels.rail_channel_names): the rail
+ * displacements (inputs, m), the contact forces, their derivatives, the wheel
+ * displacements and the roughness under each wheel (outputs), then speed_m_per_s,
+ * static_wheel_load_N and lateral_load_N (calculated parameters).
  */
 #include <math.h>
 #include <stdio.h>
@@ -18,6 +15,7 @@
 
 #include "fmi2_model.h"
 #include "vehicle_model.h"
+#include "vehicle_vr.h"
 
 const char FM_MODEL_NAME[] = "TwoAxleVehicle";
 const char FM_RESOURCE_FILE[] = "vehicle_config.txt";
@@ -74,13 +72,25 @@ void fm_exit_initialization(fm_model *c)
     (void)vm_sim_start(&c->sim, err, sizeof err);
 }
 
-static fmi2ValueReference n_real(const fm_model *c) { return (fmi2ValueReference)(4 * c->sim.n + 3); }
+static vm_sizes sizes_of(const fm_model *c)
+{
+    vm_sizes s;
+    s.n = (unsigned)c->sim.n;
+    return s;
+}
+
+static fmi2ValueReference n_real(const fm_model *c)
+{
+    const vm_sizes s = sizes_of(c);
+    return vm_vr_end(&s);
+}
 
 fmi2Status fm_get_real(fm_model *c, fm_phase ph, double t, const fmi2ValueReference vr[],
                        size_t nvr, fmi2Real value[], char *err, size_t errlen)
 {
     double out[4 * VM_MAX_CHANNELS];
-    const fmi2ValueReference n = (fmi2ValueReference)c->sim.n;
+    const vm_sizes s = sizes_of(c);
+    const fmi2ValueReference first_out = vm_vr_force(&s), first_par = vm_vr_parameter(&s);
     int have_out = 0;
     size_t i;
     (void)t;
@@ -97,9 +107,9 @@ fmi2Status fm_get_real(fm_model *c, fm_phase ph, double t, const fmi2ValueRefere
     }
     for (i = 0; i < nvr; i++) {
         const fmi2ValueReference r = vr[i];
-        if (r < n) {
+        if (r < first_out) {
             value[i] = c->sim.u[r];
-        } else if (r < 4 * n) {
+        } else if (r < first_par) {
             if (!have_out) {
                 if (!c->sim.started) {
                     SAY("outputs are only available from fmi2EnterInitializationMode on");
@@ -110,10 +120,10 @@ fmi2Status fm_get_real(fm_model *c, fm_phase ph, double t, const fmi2ValueRefere
                 }
                 have_out = 1;
             }
-            value[i] = out[r - n];
-        } else if (r == 4 * n) {
+            value[i] = out[r - first_out];
+        } else if (r == first_par) {
             value[i] = c->cfg.speed;
-        } else if (r == 4 * n + 1) {
+        } else if (r == first_par + 1) {
             value[i] = c->cfg.W;
         } else {
             value[i] = c->cfg.lateral_load;
@@ -126,7 +136,8 @@ fmi2Status fm_set_real(fm_model *c, fm_phase ph, const fmi2ValueReference vr[], 
                        const fmi2Real value[], char *err, size_t errlen)
 {
     static const char *dir[2] = {"vertical", "lateral"};
-    const fmi2ValueReference n = (fmi2ValueReference)c->sim.n;
+    const vm_sizes s = sizes_of(c);
+    const fmi2ValueReference n = vm_vr_force(&s);
     size_t i;
     (void)ph;
     for (i = 0; i < nvr; i++) {

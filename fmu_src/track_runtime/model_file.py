@@ -25,7 +25,7 @@ pole with ``W = r`` (imaginary parts zero).
 Rolling contacts (schema ``curvetrack-model/2``, `rolling_text`): the same records, where
 ``poles``/``weights`` hold harmonic 0 (all its poles, conjugates explicit, so ``Re`` changes
 nothing), plus ``speed_m_per_s <v>``, per kept harmonic n ≥ 1, ``harmonic <n>`` followed
-by its ``poles`` and ``weights`` blocks (complex transfer function, `fmu_src.rolling`), and
+by its ``poles`` and ``weights`` blocks (complex transfer function, `rolling`), and
 per computed harmonic n ≥ 0 ``correction <n>`` followed by m lines of m "<re> <im>" pairs:
 the quasi-static correction C_n (m/N) applied to the forces the model starts under
 (`curvetrack_core.harmonic_fit.static_corrections`). A
@@ -110,7 +110,7 @@ def sealed(lines: list[str]) -> str:
 
 def rolling_text(parts: list, build: dict, speed: float, corrections: list = ()) -> str:
     """The model file of rolling contacts: ``parts`` ``[(n, poles, residues), ...]`` with
-    n = 0 first (`fmu_src.rolling`), the build description as for `model_text`, the speed
+    n = 0 first (`rolling`), the build description as for `model_text`, the speed
     (m/s) and the quasi-static ``corrections`` ``[(n, C_n), ...]``."""
     if not parts or parts[0][0] != 0:
         raise ValueError("parts must start with harmonic 0")

@@ -1,7 +1,7 @@
 """Exact discrete-time stepping of a pole–residue receptance model (numpy only).
 
 This module runs inside the CurvedTrack FMU, so it depends on nothing but numpy and the
-standard library. It steps the model of the FMU's model file (`fmu_src.model_file`, read by
+standard library. It steps the model of the FMU's model file (`model_file`, read by
 ``model_file.read_model``):
 
     H(s) = D + Σ_k W_k/(s − p_k),   y = Re Σ_k W_k x_k + D u,   ẋ_k = p_k x_k + u(t),
@@ -51,7 +51,7 @@ class Stepper:
         """``model``: ``poles`` (K,), ``weights`` (K, m, m), ``D`` (m, m) as read by
         ``model_file.read_model``. ``complex_output``: return ``Σ_k W_k x_k + D u`` itself
         (complex) instead of its real part; the model of one moving-load harmonic is a
-        complex transfer function (`fmu_src.rolling`)."""
+        complex transfer function (`fmu_src.track_runtime.rolling`)."""
         p = np.asarray(model["poles"], dtype=complex).reshape(-1)
         W = np.asarray(model["weights"], dtype=complex)
         D = np.asarray(model["D"], dtype=float)

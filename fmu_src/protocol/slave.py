@@ -1,0 +1,272 @@
+"""`TableSlave`: the FMI 2.0 co-simulation protocol of our pythonfmu slaves, written once.
+
+A slave of this project is a `TableSlave` subclass that keeps only its model: it reads its
+resources (`load`), computes its outputs (`outputs`), steps (`step`) and gives and takes
+its state (`model_state`, `set_model_state`). This class owns the rest:
+
+* the variables, registered from the FMU's ``variables.json`` (generated from the model's
+  variable table by `fmu_src.variables`; value references are table positions);
+* the call sequence, time and input checks (`guard.Guard`), and the rule that a refused
+  call changes nothing, logs why and makes the next doStep fail until valid inputs are set;
+* get/set of every type, including the types a model does not use (refused by name);
+* FMU states: the model's state with the protocol's, restored whole or not at all.
+
+Values: every Real variable has its slot in one array in value-reference order, inputs
+first, then outputs, then parameters (the table's order). Runs with the standard library,
+numpy and pythonfmu only (it is shipped inside the FMUs).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+from pythonfmu import Boolean, Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Real
+from pythonfmu.enums import Fmi2Status
+
+from . import VARIABLES_FILE, VARIABLES_SCHEMA
+from .guard import Guard
+
+
+class TableSlave(Fmi2Slave):
+    """Base of the project's pythonfmu slaves; subclasses set ``model_name`` and
+    ``input_unit`` and implement the model hooks below."""
+
+    model_name = "Model"
+    input_unit = ""
+
+    # ------------------------------------------------------------- model hooks
+    def load(self, resources: Path) -> None:
+        """Read the model's resources; raise OSError if one cannot be read, ValueError
+        (naming the file) if one is invalid."""
+        raise NotImplementedError
+
+    def inputs_set(self, u: np.ndarray) -> None:
+        """The inputs (a copy, in table order) were changed by an accepted call."""
+
+    def outputs(self, u: np.ndarray, initializing: bool) -> np.ndarray:
+        """Every output in table order, at the current time for inputs ``u``; during
+        initialisation they show the starting state."""
+        raise NotImplementedError
+
+    def start(self, u: np.ndarray) -> None:
+        """fmi2ExitInitializationMode: the starting state from the inputs ``u``."""
+
+    def step(self, current_time: float, step_size: float, u: np.ndarray) -> str | None:
+        """Advance by ``step_size`` (s) with the inputs ``u`` held (or interpolated) from the
+        start; returns None, or the reason the step is refused (nothing changed then)."""
+        raise NotImplementedError
+
+    def model_state(self) -> dict:
+        """The model's complete state (JSON-serialisable)."""
+        raise NotImplementedError
+
+    def set_model_state(self, state: dict) -> None:
+        """Restore `model_state`'s result; raise on anything that is not one."""
+        raise NotImplementedError
+
+    # ------------------------------------------------------------ construction
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        if self.resources is None:
+            raise RuntimeError(f"{self.model_name}: no resources folder given")
+        res = Path(self.resources)
+        self._guard = Guard(self.model_name, lambda msg: self.log(msg, Fmi2Status.error))
+        path = res / VARIABLES_FILE
+        try:
+            table = json.loads(path.read_text(encoding="utf-8"))
+            if table.get("schema") != VARIABLES_SCHEMA:
+                raise ValueError(f"schema is not {VARIABLES_SCHEMA}")
+            rows = table["variables"]
+        except (OSError, ValueError, KeyError, AttributeError) as exc:
+            raise RuntimeError(f"{self.model_name}: resource {path} is invalid: {exc}") from None
+        try:
+            self.load(res)
+        except OSError as exc:
+            raise RuntimeError(
+                f"{self.model_name}: cannot read resource {exc.filename}: {exc.strerror}"
+            ) from None
+        except (ValueError, KeyError, TypeError) as exc:
+            raise RuntimeError(f"{self.model_name}: invalid resource: {exc}") from None
+        self._register(rows)
+
+    def _register(self, rows: list[dict]) -> None:
+        names, reals, booleans = [], [], {}
+        for row in rows:
+            name, kind = row["name"], row["kind"]
+            causality = Fmi2Causality[row["causality"]]
+            variability = Fmi2Variability[row["variability"]]
+            initial = Fmi2Initial[row["initial"]] if row["initial"] else None
+            if kind == "Real":
+                setattr(self, name, float(row["value"] or 0.0))
+                var = Real(
+                    name,
+                    causality=causality,
+                    description=row["description"],
+                    variability=variability,
+                    initial=initial,
+                )
+            elif kind == "Boolean":
+                setattr(self, name, row["start"] == "true")
+                var = Boolean(
+                    name,
+                    causality=causality,
+                    description=row["description"],
+                    variability=variability,
+                )
+            else:
+                raise RuntimeError(f"{self.model_name}: variable {name} has unknown type {kind}")
+            self.register_variable(var)
+            if var.value_reference != row["vr"]:
+                raise RuntimeError(
+                    f"{self.model_name}: {name} is not at valueReference {row['vr']}"
+                )
+            if kind == "Real":
+                reals.append(row)
+                names.append(name)
+            else:
+                booleans[var.value_reference] = name
+        causes = [r["causality"] for r in reals]
+        self._n_in = causes.count("input")
+        self._first_parameter = self._n_in + causes.count("output")
+        order = ["input"] * self._n_in + ["output"] * (self._first_parameter - self._n_in)
+        if causes[: self._first_parameter] != order or any(
+            c not in ("parameter", "calculatedParameter") for c in causes[self._first_parameter :]
+        ):
+            raise RuntimeError(
+                f"{self.model_name}: Real variables must be inputs, outputs, parameters"
+            )
+        self._real_names = names
+        self._index = {vr: vr for vr in range(len(names))}  # Reals come first
+        self._values = np.array([getattr(self, k) for k in names], dtype=float)
+        self._booleans = booleans
+        self._dirty = True
+
+    # --------------------------------------------------------------- variables
+    @property
+    def _u(self) -> np.ndarray:
+        return self._values[: self._n_in]
+
+    def _refresh(self) -> None:
+        if self._dirty:
+            self._values[self._n_in : self._first_parameter] = self.outputs(
+                self._u.copy(), self._guard.initializing
+            )
+            self._dirty = False
+
+    def get_real(self, vrs):
+        if not self._guard.known(vrs, self._index, "Real"):
+            return [0.0] * len(vrs)
+        self._refresh()
+        return self._values[list(vrs)].tolist()
+
+    def set_real(self, vrs, values):
+        updates = self._guard.real_updates(
+            vrs,
+            values,
+            names=self._real_names,
+            index=self._index,
+            n_inputs=self._n_in,
+            first_parameter=self._first_parameter,
+            current=self._values,
+            input_unit=self.input_unit,
+        )
+        if updates is None:
+            return
+        for k, value in updates:
+            self._values[k] = value
+        self._guard.accept()
+        self._dirty = True
+        self.inputs_set(self._u.copy())
+
+    def get_boolean(self, vrs):
+        if not self._guard.known(vrs, self._booleans, "Boolean"):
+            return [False] * len(vrs)
+        return [bool(getattr(self, self._booleans[vr])) for vr in vrs]
+
+    def set_boolean(self, vrs, values):
+        if not self._guard.known(vrs, self._booleans, "Boolean"):
+            return
+        if len(vrs) != len(values):
+            self._guard.refuse("setBoolean got as many valueReferences as values")
+            return
+        if not self._guard.initializing:
+            names = ", ".join(self._booleans[vr] for vr in vrs)
+            self._guard.refuse(f"{names} can only be set before initialisation")
+            return
+        for vr, value in zip(vrs, values, strict=True):
+            setattr(self, self._booleans[vr], bool(value))
+        self._dirty = True
+
+    def get_integer(self, vrs):
+        self._guard.known(vrs, {}, "Integer")
+        return [0] * len(vrs)
+
+    def set_integer(self, vrs, values):
+        self._guard.known(vrs, {}, "Integer")
+
+    def get_string(self, vrs):
+        self._guard.known(vrs, {}, "String")
+        return [""] * len(vrs)
+
+    def set_string(self, vrs, values):
+        self._guard.known(vrs, {}, "String")
+
+    # ---------------------------------------------------------------- protocol
+    def setup_experiment(self, start_time, stop_time, tolerance):
+        self._guard.setup_experiment(start_time)
+
+    def enter_initialization_mode(self):
+        self._guard.enter_initialization()
+
+    def exit_initialization_mode(self):
+        if self._guard.exit_initialization():
+            self.start(self._u.copy())
+            self._dirty = True
+
+    def terminate(self):
+        self._guard.terminate()
+
+    def do_step(self, current_time, step_size):
+        if not self._guard.begin_step(current_time, step_size):
+            return False
+        why = self.step(current_time, step_size, self._u.copy())
+        if why is not None:
+            self.log(f"{self.model_name}: {why}", Fmi2Status.error)
+            return False
+        self._guard.stepped(current_time, step_size)
+        self._dirty = True
+        return True
+
+    # --------------------------------------------------------------- FMU state
+    def _get_fmu_state(self):
+        return {
+            "model": self.model_state(),
+            "inputs": self._u.tolist(),
+            "booleans": {name: bool(getattr(self, name)) for name in self._booleans.values()},
+            "guard": self._guard.get_state(),
+        }
+
+    def _set_fmu_state(self, state):
+        backup, guard_backup = self.model_state(), self._guard.get_state()
+        try:
+            u = np.asarray(state["inputs"], dtype=float)
+            if u.shape != (self._n_in,) or not np.all(np.isfinite(u)):
+                raise ValueError("inputs of the wrong shape or not finite")
+            booleans = {name: bool(state["booleans"][name]) for name in self._booleans.values()}
+            try:
+                self.set_model_state(state["model"])
+                self._guard.set_state(state["guard"])
+            except Exception:
+                self.set_model_state(backup)
+                self._guard.set_state(guard_backup)
+                raise
+        except Exception as exc:  # never raise through pythonfmu (see guard)
+            self._guard.refuse(f"the FMU state given is not one of this FMU's: {exc}")
+            return
+        self._values[: self._n_in] = u
+        for name, value in booleans.items():
+            setattr(self, name, value)
+        self.inputs_set(self._u.copy())
+        self._dirty = True

@@ -1,0 +1,5 @@
+"""The CurvedTrack FMU's model at run time: the model file reader (`model_file`) and the
+time steppers of fixed (`stepper`) and rolling (`rolling`) contacts. Shipped whole inside
+the pythonfmu FMU (standard library and numpy only) and used by the build and the
+co-simulation master in Python.
+"""

@@ -1,0 +1,245 @@
+"""The variable table of the CurvedTrack FMU (fixed or rolling contacts): the one place
+its variables are written.
+
+Both runtimes are generated from it (`fmu_src.variables`): the pythonfmu registration, the
+native modelDescription.xml and ``native/curvetrack_vr.h``, the value references the C
+runtime uses. A build is described by the model file (`track_runtime.model_file.read_model`);
+`TrackBuild` is what the table reads from it.
+
+Signs: vertical positive downward, lateral positive outward (away from the curve centre);
+forces are those of the wheels on the rail.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from curvetrack_core.channels import channel_names
+from curvetrack_core.fields import track_parameter
+
+from .track_runtime.model_file import track_parameters
+from .variables import Element, Group, ModelTable, Variable, rows, write_header
+
+
+@dataclass(frozen=True)
+class TrackBuild:
+    """What the variable table needs from a model file (`read_model`'s dict)."""
+
+    model: dict
+
+    @property
+    def channels(self) -> list[str]:
+        return channel_names(len(self.model["contacts_m"]))
+
+    @property
+    def rolling(self) -> bool:
+        return "speed_m_per_s" in self.model
+
+    def states(self) -> list[tuple[str, str]]:
+        """(name, description) of the native model's continuous states, in the runtime's
+        order: harmonic 0's poles, then each harmonic's; per pole each force channel, the
+        real and imaginary part of a complex pole."""
+        md = self.model
+        out = []
+        sets = [("", "", md["poles"])] + [
+            (f"harmonic_{h['n']}_", f" of harmonic {h['n']}", h["poles"])
+            for h in md.get("harmonics", [])
+        ]
+        for prefix, of, p in sets:
+            for k in range(p.size):
+                for c in self.channels:
+                    parts = ("_re", "_im") if p[k].imag != 0 else ("",)
+                    for part in parts:
+                        out.append(
+                            (
+                                f"{prefix}mode_{k + 1}_{c}{part}",
+                                f"Modal state of pole {k + 1}{of} driven by force_{c} [N.s]",
+                            )
+                        )
+        return out
+
+
+def _sign(c: str) -> str:
+    return (
+        "positive downward"
+        if c.startswith("vertical")
+        else "positive outward (away from the curve centre)"
+    )
+
+
+def _contact(c: str) -> str:
+    return c.rsplit("_", 1)[1]
+
+
+def _per_channel(prefix: str, what: str, unit: str, start: str | None = None):
+    """Elements ``<prefix>_<channel>``: "<Direction> <what> at contact i [unit], <sign>"."""
+
+    def elements(b: TrackBuild) -> list[Element]:
+        return [
+            Element(
+                f"{prefix}_{c}",
+                f"{c.split('_')[0].capitalize()} {what} at contact {_contact(c)} [{unit}], "
+                f"{_sign(c)}",
+                start=start,
+            )
+            for c in b.channels
+        ]
+
+    return elements
+
+
+def _compliance(b: TrackBuild) -> list[Element]:
+    return [
+        Element(
+            f"compliance_{a}__{c}",
+            f"One-step compliance d(disp_{a})/d(force_{c}) at the current communication "
+            "point [m/N]: the direct feedthrough of the force just set, for an implicit "
+            "contact solve (co-simulation); the instantaneous feedthrough D in model exchange",
+        )
+        for a in b.channels
+        for c in b.channels
+    ]
+
+
+def _travelled(b: TrackBuild) -> list[Element]:
+    if not b.rolling:
+        return []
+    return [
+        Element(
+            "travelled_m",
+            "Distance the contacts have rolled since the start [m]: contact i is at "
+            "contact_position_i_m + travelled_m along the rail",
+        )
+    ]
+
+
+def _build_parameters(b: TrackBuild) -> list[Element]:
+    md = b.model
+    out = [
+        Element(
+            "radius_m",
+            "Radius of curvature of the track [m] (1e300: straight); fixed by the build",
+            value=min(float(md["radius_m"]), 1e300),
+        ),
+        Element(
+            "fastener_spacing_m",
+            "Fastener spacing [m]; fixed by the build",
+            value=float(md["fastener_spacing_m"]),
+        ),
+    ]
+    out += [
+        Element(
+            f"contact_position_{i + 1}_m",
+            f"Position of contact {i + 1} along the rail from a fastener [m]; fixed by the build",
+            value=float(z),
+        )
+        for i, z in enumerate(md["contacts_m"])
+    ]
+    out.append(
+        Element(
+            "fit_order",
+            "Number of poles of the rational model [-]; fixed by the build",
+            value=float(md["fit_order"]),
+        )
+    )
+    if b.rolling:
+        out.append(
+            Element(
+                "speed_m_per_s",
+                "Speed at which the contacts roll along the rail [m/s]; fixed by the build",
+                value=float(md["speed_m_per_s"]),
+            )
+        )
+    return out
+
+
+def _track_fields(b: TrackBuild) -> list[Element]:
+    out = []
+    for f, value in track_parameters(b.model):
+        name, desc = track_parameter(f)
+        out.append(Element(name, desc, value=float(value)))
+    return out
+
+
+def _start_in_equilibrium(b: TrackBuild) -> list[Element]:
+    return [
+        Element(
+            "start_in_equilibrium",
+            "Start from static equilibrium under the initial forces (true) or from rest "
+            "with zero state (false)",
+            start="true",
+        )
+    ]
+
+
+def _states(b: TrackBuild) -> list[Element]:
+    return [Element(name, desc) for name, desc in b.states()]
+
+
+def _derivatives(b: TrackBuild) -> list[Element]:
+    return [Element(f"der({name})", f"Time derivative of {name} [N]") for name, _ in b.states()]
+
+
+_OUT = dict(causality="output", variability="continuous", initial="calculated")
+_CALC = dict(causality="calculatedParameter", variability="fixed", initial="calculated")
+_LOCAL = dict(
+    causality="local", variability="continuous", initial="calculated", runtimes=("native",)
+)
+
+CURVED_TRACK = ModelTable(
+    model="CurvedTrack",
+    prefix="ct",
+    sizes={
+        "m": "force channels, 2 per contact",
+        "n": "contacts",
+        "r": "1 for rolling contacts, else 0",
+        "n_track": "numeric track records of the model file",
+        "n_x": "continuous states (native model exchange)",
+    },
+    sizes_of=lambda b: {
+        "m": len(b.channels),
+        "n": len(b.model["contacts_m"]),
+        "r": int(b.rolling),
+        "n_track": len(track_parameters(b.model)),
+        "n_x": len(b.states()),
+    },
+    groups=(
+        Group(
+            "force",
+            "m",
+            "input",
+            "continuous",
+            _per_channel("force", "force of the wheel on the rail", "N", start="0.0"),
+        ),
+        Group("disp", "m", elements=_per_channel("disp", "rail-head displacement", "m"), **_OUT),
+        Group("vel", "m", elements=_per_channel("vel", "rail-head velocity", "m/s"), **_OUT),
+        Group("compliance", "m*m", elements=_compliance, **_OUT),
+        Group("travelled", "r", elements=_travelled, **_OUT),
+        Group("build", "3+n+r", elements=_build_parameters, **_CALC),
+        Group("track", "n_track", elements=_track_fields, **_CALC),
+        Group(
+            "start_in_equilibrium",
+            "1",
+            "parameter",
+            "fixed",
+            _start_in_equilibrium,
+            initial="exact",
+            kind="Boolean",
+        ),
+        Group("state", "n_x", elements=_states, **_LOCAL),
+        Group("derivative", "n_x", elements=_derivatives, derivative_of="state", **_LOCAL),
+    ),
+)
+
+
+def track_rows(model: dict, runtime: str = "native") -> list[Variable]:
+    """The CurvedTrack variables of the model file ``model`` (`read_model`) in ``runtime``."""
+    return rows(CURVED_TRACK, TrackBuild(model), runtime)
+
+
+#: The C header of the table's value references, included by ``native/curvetrack_fmi.c``.
+HEADER = Path(__file__).resolve().parent / "native" / "curvetrack_vr.h"
+
+if __name__ == "__main__":  # `make headers`
+    print(write_header(CURVED_TRACK, "fmu_src/track_variables.py", HEADER))
