@@ -10,7 +10,7 @@ In one run:
    2-core machine). The FMUs are built before timing and copied into both results
    folders, so both runs time the co-simulations only.
 2. The per-point overhead of a frequency study (8 tracks, mobility and decay rates) on a
-   one-worker Dask cluster (`sweep.connect(1)`, as ``--workers 1`` starts it) against the
+   one-worker Dask cluster (`studies.cluster.connect(1)`, as ``--workers 1`` starts it) against the
    plain loop (target: below 5 %). The cluster is started and the imports are done on the
    worker before timing: both are paid once per study, not per point.
 """
@@ -22,8 +22,11 @@ import tempfile
 import time
 from pathlib import Path
 
-from curvetrack.study import apply, load_study
-from curvetrack.sweep import build_track, build_vehicle, connect, read_table, run_sweep
+from studies.cluster import connect
+from studies.execution import run_sweep
+from studies.store import read_table
+from studies.study_file import apply, load_study
+from studies.tasks import build_track, build_vehicle
 
 COSIM = """[study]
 kind = "co-simulation"
@@ -58,7 +61,7 @@ def main() -> None:
         client, cluster = connect(1)  # as `curvetrack sweep --workers 1` starts it
         try:
             # Imports are paid once per worker, before the first point: not per point.
-            client.run(lambda: __import__("curvetrack.sweep") and __import__("curvetrack_core"))
+            client.run(lambda: __import__("studies.tasks") and __import__("curvetrack_core"))
             t0 = time.perf_counter()
             run_sweep(
                 fstudy, tmp / "one_worker", scheduler=cluster.scheduler_address, progress=False

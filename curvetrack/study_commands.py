@@ -1,4 +1,5 @@
-"""Command ``sweep``: a parameter study (`curvetrack.study`) run on Dask (`curvetrack.sweep`)."""
+"""Command ``sweep``: a parameter study (`studies.study_file`) run on Dask
+(`studies.execution`)."""
 
 from __future__ import annotations
 
@@ -23,8 +24,8 @@ def _workers(text: str) -> int:
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
-    from .study import load_study
-    from .sweep import SweepInterrupted, run_sweep
+    from studies.execution import SweepInterrupted, run_sweep
+    from studies.study_file import load_study
 
     study = load_study(args.study)
     try:

@@ -2,8 +2,8 @@
 
 The stage order is written once, here: ``curvetrack_core`` (parameters → beam → periodic
 solver → responses → table → rational model) → ``fmu_src`` (time-domain model, FMU) →
-``vehicle_demo`` (co-simulation) → ``curvetrack`` (the command line). A module may import
-from its own stage and earlier ones only.
+``vehicle_demo`` (co-simulation) → ``studies`` (parameter studies) → ``curvetrack`` (the
+command line). A module may import from its own stage and earlier ones only.
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
-STAGES = ["curvetrack_core", "fmu_src", "vehicle_demo", "curvetrack"]
+STAGES = ["curvetrack_core", "fmu_src", "vehicle_demo", "studies", "curvetrack"]
 
 def _imports(path: Path) -> list[tuple[str, int]]:
     """(absolute module name, line) of every import in the file."""

@@ -543,8 +543,9 @@ def test_scenario_and_study_take_the_layer_and_the_rail(tmp_path):
     ``ballasted`` scenario is the preset at 120 km/h with rolling contacts; a partial layer
     is refused naming the file; a frequency study varies ``track.kbv`` and ``track.rail``,
     and the stiffer ballast raises the vertical mobility's peak frequency."""
-    from curvetrack.study import load_study
-    from curvetrack.sweep import read_table, run_sweep
+    from studies.execution import run_sweep
+    from studies.store import read_table
+    from studies.study_file import load_study
     from vehicle_demo.scenario import builtin, from_mapping, load
 
     sc = load(builtin("ballasted"))

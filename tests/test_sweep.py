@@ -14,8 +14,9 @@ from pathlib import Path
 
 import pytest
 
-from curvetrack.study import load_study
-from curvetrack.sweep import read_table, run_sweep
+from studies.execution import run_sweep
+from studies.store import read_table
+from studies.study_file import load_study
 
 FREQUENCY = """[study]
 kind = "frequency"
@@ -56,7 +57,7 @@ def fixed_sinusoid(tmp_path_factory, track_fmu):
     scen.write_text(text.replace("duration = 0.3", "duration = 0.01"))
 
     def seeded(folder: Path) -> Path:
-        from curvetrack.study import apply
+        from studies.study_file import apply
         from vehicle_demo.scenario import from_mapping
 
         (folder / "fmu_cache").mkdir(parents=True, exist_ok=True)

@@ -1,0 +1,66 @@
+"""The Dask cluster a study runs on: a `LocalCluster` started for the run, or an existing
+scheduler.
+
+Workers are processes because pythonfmu keeps one logger per process (the FMUs of two
+threads would share it) and the solver holds the GIL in numpy's small-array calls.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+
+def connect(workers: int | None = None, scheduler: str | None = None):
+    """``(client, cluster)``: a client of the scheduler ``scheduler`` (an address, or a
+    scheduler file) with ``cluster`` None, or of a `LocalCluster` of ``workers`` worker
+    processes (default: one per core) started here, which the caller closes."""
+    from distributed import Client, LocalCluster
+
+    if scheduler:
+        path = Path(scheduler)
+        if path.suffix == ".json" or path.exists():
+            return Client(scheduler_file=str(path)), None
+        return Client(scheduler), None
+    import logging
+
+    import dask
+
+    cores = os.cpu_count() or 1
+    n = workers or cores
+    # Dask gives each worker process one BLAS/OpenMP thread; here the cores are shared out
+    # among the workers instead, so that fewer workers than cores still use them all. The
+    # workers' statistical profiler samples every thread's stack at 100 Hz; with the GIL
+    # handed back and forth at every FMI call of a pythonfmu FMU it slowed co-simulation
+    # points by a tenth (measured), for a profile nobody reads here.
+    # Dask also sets MALLOC_TRIM_THRESHOLD_ in its workers, which turns off glibc's
+    # adaptive mmap threshold: every large numpy temporary is then mapped and unmapped
+    # afresh, and the frequency points ran about 45 % slower than in a plain process
+    # (measured). The workers keep glibc's defaults.
+    threads = str(max(1, cores // n))
+    environ = dict(dask.config.get("distributed.nanny.pre-spawn-environ", {}))
+    environ.pop("MALLOC_TRIM_THRESHOLD_", None)
+    environ.update(
+        {k: threads for k in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")}
+    )
+    settings = {
+        "distributed.worker.profile.enabled": False,
+        "distributed.nanny.pre-spawn-environ": environ,
+    }
+    with dask.config.set(settings):
+        cluster = LocalCluster(
+            n_workers=n,
+            threads_per_worker=1,
+            processes=True,  # pythonfmu: one logger per process (module docstring)
+            dashboard_address=":0",
+            silence_logs=logging.ERROR,
+        )
+    return Client(cluster), cluster
+
+
+def dashboard(client) -> str | None:
+    try:
+        services = client.scheduler_info().get("services", {})
+    except Exception:  # noqa: BLE001 - the dashboard is a convenience only
+        return None
+    return client.dashboard_link if "dashboard" in services else None
