@@ -12,7 +12,11 @@ random roughness):
 3. the monolithic reference: the same master on the same models in one process, no FMUs;
 4. the co-simulation of the native CurvedTrack and native TwoAxleVehicle (what ``curvetrack
    demo --runtime native`` runs; target: under half the time of [1]);
-5. the native CurvedTrack with the pythonfmu vehicle: what the Python vehicle costs.
+5. the native CurvedTrack with the pythonfmu vehicle: what the Python vehicle costs;
+6. libcosim (a C++ master, through libcosimpy) running the SSP export of the same two
+   native FMUs (`vehicle_demo.ssp`, its explicit coupling) for the same 1 s, against which
+   our implicit master with the native FMUs [4] must stay within 2× (best of three runs of
+   each, so that a background hiccup does not decide the ratio).
 
 FMUs are built (or taken from results/fmu_cache) before timing.
 """
@@ -26,7 +30,7 @@ from pathlib import Path
 from pythonfmu.builder import FmuBuilder
 
 from fmu_src.build import read_fmu_model
-from vehicle_demo import cosim, fmu_cache, master, participants
+from vehicle_demo import cosim, fmu_cache, master, participants, ssp
 from vehicle_demo.fmu import vehicle_config
 from vehicle_demo.scenario import builtin, load
 
@@ -50,6 +54,19 @@ def timed(fn):
     return time.perf_counter() - t0, out
 
 
+def _libcosim_seconds(package: Path, stop_time: float) -> float:
+    """Wall time of libcosim simulating ``package`` to ``stop_time`` (s), loading excluded."""
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+
+    log_output_level(CosimLogLevel.ERROR)
+    ex = CosimExecution.from_ssp_file(str(package))
+    t0 = time.perf_counter()
+    if not ex.simulate_until(int(round(stop_time * 1e9))):
+        raise RuntimeError("libcosim failed")
+    return time.perf_counter() - t0
+
+
 def main() -> None:
     sc = load(builtin("default"))
     cache = Path("results") / "fmu_cache"
@@ -62,7 +79,12 @@ def main() -> None:
         fv = FmuBuilder.build_FMU(HERE / "overhead_floor_vehicle.py", dest=tmp / "FloorVehicle.fmu")
         model = read_fmu_model(t_fmu)
         t_co, res = timed(lambda: cosim.run_fmus(sc, t_fmu, v_fmu))
-        t_nat, res_n = timed(lambda: cosim.run_fmus(sc, n_fmu, nv_fmu))
+        t_nat, res_n = min(
+            (timed(lambda: cosim.run_fmus(sc, n_fmu, nv_fmu)) for _ in range(3)),
+            key=lambda r: r[0],
+        )
+        package = ssp.export_ssp(sc, tmp / "default.ssp", cache=cache, runtime="native")
+        t_lc = min(_libcosim_seconds(package, sc.duration) for _ in range(3))
         t_mix, res_x = timed(lambda: cosim.run_fmus(sc, n_fmu, v_fmu))
         t_floor, res_f = timed(lambda: _floor_run(sc, Path(ft), Path(fv)))
         t_mono, res_m = timed(
@@ -94,6 +116,10 @@ def main() -> None:
         f"[4] co-simulation, native FMUs    {t_nat * per:6.2f} s per simulated s -> "
         f"{t_nat / t_co:.2f}x of [1] (target < 0.5x: {'met' if t_nat < 0.5 * t_co else 'NOT met'})"
         f"; forces differ from [1] by at most {dev:.2g} N"
+    )
+    print(
+        f"[6] libcosim, same native FMUs    {t_lc * per:6.2f} s per simulated s -> [4] = "
+        f"{t_nat / t_lc:.2f}x libcosim (target <= 2x: {'met' if t_nat <= 2 * t_lc else 'NOT met'})"
     )
     dev_x = abs(res_x["force"] - res_n["force"]).max()
     print(

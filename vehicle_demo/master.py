@@ -32,6 +32,7 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.linalg.lapack import dgesv
 
 from .participants import TrackGroup, TrackParticipant, VehicleParticipant
 from .scenario import Scenario
@@ -65,8 +66,10 @@ class Progress:
         self.t0 = self.last = time.perf_counter()
 
     def update(self, k: int):
+        if not self.enabled:
+            return
         now = time.perf_counter()
-        if not self.enabled or now - self.last < 0.5 or now - self.t0 < 2.0:
+        if now - self.last < 0.5 or now - self.t0 < 2.0:
             return
         self.last = now
         frac = k / self.total
@@ -161,37 +164,53 @@ def run(
 
 def _loop(sc, track, vehicle, out: dict, u: np.ndarray, bar, interrupt, state) -> None:
     """The time loop of `run`, filling ``out``; an interrupt request ends it between two
-    points with KeyboardInterrupt."""
+    points with KeyboardInterrupt.
+
+    Written for the per-step cost of a master that drives native FMUs (a few µs of work per
+    FMU and step): the participants' methods and the output rows are bound once, the
+    Newton Jacobian is inverted by LAPACK's ``dgesv`` called directly (what numpy's ``inv``
+    does, at a third of its cost for a 4 × 4 matrix) and the track's displacements
+    and compliance come in one call (`participants.TrackParticipant.point`).
+    """
     h, n, m = sc.step, out["time_s"].size, u.size
-    C = None
-    tol = sc.tolerance
+    tol, max_iterations = sc.tolerance, sc.max_iterations
+    eye = np.eye(m)
+    point, evaluate = track.point, vehicle.evaluate
+    set_rail, set_forces = vehicle.set_rail, track.set_forces
+    step_vehicle, step_track, update = vehicle.step, track.step, bar.update
+    forces, rail, wheels, iterations = (
+        out["force"],
+        out["rail_disp"],
+        out["wheel_disp"],
+        out["iterations"],
+    )
     u_prev = u.copy()
     for k in range(n):
         state["k"] = k
         if interrupt["set"]:
             raise KeyboardInterrupt
         t = k * h
-        if C is None or k == 1 or track.time_varying:
-            # Constant for a fixed step after the first step, unless the contacts roll.
-            C = track.compliance()
-        y = track.current_displacement()  # for the forces of the last point
+        y, C = point()  # for the forces of the last point
         b = y - C @ u
         # Predictor: linear extrapolation of the forces of the last two points.
         guess = 2 * u - u_prev if k > 1 else u.copy()
         u_prev = u
         u = guess
         Jinv = None
-        for it in range(1, sc.max_iterations + 1):
-            y = b + C @ u
-            F, dF, wheel = vehicle.evaluate(y)
+        for it in range(1, max_iterations + 1):
+            F, dF, wheel = evaluate(b + C @ u)
             if Jinv is None or it > 2:
                 # Newton with the Jacobian I − diag(∂F/∂y) C (fresh each step; refreshed
                 # again if the iteration is slow).
-                Jinv = np.linalg.inv(np.eye(m) - dF[:, None] * C)
+                _, _, Jinv, info = dgesv(eye - dF[:, None] * C, eye)
+                if info != 0:
+                    raise CosimError(f"singular contact Jacobian at t = {t:.6g} s")
+                # LAPACK returns it column-major; numpy's product with a row-major copy
+                # rounds as with numpy's own inverse, so the forces stay bit for bit.
+                Jinv = np.ascontiguousarray(Jinv)
             du = Jinv @ (F - u)
             u = u + du
-            n_iter = it
-            if abs(du).max() <= tol:
+            if max(map(abs, du.tolist())) <= tol:
                 break
         else:
             raise CosimError(
@@ -199,16 +218,16 @@ def _loop(sc, track, vehicle, out: dict, u: np.ndarray, bar, interrupt, state) -
                 f"(last correction {np.max(np.abs(du)):.3g} N)"
             )
         y = b + C @ u
-        vehicle.set_rail(y)  # the vehicle steps from the converged rail state
-        track.set_forces(u)  # the track is linear at the point: y = b + C u
-        out["force"][k] = u
-        out["rail_disp"][k] = y
-        out["wheel_disp"][k] = wheel
-        out["iterations"][k] = n_iter
+        set_rail(y)  # the vehicle steps from the converged rail state
+        set_forces(u)  # the track is linear at the point: y = b + C u
+        forces[k] = u
+        rail[k] = y
+        wheels[k] = wheel
+        iterations[k] = it
         if k < n - 1:
-            vehicle.step(t, h)
-            track.step(t, h)
-        bar.update(k)
+            step_vehicle(t, h)
+            step_track(t, h)
+        update(k)
 
 
 def _truncate(out: dict, k: int) -> dict:

@@ -40,11 +40,10 @@ class TrackParticipant(Protocol):
 
     def set_forces(self, forces) -> None: ...
 
-    def current_displacement(self) -> np.ndarray:
-        """Displacements for the forces set last."""
-
-    def compliance(self) -> np.ndarray:
-        """One-step compliance ∂y/∂u (m/N), square in the channels."""
+    def point(self) -> tuple[np.ndarray, np.ndarray]:
+        """The displacements for the forces set last (m) and the one-step compliance
+        ∂y/∂u (m/N, square in the channels) at the current communication point, read
+        together (one call of an FMU)."""
 
     @property
     def time_varying(self) -> bool:
@@ -100,10 +99,13 @@ class FmuTrack(_FmuParticipant):
 
     def __init__(self, fmu: Path, name: str = "track") -> None:
         super().__init__(fmu, name)
+        m = len(TRACK_CHANNELS)
+        self._m = m
         self._in = RealPort(self.fmu, [f"force_{c}" for c in TRACK_CHANNELS])
-        self._out = RealPort(self.fmu, [f"disp_{c}" for c in TRACK_CHANNELS])
-        self._comp = RealPort(
-            self.fmu, [f"compliance_{a}__{b}" for a in TRACK_CHANNELS for b in TRACK_CHANNELS]
+        self._out = RealPort(
+            self.fmu,
+            [f"disp_{c}" for c in TRACK_CHANNELS]
+            + [f"compliance_{a}__{b}" for a in TRACK_CHANNELS for b in TRACK_CHANNELS],
         )
         self.time_varying = "travelled_m" in self.vr  # a rolling-contact build
 
@@ -117,17 +119,14 @@ class FmuTrack(_FmuParticipant):
 
     def displacement(self, forces) -> np.ndarray:
         self._in.set(forces)
-        return self._out.get()
+        return self._out.get()[: self._m]
 
     def set_forces(self, forces) -> None:
         self._in.set(forces)
 
-    def current_displacement(self) -> np.ndarray:
-        return self._out.get()
-
-    def compliance(self) -> np.ndarray:
-        m = len(TRACK_CHANNELS)
-        return self._comp.get().reshape(m, m)
+    def point(self) -> tuple[np.ndarray, np.ndarray]:
+        v, m = self._out.get(), self._m
+        return v[:m], v[m:].reshape(m, m)
 
 
 class FmuVehicle(_FmuParticipant):
@@ -193,11 +192,8 @@ class LocalTrack(_LocalParticipant):
     def set_forces(self, forces) -> None:
         self.st.set_input(np.asarray(forces, dtype=float))
 
-    def current_displacement(self) -> np.ndarray:
-        return self.st.outputs()[0]
-
-    def compliance(self) -> np.ndarray:
-        return self.st.compliance()
+    def point(self) -> tuple[np.ndarray, np.ndarray]:
+        return self.st.outputs()[0], self.st.compliance()
 
     def step(self, t: float, h: float) -> None:
         self.st.step(h)
@@ -249,19 +245,19 @@ class TrackGroup:
             [t.displacement(f) for t, f in zip(self.tracks, self._split(forces), strict=True)]
         )
 
-    def current_displacement(self) -> np.ndarray:
-        return np.concatenate([t.current_displacement() for t in self.tracks])
 
     def set_forces(self, forces) -> None:
         for t, f in zip(self.tracks, self._split(forces), strict=True):
             t.set_forces(f)
 
-    def compliance(self) -> np.ndarray:
+    def point(self) -> tuple[np.ndarray, np.ndarray]:
         m = self._m
         C = np.zeros((m * len(self.tracks),) * 2)
+        ys = []
         for j, t in enumerate(self.tracks):
-            C[m * j : m * j + m, m * j : m * j + m] = t.compliance()
-        return C
+            y, C[m * j : m * j + m, m * j : m * j + m] = t.point()
+            ys.append(y)
+        return np.concatenate(ys), C
 
     def step(self, t: float, h: float) -> None:
         for tr in self.tracks:
