@@ -40,7 +40,10 @@ NATIVE = Path(__file__).resolve().parent / "native"
 PLUMBING_SOURCES = (NATIVE / "fmi2_plumbing.c", NATIVE / "sealed_file.c")
 PLUMBING_HEADERS = (NATIVE / "fmi2_model.h", NATIVE / "sealed_file.h")
 FMI_HEADERS = ["fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h"]
-CFLAGS = ["-std=c99", "-O2", "-ffp-contract=off", "-fPIC", "-shared"]
+#: ``-fvisibility=hidden``: a binary exports its ``fmi2*`` functions only (the FMI headers
+#: mark them visible), so two FMUs of this project loaded into one process, even with
+#: ``RTLD_GLOBAL``, never bind each other's internal functions.
+CFLAGS = ["-std=c99", "-O2", "-ffp-contract=off", "-fPIC", "-shared", "-fvisibility=hidden"]
 
 
 @dataclass(frozen=True)

@@ -53,3 +53,27 @@ def run_host(exe, lib, unpacked: Path, guid: str, steps: int, every: int, *extra
         env=env,
         timeout=300,
     )
+
+
+def decimal_comma_env(tmp_path: Path) -> dict:
+    """The environment of a process in the German locale (decimal comma), compiled here with
+    ``localedef`` into a private ``LOCPATH``, so no system locale has to be installed; the
+    sources come with Debian's ``locales`` package, which ``.ci/run`` installs. Fails (never
+    skips) when they are missing."""
+    import shutil
+
+    src = Path("/usr/share/i18n/locales/de_DE")
+    if shutil.which("localedef") is None or not src.exists():
+        raise AssertionError(
+            "the decimal-comma locale tests need localedef and /usr/share/i18n/locales/de_DE "
+            "(Debian package locales: apt-get install locales)"
+        )
+    loc = Path(tmp_path) / "locales"
+    loc.mkdir(exist_ok=True)
+    subprocess.run(
+        ["localedef", "-c", "-i", "de_DE", "-f", "UTF-8", str(loc / "de_DE.UTF-8")],
+        capture_output=True,
+    )
+    if not (loc / "de_DE.UTF-8").is_dir():
+        raise AssertionError("localedef did not build de_DE.UTF-8")
+    return dict(os.environ, LOCPATH=str(loc), LC_ALL="de_DE.UTF-8")

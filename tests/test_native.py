@@ -224,3 +224,63 @@ def test_model_file_is_shared(native_fmu, track_fmu):
     """Both runtimes carry the same model file format for the same build."""
     a, b = read_fmu_model(native_fmu), read_fmu_model(track_fmu)
     assert np.array_equal(a["poles"], b["poles"]) and np.array_equal(a["weights"], b["weights"])
+
+
+_FMPY_CHILD = """
+import locale, sys
+locale.setlocale(locale.LC_ALL, "")
+from fmpy import read_model_description
+from fmpy.fmi2 import FMU2Slave
+md = read_model_description(sys.argv[1])
+s = FMU2Slave(guid=md.guid, unzipDirectory=sys.argv[1],
+              modelIdentifier=md.coSimulation.modelIdentifier, instanceName="locale")
+s.instantiate()
+s.setupExperiment(startTime=0.0)
+s.enterInitializationMode()
+s.setReal([0, 1, 2, 3], [6e4, 1e4, 6e4, 1e4])
+s.exitInitializationMode()
+for k in range(200):
+    s.setReal([0, 1, 2, 3], [6e4 + 5e3 * (k % 7), 1e4, 6e4, 1e4 - 3e2 * (k % 5)])
+    print(locale.localeconv()["decimal_point"], *map(repr, s.getReal([4, 5, 6, 7])))
+    s.doStep(k * 2e-5, 2e-5)
+"""
+
+
+@pytest.mark.parametrize("kind", ["stationary", "rolling"])
+def test_decimal_comma_locale(kind, request, tmp_path):
+    """In a process whose locale writes numbers with a decimal comma (LC_ALL=de_DE.UTF-8,
+    applied by setlocale(LC_ALL, "")), the native FMU instantiates and gives bit-identical
+    outputs, in the plain C host and in fmpy: the model file's numbers are read as written
+    ('.'), whatever the locale (`sf_strtod`). The runs check that the locale was in force
+    (the host prints, and Python reports, a decimal comma), so the test cannot pass by
+    running in the C locale."""
+    import subprocess
+    import sys
+
+    from native_host import decimal_comma_env, unpack
+
+    fmu = request.getfixturevalue("native_fmu" if kind == "stationary" else "rolling_native_fmu")
+    de = decimal_comma_env(tmp_path)
+    c_locale = dict(de, LC_ALL="C")
+    unpacked, guid = unpack(fmu, tmp_path / "unzipped")
+    plat, ext = native_build.platform_dir()
+    lib = unpacked / "binaries" / plat / f"CurvedTrack{ext}"
+    exe = compile_host(tmp_path)
+    ref = run_host(exe, lib, unpacked, guid, 2000, 100, env=c_locale)
+    got = run_host(exe, lib, unpacked, guid, 2000, 100, env=de)
+    assert ref.returncode == 0, ref.stderr
+    assert got.returncode == 0, got.stderr
+    assert "," in got.stdout and "," not in ref.stdout  # the German run printed commas
+    assert got.stdout.replace(",", ".") == ref.stdout
+    runs = {}
+    for name, env in (("C", c_locale), ("de", de)):
+        res = subprocess.run(
+            [sys.executable, "-c", _FMPY_CHILD, str(unpacked)],
+            env=env,
+            capture_output=True,
+            text=True,
+        )
+        assert res.returncode == 0, res.stderr
+        runs[name] = res.stdout.splitlines()
+    assert all(line.startswith(",") for line in runs["de"])
+    assert [line[1:] for line in runs["de"]] == [line[1:] for line in runs["C"]]

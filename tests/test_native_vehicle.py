@@ -205,3 +205,59 @@ def test_all_native_cosimulation_equals_pythonfmu(
     b = cosim.run_fmus(sc, rolling_native_fmu, c_v)
     assert np.max(np.abs(a["force"] - b["force"])) <= 1e-9 * sc.vehicle.static_wheel_load
     assert np.array_equal(a["iterations"], b["iterations"])
+
+
+def _exported(lib) -> set[str]:
+    import subprocess
+
+    out = subprocess.run(
+        ["nm", "-D", "--defined-only", str(lib)], check=True, capture_output=True, text=True
+    ).stdout
+    return {line.split()[-1] for line in out.splitlines() if line.split()[1:2] == ["T"]}
+
+
+def test_native_binaries_export_only_fmi2_functions(vehicle_pair, native_fmu, tmp_path):
+    """Both native binaries export exactly the FMI 2.0 functions (`nm -D`): their internal
+    functions (the shared plumbing's fm_* and sf_*, the models' ct_* and vm_*) stay
+    private, so a host cannot bind one FMU's internals into the other."""
+    for fmu in (vehicle_pair("random")[1], native_fmu):
+        lib = next(unpack(fmu, tmp_path / fmu.stem)[0].rglob("*.so"))
+        names = _exported(lib)
+        assert names and all(n.startswith("fmi2") for n in names), sorted(names)
+        assert {"fmi2Instantiate", "fmi2DoStep", "fmi2GetReal"} <= names
+
+
+def test_track_loaded_rtld_global_does_not_capture_the_vehicle(vehicle_pair, native_fmu, tmp_path):
+    """A host that loads the native track's binary with RTLD_GLOBAL and then the native
+    vehicle (as some C hosts do) gets a working vehicle: with the internals exported the
+    vehicle's calls bound to the track's functions and its instantiation failed reading the
+    track's resource. Run in a child process so that the global binding cannot leak into
+    the test process."""
+    import subprocess
+    import sys
+    import textwrap
+
+    track_dir, _ = unpack(native_fmu, tmp_path / "track")
+    vehicle_dir, _ = unpack(vehicle_pair("random")[1], tmp_path / "vehicle")
+    code = textwrap.dedent(
+        f"""
+        import ctypes
+        from fmpy import read_model_description
+        from fmpy.fmi2 import FMU2Slave
+        lib = next(__import__("pathlib").Path({str(track_dir)!r}).rglob("*.so"))
+        ctypes.CDLL(str(lib), mode=ctypes.RTLD_GLOBAL)
+        md = read_model_description({str(vehicle_dir)!r})
+        s = FMU2Slave(guid=md.guid, unzipDirectory={str(vehicle_dir)!r},
+                      modelIdentifier=md.coSimulation.modelIdentifier, instanceName="v")
+        s.instantiate()
+        s.setupExperiment(startTime=0.0)
+        s.enterInitializationMode()
+        s.exitInitializationMode()
+        s.doStep(0.0, 2e-5)
+        print("ok", s.getReal([4])[0])
+        s.terminate()
+        s.freeInstance()
+        """
+    )
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert res.returncode == 0 and res.stdout.startswith("ok"), res.stdout + res.stderr

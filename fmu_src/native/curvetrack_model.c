@@ -77,7 +77,7 @@ int ct_model_load(const char *path, ct_model *md, char *err, size_t errlen)
             q = line + 8;
             md->n_contacts = 0;
             for (;;) {
-                double z = strtod(q, &e);
+                double z = sf_strtod(q, &e);
                 if (e == q) {
                     break;
                 }
@@ -88,9 +88,15 @@ int ct_model_load(const char *path, ct_model *md, char *err, size_t errlen)
                 q = e;
             }
         } else if (sf_starts(line, "radius_m")) {
-            md->radius = strtod(line + 9, NULL);
+            if (sf_numbers(line + 9, &md->radius, 1) != 0 || !(md->radius > 0)) {
+                FAIL("resource %s is invalid: bad radius at line %d (a finite number > 0 m; "
+                     "1e300 for a straight track)", path, r.line);
+            }
         } else if (sf_starts(line, "fastener_spacing_m")) {
-            md->spacing = strtod(line + 19, NULL);
+            if (sf_numbers(line + 19, &md->spacing, 1) != 0 || !(md->spacing > 0)) {
+                FAIL("resource %s is invalid: bad fastener spacing at line %d (a finite "
+                     "number > 0 m)", path, r.line);
+            }
         } else if (sf_starts(line, "fit_order")) {
             md->fit_order = atoi(line + 10);
         } else if (sf_starts(line, "track")) {

@@ -2,6 +2,7 @@
 #include "sealed_file.h"
 
 #include <errno.h>
+#include <locale.h>
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -117,13 +118,65 @@ char *sf_next_line(sf_reader *r)
     return start;
 }
 
+/* Characters that can be part of a number strtod reads (decimal, hexadecimal, inf, nan). */
+static int number_char(char c)
+{
+    return (c >= '0' && c <= '9') || strchr("+-.eExXpPaAbBcCdDfFiInNtTyY", c) != NULL;
+}
+
+double sf_strtod(const char *s, char **end)
+{
+    const char *dp = localeconv()->decimal_point;
+    char buf[128], *be;
+    size_t n = 0, dpl, used, k;
+    const char *p = s;
+    double v;
+    if (dp == NULL || strcmp(dp, ".") == 0) {
+        return strtod(s, end);
+    }
+    /* A copy of the token with '.' spelled as this locale's decimal point, so that the
+       conversion and its rounding stay the C library's own. */
+    dpl = strlen(dp);
+    while (*p == ' ' || *p == '\t') {
+        p++;
+    }
+    while (number_char(*p) && n + dpl + 1 < sizeof buf) {
+        if (*p == '.') {
+            memcpy(buf + n, dp, dpl);
+            n += dpl;
+        } else {
+            buf[n++] = *p;
+        }
+        p++;
+    }
+    buf[n] = '\0';
+    v = strtod(buf, &be);
+    if (end != NULL) {
+        /* Map the end of the conversion in the copy back to the original text. */
+        used = (size_t)(be - buf);
+        p = s;
+        while (*p == ' ' || *p == '\t') {
+            p++;
+        }
+        if (used == 0) {
+            *end = (char *)s;
+        } else {
+            for (k = 0; k < used; p++) {
+                k += *p == '.' ? dpl : 1;
+            }
+            *end = (char *)p;
+        }
+    }
+    return v;
+}
+
 int sf_numbers(char *line, double *out, int n)
 {
     int i;
     char *q = line, *e;
     for (i = 0; i < n; i++) {
         errno = 0;
-        out[i] = strtod(q, &e);
+        out[i] = sf_strtod(q, &e);
         if (e == q || errno == ERANGE || !isfinite(out[i])) {
             return -1;
         }

@@ -24,6 +24,9 @@ int sf_open(sf_reader *r, const char *path, const char *const schemas[], char *e
 void sf_close(sf_reader *r);
 /* The next line of the body as a NUL-terminated string, or NULL at the end. */
 char *sf_next_line(sf_reader *r);
+/* strtod as in the "C" locale whatever the process's locale (the files always use a '.'
+   decimal point; a host may run in a decimal-comma locale such as de_DE). */
+double sf_strtod(const char *s, char **end);
 /* Parse exactly n finite numbers from line; returns 0 or -1. */
 int sf_numbers(char *line, double *out, int n);
 /* Whether line is the record key (followed by a space or the end of the line). */

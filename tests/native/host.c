@@ -15,6 +15,7 @@
  */
 #define _POSIX_C_SOURCE 199309L /* clock_gettime */
 #include <dlfcn.h>
+#include <locale.h>
 #include <math.h>
 #include <stdarg.h>
 #include <stdio.h>
@@ -78,6 +79,9 @@ int main(int argc, char **argv)
     exercise = argc > 6 && strcmp(argv[6], "exercise") == 0;
     timing = argc > 6 && strcmp(argv[6], "time") == 0;
     scale = argc > 7 ? atof(argv[7]) : 1.0;
+    /* The environment's locale, as an application sets it (LC_ALL=de_DE.UTF-8 gives a
+       decimal comma): the FMU must read its resources the same in any locale. */
+    setlocale(LC_ALL, "");
     lib = dlopen(argv[1], RTLD_NOW | RTLD_LOCAL);
     if (lib == NULL) {
         fprintf(stderr, "dlopen: %s\n", dlerror());
