@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 from curvetrack_track_runtime.model import model_file, rolling, stepper
-from curvetrack_track_runtime.protocol.slave import TableSlave
+from curvetrack_track_runtime.protocol.slave import TableSlave, read_resource
 
 MODEL_FILE = "curvetrack_model.txt"
 
@@ -39,8 +39,9 @@ class CurvedTrack(TableSlave):
 
     def load(self, resources: Path) -> None:
         path = resources / MODEL_FILE
+        text = read_resource(path)
         try:
-            build = model_file.read_model(path.read_text(encoding="utf-8"))
+            build = model_file.read_model(text)
         except ValueError as exc:
             raise ValueError(f"resource {path}: {exc}") from None
         self._speed = build.get("speed_m_per_s")  # None: contacts at fixed positions

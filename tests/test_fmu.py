@@ -364,10 +364,11 @@ def test_bad_force_and_step_are_rejected_with_message(track_fmu, capfd):
     tr.close()
 
 
-@pytest.mark.parametrize("damage", ["missing", "edited", "garbage"])
+@pytest.mark.parametrize("damage", ["missing", "edited", "garbage", "not_utf8"])
 def test_bad_resource_fails_at_instantiation(track_fmu, tmp_path, damage, capfd):
-    """A missing, edited or unparsable model resource makes instantiation fail with a
-    message naming the file and the problem."""
+    """A missing, edited, unparsable or non-UTF-8 model resource makes instantiation fail
+    with a message naming the file and the problem (for a byte that is not UTF-8, its
+    line)."""
     unzip = tmp_path / "unzipped"
     with zipfile.ZipFile(track_fmu) as zf:
         zf.extractall(unzip)
@@ -381,9 +382,14 @@ def test_bad_resource_fails_at_instantiation(track_fmu, tmp_path, damage, capfd)
         j = text.index(".", i)  # the first digit after the first pole's decimal point
         res.write_text(text[: j + 1] + ("1" if text[j + 1] != "1" else "2") + text[j + 2 :])
         expect = "checksum mismatch"
-    else:
+    elif damage == "garbage":
         res.write_text("{ not a model file")
         expect = "no crc32 line"
+    else:
+        lines = res.read_bytes().split(b"\n")
+        lines[4] = b"\xff" + lines[4]
+        res.write_bytes(b"\n".join(lines))
+        expect = "line 5: byte 0xff is not UTF-8 text"
     md = read_model_description(track_fmu)
     slave = FMU2Slave(
         guid=md.guid,
@@ -396,3 +402,48 @@ def test_bad_resource_fails_at_instantiation(track_fmu, tmp_path, damage, capfd)
     out = capfd.readouterr()
     assert expect in out.out + out.err
     shutil.rmtree(unzip, ignore_errors=True)
+
+
+_REFUSAL_STORM = """
+import math, sys
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave
+md = read_model_description(sys.argv[1])
+s = FMU2Slave(guid=md.guid, unzipDirectory=extract(sys.argv[1]),
+              modelIdentifier=md.coSimulation.modelIdentifier, instanceName="storm")
+logged = []
+s.instantiate(loggingOn=False)
+s.setupExperiment(startTime=0.0)
+s.enterInitializationMode()
+s.exitInitializationMode()
+def rss():
+    return int(open("/proc/self/statm").read().split()[1]) * 4096
+def storm(n):
+    for k in range(n):
+        s.setReal([k % 4], [math.nan if k % 2 else float(k)])  # refused, accepted, ...
+        if k % 3 == 0:
+            try:
+                s.doStep(0.0, -1.0)  # refused
+            except Exception:
+                pass
+storm(5000)
+r0 = rss()
+storm(200000)
+print(rss() - r0)
+"""
+
+
+def test_refusal_messages_are_bounded(track_fmu):
+    """2e5 refused calls with varied messages (a bad force, then a good one, a refused
+    doStep between) leave the host process's memory where it was (< 1 MB growth): pythonfmu
+    keeps every logged message for good (about 240 bytes each, 48 MB here before the
+    bound), so an instance logs a repeated refusal once and at most
+    `guard.MAX_REFUSAL_MESSAGES` messages in all."""
+    import subprocess
+    import sys
+
+    res = subprocess.run(
+        [sys.executable, "-c", _REFUSAL_STORM, str(track_fmu)], capture_output=True, text=True
+    )
+    assert res.returncode == 0, res.stderr
+    assert int(res.stdout.split()[-1]) < 1_000_000

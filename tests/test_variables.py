@@ -36,13 +36,26 @@ def test_committed_header_is_the_tables(table, source, header):
 
 def _view(md) -> list[tuple]:
     return [
-        (v.name, v.valueReference, v.type, v.causality, v.variability, v.unit)
+        (v.name, v.valueReference, v.type, v.causality, v.variability, v.initial, v.unit)
         for v in md.modelVariables
     ]
 
 
+def _same(md_view: list[tuple], table_view: list[tuple]) -> bool:
+    """The views agree; where the table leaves ``initial`` to the standard's default
+    (inputs), fmpy's filled-in default is not compared."""
+    if len(md_view) != len(table_view):
+        return False
+    for a, b in zip(md_view, table_view, strict=True):
+        if b[5] is None:
+            a = a[:5] + (None,) + a[6:]
+        if a != b:
+            return False
+    return True
+
+
 def _table_view(rows) -> list[tuple]:
-    return [(v.name, v.vr, v.kind, v.causality, v.variability, v.unit) for v in rows]
+    return [(v.name, v.vr, v.kind, v.causality, v.variability, v.initial, v.unit) for v in rows]
 
 
 def _header_offsets(tmp_path, header, prefix, sizes, groups) -> dict[str, int]:
@@ -91,8 +104,8 @@ def _first_vrs(table, rows_all, build) -> dict[str, int]:
 @pytest.mark.parametrize("kind", ["stationary", "rolling"])
 def test_track_views_agree(kind, request, tmp_path):
     """Both CurvedTrack runtimes declare exactly the table's variables (name, value
-    reference, type, causality, variability, unit), the pythonfmu one the table's prefix
-    without the native model-exchange states; the committed header's value references are
+    reference, type, causality, variability, initial, unit; outputs ``calculated``), the
+    pythonfmu one the table's prefix without the native model-exchange states; the committed header's value references are
     the table's for this build's sizes; and each runtime's instance reports every calculated
     parameter at its value reference with the table's value (the C code reads the header the
     way the table means it)."""
@@ -101,8 +114,8 @@ def test_track_views_agree(kind, request, tmp_path):
     model = read_fmu_model(nat)
     native_rows = track_rows(model, "native")
     python_rows = track_rows(model, "pythonfmu")
-    assert _view(read_model_description(str(nat))) == _table_view(native_rows)
-    assert _view(read_model_description(str(py))) == _table_view(python_rows)
+    assert _same(_view(read_model_description(str(nat))), _table_view(native_rows))
+    assert _same(_view(read_model_description(str(py))), _table_view(python_rows))
     assert native_rows[: len(python_rows)] == python_rows
     assert {v.group for v in native_rows} - {v.group for v in python_rows} == {
         "state",
@@ -149,8 +162,8 @@ def test_vehicle_views_agree(rails, tmp_path):
     assert vehicle_rows(sc, "pythonfmu") == rows
     py = build_vehicle_fmu(sc, tmp_path / "py.fmu")
     nat = build_native_vehicle_fmu(sc, tmp_path / "nat.fmu")
-    assert _view(read_model_description(str(py))) == _table_view(rows)
-    assert _view(read_model_description(str(nat))) == _table_view(rows)
+    assert _same(_view(read_model_description(str(py))), _table_view(rows))
+    assert _same(_view(read_model_description(str(nat))), _table_view(rows))
     offsets = _header_offsets(
         tmp_path,
         VEHICLE_HEADER,

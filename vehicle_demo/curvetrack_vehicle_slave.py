@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 from curvetrack_vehicle_runtime.model import simulator
-from curvetrack_vehicle_runtime.protocol.slave import TableSlave
+from curvetrack_vehicle_runtime.protocol.slave import TableSlave, read_resource
 
 CONFIG_FILE = "vehicle_config.json"
 
@@ -39,8 +39,9 @@ class TwoAxleVehicle(TableSlave):
 
     def load(self, resources: Path) -> None:
         path = resources / CONFIG_FILE
+        text = read_resource(path)
         try:
-            self._sim = simulator.VehicleSimulator(json.loads(path.read_text(encoding="utf-8")))
+            self._sim = simulator.VehicleSimulator(json.loads(text))
         except (ValueError, KeyError, TypeError) as exc:
             raise ValueError(f"resource {path}: {exc}") from None
 

@@ -22,6 +22,8 @@ from collections.abc import Callable, Sequence
 #: Smallest communication step (s); below it ``force / h`` style terms lose all precision.
 MIN_STEP = 1e-300
 PHASES = ("instantiated", "initialization", "step", "terminated")
+#: Refusal messages one instance logs at most (each one stays in pythonfmu's memory).
+MAX_REFUSAL_MESSAGES = 1000
 
 
 class Guard:
@@ -37,13 +39,32 @@ class Guard:
         self.phase = "instantiated"
         self.time = 0.0  # s, the communication point the next doStep must start at
         self.pending: str | None = None
+        self._logged = 0  # refusal messages logged so far
         self._inputs_only: dict[tuple, list[int]] = {}  # setReal calls seen that set inputs only
 
     # ------------------------------------------------------------------ refusals
     def refuse(self, message: str) -> None:
-        """Log ``message`` and make the next doStep fail until inputs are accepted."""
+        """Log ``message`` and make the next doStep fail until inputs are accepted. The
+        same refusal repeated without an accepted call in between is logged once: pythonfmu
+        keeps every message it is given for the life of the process (measured: 240 bytes
+        per message), so a host retrying a bad call in a loop would grow without bound; and
+        after `MAX_REFUSAL_MESSAGES` messages the instance refuses without logging."""
+        if message != self.pending:
+            self.say(message)
         self.pending = message
-        self._log(f"{self.model}: {message}")
+
+    def say(self, message: str) -> None:
+        """Log ``message`` (prefixed with the model's name) at error level, unless this
+        instance has logged `MAX_REFUSAL_MESSAGES` already."""
+        if self._logged >= MAX_REFUSAL_MESSAGES:
+            return
+        self._logged += 1
+        note = (
+            ""
+            if self._logged < MAX_REFUSAL_MESSAGES
+            else f" (message {MAX_REFUSAL_MESSAGES}: later refusals are not logged)"
+        )
+        self._log(f"{self.model}: {message}{note}")
 
     def accept(self) -> None:
         """A call setting inputs was accepted: a refused earlier call no longer blocks."""
@@ -88,26 +109,23 @@ class Guard:
             why = (
                 "before fmi2ExitInitializationMode" if self.initializing else "after fmi2Terminate"
             )
-            self._log(f"{self.model}: doStep refused: it is not allowed {why}")
+            self.say(f"doStep refused: it is not allowed {why}")
             return False
         if not (_finite(step_size) and step_size >= MIN_STEP):
-            self._log(
-                f"{self.model}: step size {step_size!r} s rejected; it must be finite and "
-                f">= {MIN_STEP:g} s"
-            )
+            self.say(f"step size {step_size!r} s rejected; it must be finite and >= {MIN_STEP:g} s")
             return False
         if not _finite(current_time) or abs(current_time - self.time) > 1e-9 * (
             abs(self.time) + step_size
         ):
-            self._log(
-                f"{self.model}: currentCommunicationPoint {current_time!r} s does not follow "
-                f"the previous step (expected {self.time!r} s)"
+            self.say(
+                f"currentCommunicationPoint {current_time!r} s does not follow the previous "
+                f"step (expected {self.time!r} s)"
             )
             return False
         if self.pending is not None:
-            self._log(
-                f"{self.model}: doStep refused: an earlier call was refused ({self.pending}); "
-                "set valid inputs first"
+            self.say(
+                f"doStep refused: an earlier call was refused ({self.pending}); set valid "
+                "inputs first"
             )
             return False
         return True

@@ -29,6 +29,19 @@ from . import VARIABLES_FILE, VARIABLES_SCHEMA
 from .guard import Guard
 
 
+def read_resource(path: Path) -> str:
+    """The UTF-8 text of the resource ``path``; a byte that is not UTF-8 is a ValueError
+    naming the file and its line (OSError if the file cannot be read)."""
+    data = Path(path).read_bytes()
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = data[: exc.start].count(b"\n") + 1
+        raise ValueError(
+            f"resource {path}, line {line}: byte 0x{data[exc.start]:02x} is not UTF-8 text"
+        ) from None
+
+
 class TableSlave(Fmi2Slave):
     """Base of the project's pythonfmu slaves; subclasses set ``model_name`` and
     ``input_unit`` and implement the model hooks below."""
@@ -75,7 +88,7 @@ class TableSlave(Fmi2Slave):
         self._guard = Guard(self.model_name, lambda msg: self.log(msg, Fmi2Status.error))
         path = res / VARIABLES_FILE
         try:
-            table = json.loads(path.read_text(encoding="utf-8"))
+            table = json.loads(read_resource(path))
             if table.get("schema") != VARIABLES_SCHEMA:
                 raise ValueError(f"schema is not {VARIABLES_SCHEMA}")
             rows = table["variables"]
@@ -114,6 +127,7 @@ class TableSlave(Fmi2Slave):
                     causality=causality,
                     description=row["description"],
                     variability=variability,
+                    initial=initial,
                 )
             else:
                 raise RuntimeError(f"{self.model_name}: variable {name} has unknown type {kind}")
@@ -233,7 +247,7 @@ class TableSlave(Fmi2Slave):
             return False
         why = self.step(current_time, step_size, self._u.copy())
         if why is not None:
-            self.log(f"{self.model_name}: {why}", Fmi2Status.error)
+            self._guard.say(why)
             return False
         self._guard.stepped(current_time, step_size)
         self._dirty = True
