@@ -105,10 +105,10 @@ def _first_vrs(table, rows_all, build) -> dict[str, int]:
 def test_track_views_agree(kind, request, tmp_path):
     """Both CurvedTrack runtimes declare exactly the table's variables (name, value
     reference, type, causality, variability, initial, unit; outputs ``calculated``), the
-    pythonfmu one the table's prefix without the native model-exchange states; the committed header's value references are
-    the table's for this build's sizes; and each runtime's instance reports every calculated
-    parameter at its value reference with the table's value (the C code reads the header the
-    way the table means it)."""
+    pythonfmu one the table's prefix without the native model-exchange states; the
+    committed header's value references are the table's for this build's sizes; and each
+    runtime's instance reports every calculated parameter at its value reference with the
+    table's value (the C code reads the header the way the table means it)."""
     py = request.getfixturevalue("track_fmu" if kind == "stationary" else "rolling_track_fmu")
     nat = request.getfixturevalue("native_fmu" if kind == "stationary" else "rolling_native_fmu")
     model = read_fmu_model(nat)
