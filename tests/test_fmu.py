@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import shutil
 import subprocess
 import sys
@@ -447,3 +448,36 @@ def test_refusal_messages_are_bounded(track_fmu):
     )
     assert res.returncode == 0, res.stderr
     assert int(res.stdout.split()[-1]) < 1_000_000
+
+
+def test_huge_step_refused_and_long_step_finite(either_fmu):
+    """A step of 1e150 s (which overflowed the steppers' coefficients: fmi2OK, then NaN for
+    ever) is refused with fmi2Discard and changes nothing: the next 1 ms step gives the
+    same outputs as on an instance that never saw it. The largest allowed step, 1e3 s,
+    gives finite outputs (the static response: the model is stable and passive). Native
+    runtime: after the Discard, fmi2GetBooleanStatus(fmi2Terminated), the call FMI 2.0 names
+    for the master, answers fmi2OK and false."""
+    import ctypes
+
+    from fmpy.fmi1 import FMICallException
+
+    a, b = Track(either_fmu, "a"), Track(either_fmu, "b")
+    try:
+        with pytest.raises(FMICallException, match="discard"):
+            a.slave.doStep(0.0, 1e150)
+        if "native" in str(either_fmu):
+            value = ctypes.c_int(7)
+            fn = a.slave.dll.fmi2GetBooleanStatus
+            fn.argtypes = [ctypes.c_void_p, ctypes.c_int, ctypes.POINTER(ctypes.c_int)]
+            assert fn(a.slave.component, 3, ctypes.byref(value)) == 0  # 3: fmi2Terminated
+            assert value.value == 0
+        for tr in (a, b):
+            tr.slave.setReal(tr.inputs, [6e4, 1e4, 6e4, 1e4])
+            tr.slave.doStep(0.0, 1e-3)
+        assert a.slave.getReal(a.disp) == b.slave.getReal(b.disp)
+        a.slave.doStep(1e-3, 1e3)
+        y = a.slave.getReal(a.disp)
+        assert all(math.isfinite(v) for v in y) and y[0] > 0
+    finally:
+        a.close()
+        b.close()

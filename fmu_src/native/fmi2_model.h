@@ -44,7 +44,14 @@ fmi2Status fm_set_boolean(fm_model *m, fm_phase ph, const fmi2ValueReference vr[
 
 /* fmi2ExitInitializationMode: the starting state from the inputs set so far. */
 void fm_exit_initialization(fm_model *m);
-/* Advance from t by h (finite, >= 1e-300 s, t the current time: checked by the plumbing). */
+/* The communication steps the plumbing accepts (s): below the minimum, force/h terms lose
+   all precision; above the maximum, a step is a mistake (e.g. 1e150 s would overflow the
+   steppers' coefficients), refused with fmi2Discard rather than poisoning the instance.
+   Same limits as the pythonfmu runtime (fmu_src/protocol/guard.py). */
+#define FM_MIN_STEP 1e-300
+#define FM_MAX_STEP 1e3
+/* Advance from t by h (in [FM_MIN_STEP, FM_MAX_STEP], t the current time: checked by the
+   plumbing). */
 fmi2Status fm_do_step(fm_model *m, double t, double h, char *err, size_t errlen);
 
 /* The complete model state as doubles, for FMU states. */

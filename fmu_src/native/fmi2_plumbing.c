@@ -617,8 +617,9 @@ fmi2Status fmi2DoStep(fmi2Component c_, fmi2Real t, fmi2Real h, fmi2Boolean noSe
         REFUSE(c, fmi2Error, "fmi2DoStep is only allowed after fmi2ExitInitializationMode and "
                "before fmi2Terminate");
     }
-    if (!(h >= 1e-300) || !isfinite(h)) {
-        REFUSE(c, fmi2Discard, "step size %g s rejected; it must be finite and > 1e-300 s", h);
+    if (!(h >= FM_MIN_STEP && h <= FM_MAX_STEP)) {
+        REFUSE(c, fmi2Discard, "step size %g s rejected; it must be in [%g, %g] s", h,
+               FM_MIN_STEP, FM_MAX_STEP);
     }
     if (!isfinite(t) || fabs(t - c->time) > 1e-9 * (fabs(c->time) + h)) {
         REFUSE(c, fmi2Error, "currentCommunicationPoint %.17g s does not follow the previous "
@@ -667,8 +668,12 @@ fmi2Status fmi2GetIntegerStatus(fmi2Component c_, const fmi2StatusKind s, fmi2In
 
 fmi2Status fmi2GetBooleanStatus(fmi2Component c_, const fmi2StatusKind s, fmi2Boolean *v)
 {
-    (void)s;
-    (void)v;
+    /* fmi2Terminated is what FMI 2.0 has a master ask after fmi2Discard: these models never
+       end the simulation themselves, so the answer is false. */
+    if (c_ != NULL && s == fmi2Terminated && v != NULL) {
+        *v = fmi2False;
+        return fmi2OK;
+    }
     return no_status(c_);
 }
 

@@ -21,6 +21,10 @@ from collections.abc import Callable, Sequence
 
 #: Smallest communication step (s); below it ``force / h`` style terms lose all precision.
 MIN_STEP = 1e-300
+#: Largest communication step (s): a larger one is a mistake (1e150 s would overflow the
+#: steppers' coefficients) and is refused rather than poisoning the instance. The native
+#: runtime's limits are the same (``native/fmi2_model.h``).
+MAX_STEP = 1e3
 PHASES = ("instantiated", "initialization", "step", "terminated")
 #: Refusal messages one instance logs at most (each one stays in pythonfmu's memory).
 MAX_REFUSAL_MESSAGES = 1000
@@ -111,8 +115,8 @@ class Guard:
             )
             self.say(f"doStep refused: it is not allowed {why}")
             return False
-        if not (_finite(step_size) and step_size >= MIN_STEP):
-            self.say(f"step size {step_size!r} s rejected; it must be finite and >= {MIN_STEP:g} s")
+        if not (_finite(step_size) and MIN_STEP <= step_size <= MAX_STEP):
+            self.say(f"step size {step_size!r} s rejected; it must be in [{MIN_STEP:g}, {MAX_STEP:g}] s")
             return False
         if not _finite(current_time) or abs(current_time - self.time) > 1e-9 * (
             abs(self.time) + step_size
