@@ -116,7 +116,9 @@ class Guard:
             self.say(f"doStep refused: it is not allowed {why}")
             return False
         if not (_finite(step_size) and MIN_STEP <= step_size <= MAX_STEP):
-            self.say(f"step size {step_size!r} s rejected; it must be in [{MIN_STEP:g}, {MAX_STEP:g}] s")
+            self.say(
+                f"step size {step_size!r} s rejected; it must be in [{MIN_STEP:g}, {MAX_STEP:g}] s"
+            )
             return False
         if not _finite(current_time) or abs(current_time - self.time) > 1e-9 * (
             abs(self.time) + step_size
