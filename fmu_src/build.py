@@ -64,11 +64,32 @@ def build_description(table, model: RationalModel | None = None) -> dict:
     }
 
 
+#: Contacts one CurvedTrack FMU can have: the native runtime's fixed-size buffers hold
+#: ``CT_MAX_CHANNELS`` = 64 force channels, two per contact (``native/curvetrack_model.h``;
+#: a test reads the value there). Checked before any table is built.
+MAX_CONTACTS = 32
+
+
+def check_contacts(contacts) -> list[float]:
+    """``contacts`` (m) if an FMU can have them; ValueError naming the limit otherwise."""
+    z = list(contacts)
+    if not 1 <= len(z) <= MAX_CONTACTS:
+        raise ValueError(
+            f"contacts: a CurvedTrack FMU has 1 to {MAX_CONTACTS} contacts (two force channels "
+            f"each, {2 * MAX_CONTACTS} at most), got {len(z)}"
+        )
+    return z
+
+
 def fitted(track: Track, contacts: list[float] | None, table: ReceptanceTable | None):
     """The table (built for ``track`` at ``contacts`` unless given) and its fitted model
     (the table's own fit when it carries one)."""
     if table is None:
-        table = build_table(track, default_contacts(track) if contacts is None else contacts)
+        table = build_table(
+            track, check_contacts(default_contacts(track) if contacts is None else contacts)
+        )
+    else:
+        check_contacts(table.contacts)
     model = RationalModel.from_dict(table.fit) if table.fit else fit_table(table)
     return table, model
 
@@ -155,10 +176,11 @@ def rolling_model_text(
     from curvetrack_core.table import build_moving_table
 
     if table is None:
-        z = default_contacts(track) if contacts is None else contacts
+        z = check_contacts(default_contacts(track) if contacts is None else contacts)
         table = build_moving_table(
             track, z, speed=speed, freqs=default_moving_freqs(), n_harmonics=n_harmonics
         )
+    check_contacts(table.contacts)
     table, fits, _ = fit_moving_table_checked(table, rounds=MIDPOINT_ROUNDS)
     quasi = moving_transfer_harmonics(
         track,

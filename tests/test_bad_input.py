@@ -553,3 +553,29 @@ def test_rolling_build_options_are_checked_first(argv, expect, tmp_path, capsys)
     table: exit 2 naming the option."""
     assert _cli(*argv, "-o", str(tmp_path / "r.fmu")) == 2
     assert expect in capsys.readouterr().err
+
+
+def test_contact_limit_is_checked_before_any_work(gb60):
+    """33 contacts (66 channels, beyond the native runtime's 64) are refused by the build
+    at once, naming the limit, for fixed and rolling contacts: they used to build for
+    minutes and give an FMU that failed every instantiation. The limit is the C runtime's
+    own (read from ``native/curvetrack_model.h``), and the Track fields fit its track
+    records."""
+    import re
+    import time
+
+    from curvetrack_core.fields import TRACK_FIELDS
+    from fmu_src.build import MAX_CONTACTS, build_fmu, rolling_model_text
+    from fmu_src.native_build import NATIVE
+
+    header = (NATIVE / "curvetrack_model.h").read_text(encoding="utf-8")
+    channels = int(re.search(r"#define CT_MAX_CHANNELS (\d+)", header).group(1))
+    records = int(re.search(r"#define CT_MAX_TRACK (\d+)", header).group(1))
+    assert 2 * MAX_CONTACTS == channels and len(TRACK_FIELDS) <= records
+    contacts = [0.3 + 0.6 * i for i in range(MAX_CONTACTS + 1)]
+    t0 = time.perf_counter()
+    with pytest.raises(ValueError, match=f"1 to {MAX_CONTACTS} contacts"):
+        build_fmu(gb60, "/nonexistent/never.fmu", contacts=contacts)
+    with pytest.raises(ValueError, match=f"1 to {MAX_CONTACTS} contacts"):
+        rolling_model_text(gb60, speed=20.0, contacts=contacts)
+    assert time.perf_counter() - t0 < 1.0
