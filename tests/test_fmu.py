@@ -481,3 +481,79 @@ def test_huge_step_refused_and_long_step_finite(either_fmu):
     finally:
         a.close()
         b.close()
+
+
+def _hostile_states(good: bytes, rng: np.random.Generator, runtime: str):
+    """Serialised states an FMU must refuse: random bytes (of the state's length and of
+    other lengths), the good state with one byte changed, truncated, extended, and for the
+    pythonfmu runtime (JSON) a NaN and a corrupted phase with the digest recomputed."""
+    import json
+
+    yield bytes(rng.integers(0, 256, len(good), dtype=np.uint8))
+    yield bytes(rng.integers(0, 256, int(rng.integers(1, 2 * len(good))), dtype=np.uint8))
+    flipped = bytearray(good)
+    i = int(rng.integers(0, len(good)))
+    flipped[i] ^= 1 << int(rng.integers(0, 8))
+    yield bytes(flipped)
+    yield good[: int(rng.integers(0, len(good)))]
+    yield good + b"\0"
+    if runtime == "pythonfmu":
+        from fmu_src.protocol.slave import _digest
+
+        for edit in ("nan", "phase"):
+            state = json.loads(good)
+            body = state["body"]
+            if edit == "nan":
+                body["inputs"][0] = float("nan")
+            else:
+                body["guard"]["phase"] = "flying"
+            state["digest"] = _digest(body)
+            yield json.dumps(state).encode()
+
+
+def test_hostile_state_restores_change_nothing(either_fmu):
+    """1,000 hostile restores (random bytes, one flipped bit, truncated or extended states,
+    NaN or a corrupted phase with a valid digest) into one instance are all refused: the
+    native runtime answers fmi2Error, the pythonfmu one logs the refusal and fails the next
+    doStep (its only way without crashing the host); then, with valid forces set, the
+    instance steps bit-identically to a clean instance. A state checksum (native: CRC-32;
+    pythonfmu: SHA-256 of the JSON) and the model's identity travel with every state. A
+    state of another instance of the same FMU is accepted (FMI 2.0 allows it; rollback
+    across instances needs it)."""
+    from fmpy.fmi1 import FMICallException
+
+    runtime = "native" if "native" in str(either_fmu) else "pythonfmu"
+    rng = np.random.default_rng(11)
+    u = 6e4 + 3e3 * rng.standard_normal((300, 4))
+    a, clean, other = (Track(either_fmu, n, forces=u[0]) for n in ("a", "clean", "other"))
+    try:
+        for tr in (a, clean, other):
+            tr.run(u[:100], 2e-5)
+        good = bytes(a.slave.serializeFMUstate(a.slave.getFMUstate()))
+        refused = 0
+        for _ in range(1000):
+            for bad in _hostile_states(good, rng, runtime):
+                try:
+                    a.slave.setFMUstate(a.slave.deSerializeFMUstate(bad))
+                except FMICallException:
+                    refused += 1
+                    continue
+                assert runtime == "pythonfmu"  # accepted only to be refused at restore
+                with pytest.raises(FMICallException):
+                    a.slave.doStep(a.t, 2e-5)
+                refused += 1
+                if refused >= 1000:
+                    break
+            if refused >= 1000:
+                break
+        assert refused >= 1000
+        # The storm changed nothing: a steps as the clean instance does.
+        assert np.array_equal(a.run(u[100:200], 2e-5), clean.run(u[100:200], 2e-5))
+        # Another instance's state (same FMU) is taken: a continues as that instance.
+        blob = other.slave.serializeFMUstate(other.slave.getFMUstate())
+        a.slave.setFMUstate(a.slave.deSerializeFMUstate(blob))
+        a.t = other.t
+        assert np.array_equal(a.run(u[100:300], 2e-5), other.run(u[100:300], 2e-5))
+    finally:
+        for tr in (a, clean, other):
+            tr.close()

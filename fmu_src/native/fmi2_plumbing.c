@@ -7,17 +7,20 @@
  */
 #include <math.h>
 #include <stdarg.h>
+#include <stddef.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
 #include "fmi2_model.h"
+#include "sealed_file.h"
 
 typedef struct {
     fmi2CallbackFunctions cb;
     char name[256];
     fmi2Type type;
     int logging;
+    char guid[128]; /* the model's GUID: FMU states carry it */
     fm_model *model;
     fm_phase ph;
     double start; /* fmi2SetupExperiment's start time */
@@ -25,12 +28,59 @@ typedef struct {
     char err[1024]; /* a model function's message */
 } inst_t;
 
+/* An FMU state, also its serialised form: the model's GUID (a state of another model is
+   refused; one of another instance of the same FMU is accepted, as FMI 2.0 allows, for
+   rollback across instances), the phase, time and model state, and a CRC-32 of everything
+   before it, so that corrupted or random bytes are refused rather than restored. */
 typedef struct {
-    fm_phase ph;
+    unsigned long magic;
+    char guid[128];
+    int ph;
     double time;
     size_t n;
-    double data[1]; /* fm_state_size doubles */
+    unsigned long crc; /* of the header above (crc = 0) and the data */
+    double data[1];    /* fm_state_size doubles */
 } saved_t;
+
+#define STATE_MAGIC 0x43545354UL /* "CTST" */
+
+static size_t saved_size(size_t n) { return offsetof(saved_t, data) + sizeof(double) * n; }
+
+static unsigned long saved_crc(const saved_t *s)
+{
+    saved_t head;
+    memcpy(&head, s, offsetof(saved_t, data));
+    head.crc = 0;
+    return sf_crc32_update(sf_crc32_update(0, &head, offsetof(saved_t, data)), s->data,
+                           sizeof(double) * s->n);
+}
+
+/* NULL if s is a state this instance may restore, else why not. */
+static const char *state_problem(const inst_t *c, const saved_t *s)
+{
+    size_t i;
+    if (s == NULL || s->magic != STATE_MAGIC) {
+        return "it is not an FMU state of this FMU";
+    }
+    if (memchr(s->guid, '\0', sizeof s->guid) == NULL || strcmp(s->guid, c->guid) != 0) {
+        return "it is a state of another model (GUID differs)";
+    }
+    if (s->n != fm_state_size(c->model)) {
+        return "its size does not match this model";
+    }
+    if (s->crc != saved_crc(s)) {
+        return "its checksum does not match (corrupted)";
+    }
+    if (s->ph < FM_INSTANTIATED || s->ph > FM_TERMINATED || !isfinite(s->time)) {
+        return "its phase or time is invalid";
+    }
+    for (i = 0; i < s->n; i++) {
+        if (!isfinite(s->data[i])) {
+            return "it holds a value that is not finite";
+        }
+    }
+    return NULL;
+}
 
 static void say(inst_t *c, fmi2Status status, const char *category, const char *fmt, ...)
 {
@@ -122,6 +172,7 @@ fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid,
     }
     c->cb = *cb;
     snprintf(c->name, sizeof c->name, "%s", name ? name : FM_MODEL_NAME);
+    snprintf(c->guid, sizeof c->guid, "%s", guid ? guid : "");
     c->type = type;
     c->logging = loggingOn ? 1 : 0;
     if (type == fmi2ModelExchange && !FM_MODEL_EXCHANGE) {
@@ -319,14 +370,17 @@ fmi2Status fmi2SetString(fmi2Component c_, const fmi2ValueReference vr[], size_t
 static saved_t *save(inst_t *c)
 {
     size_t n = fm_state_size(c->model);
-    saved_t *s = malloc(sizeof(saved_t) + sizeof(double) * n);
+    saved_t *s = calloc(1, saved_size(n) > sizeof(saved_t) ? saved_size(n) : sizeof(saved_t));
     if (s == NULL) {
         return NULL;
     }
-    s->ph = c->ph;
+    s->magic = STATE_MAGIC;
+    memcpy(s->guid, c->guid, sizeof s->guid);
+    s->ph = (int)c->ph;
     s->time = c->time;
     s->n = n;
     fm_get_state(c->model, s->data);
+    s->crc = saved_crc(s);
     return s;
 }
 
@@ -350,13 +404,15 @@ fmi2Status fmi2SetFMUstate(fmi2Component c_, fmi2FMUstate state)
 {
     inst_t *c = (inst_t *)c_;
     const saved_t *s = (const saved_t *)state;
+    const char *why;
     if (c == NULL) {
         return fmi2Error;
     }
-    if (s == NULL || s->n != fm_state_size(c->model)) {
-        REFUSE(c, fmi2Error, "the FMU state does not belong to this model");
+    why = state_problem(c, s);
+    if (why != NULL) {
+        REFUSE(c, fmi2Error, "fmi2SetFMUstate refused: %s; the instance is unchanged", why);
     }
-    c->ph = s->ph;
+    c->ph = (fm_phase)s->ph;
     c->time = s->time;
     fm_set_state(c->model, s->data);
     return fmi2OK;
@@ -378,39 +434,46 @@ fmi2Status fmi2SerializedFMUstateSize(fmi2Component c_, fmi2FMUstate state, size
     if (c_ == NULL || s == NULL || size == NULL) {
         return fmi2Error;
     }
-    *size = sizeof(saved_t) + sizeof(double) * s->n;
+    *size = saved_size(s->n);
     return fmi2OK;
 }
 
 fmi2Status fmi2SerializeFMUstate(fmi2Component c_, fmi2FMUstate state, fmi2Byte bytes[], size_t size)
 {
     const saved_t *s = (const saved_t *)state;
-    if (c_ == NULL || s == NULL || size < sizeof(saved_t) + sizeof(double) * s->n) {
+    if (c_ == NULL || s == NULL || bytes == NULL || size < saved_size(s->n)) {
         REFUSE((inst_t *)c_, fmi2Error, "serialisation buffer too small");
     }
-    memcpy(bytes, s, sizeof(saved_t) + sizeof(double) * s->n);
+    memcpy(bytes, s, saved_size(s->n));
     return fmi2OK;
 }
 
 fmi2Status fmi2DeSerializeFMUstate(fmi2Component c_, const fmi2Byte bytes[], size_t size, fmi2FMUstate *state)
 {
     inst_t *c = (inst_t *)c_;
-    saved_t head;
+    saved_t *s;
+    const char *why;
     size_t n;
-    if (c == NULL || state == NULL || bytes == NULL || size < sizeof(saved_t)) {
-        REFUSE(c, fmi2Error, "serialised state is truncated");
+    if (c == NULL) {
+        return fmi2Error;
     }
-    memcpy(&head, bytes, sizeof head);
     n = fm_state_size(c->model);
-    if (head.n != n || size != sizeof(saved_t) + sizeof(double) * n) {
-        REFUSE(c, fmi2Error, "serialised state does not belong to this model");
+    if (state == NULL || bytes == NULL || size != saved_size(n)) {
+        REFUSE(c, fmi2Error, "fmi2DeSerializeFMUstate refused: %u bytes given, a state of "
+               "this model has %u", (unsigned)size, (unsigned)saved_size(n));
     }
-    free(*state);
-    *state = malloc(size);
-    if (*state == NULL) {
+    s = malloc(size > sizeof(saved_t) ? size : sizeof(saved_t));
+    if (s == NULL) {
         REFUSE(c, fmi2Error, "out of memory");
     }
-    memcpy(*state, bytes, size);
+    memcpy(s, bytes, size);
+    why = state_problem(c, s);
+    if (why != NULL) {
+        free(s);
+        REFUSE(c, fmi2Error, "fmi2DeSerializeFMUstate refused: %s", why);
+    }
+    free(*state);
+    *state = s;
     return fmi2OK;
 }
 

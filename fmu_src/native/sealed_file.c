@@ -8,20 +8,23 @@
 #include <stdlib.h>
 #include <string.h>
 
-static unsigned long crc32_of(const char *data, size_t n)
+unsigned long sf_crc32_update(unsigned long crc, const void *data, size_t n)
 {
-    /* CRC-32 (IEEE 802.3, reflected polynomial 0xEDB88320), as zlib.crc32. */
-    unsigned long crc = 0xFFFFFFFFUL;
+    /* CRC-32 (IEEE 802.3, reflected polynomial 0xEDB88320), as zlib.crc32(data, crc). */
+    const unsigned char *p = (const unsigned char *)data;
     size_t i;
     int b;
+    crc = ~crc & 0xFFFFFFFFUL;
     for (i = 0; i < n; i++) {
-        crc ^= (unsigned char)data[i];
+        crc ^= p[i];
         for (b = 0; b < 8; b++) {
             crc = (crc >> 1) ^ (0xEDB88320UL & (0UL - (crc & 1UL)));
         }
     }
-    return (crc ^ 0xFFFFFFFFUL) & 0xFFFFFFFFUL;
+    return ~crc & 0xFFFFFFFFUL;
 }
+
+static unsigned long crc32_of(const char *data, size_t n) { return sf_crc32_update(0, data, n); }
 
 int sf_open(sf_reader *r, const char *path, const char *const schemas[], char *err,
             size_t errlen)

@@ -24,6 +24,8 @@ int sf_open(sf_reader *r, const char *path, const char *const schemas[], char *e
 void sf_close(sf_reader *r);
 /* The next line of the body as a NUL-terminated string, or NULL at the end. */
 char *sf_next_line(sf_reader *r);
+/* CRC-32 of n bytes continuing crc (0 to start), as zlib.crc32(data, crc). */
+unsigned long sf_crc32_update(unsigned long crc, const void *data, size_t n);
 /* strtod as in the "C" locale whatever the process's locale (the files always use a '.'
    decimal point; a host may run in a decimal-comma locale such as de_DE). */
 double sf_strtod(const char *s, char **end);

@@ -211,8 +211,11 @@ class Guard:
         return {"phase": self.phase, "time": self.time}
 
     def set_state(self, state: dict) -> None:
-        self.phase = state["phase"]
-        self.time = float(state["time"])
+        """Restore `get_state`'s result; ValueError (nothing changed) if it is not one."""
+        phase, time = state["phase"], float(state["time"])
+        if phase not in PHASES or not math.isfinite(time):
+            raise ValueError(f"phase {phase!r} or time {time!r} is invalid")
+        self.phase, self.time = phase, time
 
 
 def _finite(x) -> bool:

@@ -18,7 +18,9 @@ numpy and pythonfmu only (it is shipped inside the FMUs).
 
 from __future__ import annotations
 
+import hashlib
 import json
+import math
 from pathlib import Path
 
 import numpy as np
@@ -26,7 +28,7 @@ from pythonfmu import Boolean, Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variab
 from pythonfmu.enums import Fmi2Status
 
 from . import VARIABLES_FILE, VARIABLES_SCHEMA
-from .guard import Guard
+from .guard import PHASES, Guard
 
 
 def read_resource(path: Path) -> str:
@@ -103,6 +105,11 @@ class TableSlave(Fmi2Slave):
         except (ValueError, KeyError, TypeError) as exc:
             raise RuntimeError(f"{self.model_name}: invalid resource: {exc}") from None
         self._register(rows)
+        # The model's identity, carried by its FMU states: a digest of the resource files.
+        identity = hashlib.sha256()
+        for f in sorted(p for p in res.iterdir() if p.is_file()):
+            identity.update(f.name.encode() + b"\0" + f.read_bytes())
+        self._identity = identity.hexdigest()
 
     def _register(self, rows: list[dict]) -> None:
         names, reals, booleans = [], [], {}
@@ -254,33 +261,86 @@ class TableSlave(Fmi2Slave):
         return True
 
     # --------------------------------------------------------------- FMU state
+    # A state carries the identity of the model it belongs to (a digest of the FMU's
+    # resource files: another model's state is refused, another instance's of the same FMU
+    # accepted, as FMI 2.0 allows) and a digest of its content, so that edited or random
+    # bytes are refused; non-finite numbers are refused wherever they are. Nothing here
+    # raises into pythonfmu (which would answer fmi2Fatal): a refused restore changes
+    # nothing and makes the next doStep fail, like a refused setReal.
+
     def _get_fmu_state(self):
-        return {
+        body = {
             "model": self.model_state(),
             "inputs": self._u.tolist(),
             "booleans": {name: bool(getattr(self, name)) for name in self._booleans.values()},
             "guard": self._guard.get_state(),
         }
+        return {"identity": self._identity, "body": body, "digest": _digest(body)}
+
+    @staticmethod
+    def _fmu_state_from_bytes(state: bytes):
+        try:
+            return json.loads(bytes(state).decode("utf-8"))
+        except Exception as exc:  # noqa: BLE001 - refused at restore, never raised here
+            return {"refused": f"its bytes are not a serialised state ({type(exc).__name__})"}
 
     def _set_fmu_state(self, state):
+        why = self._state_problem(state)
+        if why is not None:
+            self._guard.refuse(f"the FMU state given is refused: {why}; the instance is unchanged")
+            return
+        body = state["body"]
         backup, guard_backup = self.model_state(), self._guard.get_state()
         try:
-            u = np.asarray(state["inputs"], dtype=float)
-            if u.shape != (self._n_in,) or not np.all(np.isfinite(u)):
-                raise ValueError("inputs of the wrong shape or not finite")
-            booleans = {name: bool(state["booleans"][name]) for name in self._booleans.values()}
-            try:
-                self.set_model_state(state["model"])
-                self._guard.set_state(state["guard"])
-            except Exception:
-                self.set_model_state(backup)
-                self._guard.set_state(guard_backup)
-                raise
-        except Exception as exc:  # never raise through pythonfmu (see guard)
-            self._guard.refuse(f"the FMU state given is not one of this FMU's: {exc}")
+            self.set_model_state(body["model"])
+            self._guard.set_state(body["guard"])
+        except Exception as exc:  # noqa: BLE001 - never raise through pythonfmu (see guard)
+            self.set_model_state(backup)
+            self._guard.set_state(guard_backup)
+            self._guard.refuse(f"the FMU state given is refused: {exc}; the instance is unchanged")
             return
-        self._values[: self._n_in] = u
-        for name, value in booleans.items():
-            setattr(self, name, value)
+        self._values[: self._n_in] = body["inputs"]
+        for name in self._booleans.values():
+            setattr(self, name, bool(body["booleans"][name]))
         self.inputs_set(self._u.copy())
         self._dirty = True
+
+    def _state_problem(self, state) -> str | None:
+        """Why ``state`` cannot be restored here, or None."""
+        if not isinstance(state, dict):
+            return "it is not a state of this FMU"
+        if "refused" in state:
+            return str(state["refused"])
+        if state.get("identity") != self._identity:
+            return "it is a state of another model"
+        body = state.get("body")
+        if not isinstance(body, dict) or state.get("digest") != _digest(body):
+            return "its digest does not match its content (corrupted)"
+        if not _all_finite(body):
+            return "it holds a value that is not finite"
+        inputs, guard = body.get("inputs"), body.get("guard")
+        if not (isinstance(inputs, list) and len(inputs) == self._n_in):
+            return "its inputs do not match this model"
+        if not (isinstance(guard, dict) and guard.get("phase") in PHASES):
+            return "its phase is invalid"
+        booleans = body.get("booleans")
+        if not (isinstance(booleans, dict) and set(booleans) == set(self._booleans.values())):
+            return "its parameters do not match this model"
+        return None
+
+
+def _digest(body) -> str:
+    return hashlib.sha256(json.dumps(body, sort_keys=True).encode("utf-8")).hexdigest()
+
+
+def _all_finite(obj) -> bool:
+    """Whether every number in the JSON-like ``obj`` is finite."""
+    if isinstance(obj, bool) or obj is None or isinstance(obj, str):
+        return True
+    if isinstance(obj, (int, float)):
+        return math.isfinite(obj)
+    if isinstance(obj, dict):
+        return all(_all_finite(v) for v in obj.values())
+    if isinstance(obj, (list, tuple)):
+        return all(_all_finite(v) for v in obj)
+    return False
