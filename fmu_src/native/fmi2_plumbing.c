@@ -103,6 +103,37 @@ static void say(inst_t *c, fmi2Status status, const char *category, const char *
         return (status);                                         \
     } while (0)
 
+/* The FMI 2.0 state machine (sections 3.2.3 and 4.2.4 of the standard): the phases in
+   which each function may be called. A call in another phase returns fmi2Error with a
+   message naming the call and the phase, and changes nothing. */
+#define IN(ph) (1u << (unsigned)(ph))
+#define ANY_PHASE \
+    (IN(FM_INSTANTIATED) | IN(FM_INIT) | IN(FM_STEP) | IN(FM_EVENT) | IN(FM_CONT) | IN(FM_TERMINATED))
+#define RUNNING (IN(FM_STEP) | IN(FM_EVENT) | IN(FM_CONT))
+#define READABLE (IN(FM_INIT) | RUNNING | IN(FM_TERMINATED))
+#define SETTABLE (IN(FM_INSTANTIATED) | IN(FM_INIT) | RUNNING)
+#define ME_READABLE (IN(FM_INIT) | IN(FM_EVENT) | IN(FM_CONT) | IN(FM_TERMINATED))
+
+static const char *const PHASE_NAMES[] = {
+    "the instantiated state (before fmi2EnterInitializationMode)",
+    "initialization mode",
+    "step mode",
+    "event mode",
+    "continuous-time mode",
+    "the terminated state",
+};
+
+#define ALLOW(c, fn, mask)                                                                  \
+    do {                                                                                    \
+        if ((c) == NULL) {                                                                  \
+            return fmi2Error;                                                               \
+        }                                                                                   \
+        if (!(IN((c)->ph) & (mask))) {                                                      \
+            REFUSE((c), fmi2Error, "%s is not allowed in %s (FMI 2.0 state machine); "     \
+                   "nothing changed", (fn), PHASE_NAMES[(c)->ph]);                          \
+        }                                                                                   \
+    } while (0)
+
 /* A model function's status, its message logged when it refused. */
 static fmi2Status model_said(inst_t *c, fmi2Status status)
 {
@@ -148,6 +179,7 @@ fmi2Status fmi2SetDebugLogging(fmi2Component c_, fmi2Boolean on, size_t n, const
     inst_t *c = (inst_t *)c_;
     (void)n;
     (void)cats;
+    ALLOW((inst_t *)c_, "fmi2SetDebugLogging", ANY_PHASE);
     if (c == NULL) {
         return fmi2Error;
     }
@@ -166,12 +198,18 @@ fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid,
     if (cb == NULL || cb->logger == NULL) {
         return NULL;
     }
+    if (name == NULL || name[0] == '\0') {
+        cb->logger(cb->componentEnvironment, "", fmi2Error, "logStatusError",
+                   "%s: fmi2Instantiate refused: instanceName must be a non-empty string",
+                   FM_MODEL_NAME);
+        return NULL;
+    }
     c = calloc(1, sizeof *c);
     if (c == NULL) {
         return NULL;
     }
     c->cb = *cb;
-    snprintf(c->name, sizeof c->name, "%s", name ? name : FM_MODEL_NAME);
+    snprintf(c->name, sizeof c->name, "%s", name);
     snprintf(c->guid, sizeof c->guid, "%s", guid ? guid : "");
     c->type = type;
     c->logging = loggingOn ? 1 : 0;
@@ -215,6 +253,7 @@ fmi2Status fmi2SetupExperiment(fmi2Component c_, fmi2Boolean tolDefined, fmi2Rea
     (void)tol;
     (void)stopDefined;
     (void)stop;
+    ALLOW((inst_t *)c_, "fmi2SetupExperiment", IN(FM_INSTANTIATED));
     if (c == NULL) {
         return fmi2Error;
     }
@@ -231,6 +270,7 @@ fmi2Status fmi2SetupExperiment(fmi2Component c_, fmi2Boolean tolDefined, fmi2Rea
 fmi2Status fmi2EnterInitializationMode(fmi2Component c_)
 {
     inst_t *c = (inst_t *)c_;
+    ALLOW((inst_t *)c_, "fmi2EnterInitializationMode", IN(FM_INSTANTIATED));
     if (c == NULL) {
         return fmi2Error;
     }
@@ -244,6 +284,7 @@ fmi2Status fmi2EnterInitializationMode(fmi2Component c_)
 fmi2Status fmi2ExitInitializationMode(fmi2Component c_)
 {
     inst_t *c = (inst_t *)c_;
+    ALLOW((inst_t *)c_, "fmi2ExitInitializationMode", IN(FM_INIT));
     if (c == NULL) {
         return fmi2Error;
     }
@@ -258,6 +299,7 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c_)
 fmi2Status fmi2Terminate(fmi2Component c_)
 {
     inst_t *c = (inst_t *)c_;
+    ALLOW((inst_t *)c_, "fmi2Terminate", RUNNING);
     if (c == NULL) {
         return fmi2Error;
     }
@@ -268,6 +310,7 @@ fmi2Status fmi2Terminate(fmi2Component c_)
 fmi2Status fmi2Reset(fmi2Component c_)
 {
     inst_t *c = (inst_t *)c_;
+    ALLOW((inst_t *)c_, "fmi2Reset", ANY_PHASE);
     if (c == NULL) {
         return fmi2Error;
     }
@@ -287,6 +330,7 @@ fmi2Status fmi2Reset(fmi2Component c_)
 fmi2Status fmi2GetReal(fmi2Component c_, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[])
 {
     inst_t *c = (inst_t *)c_;
+    ALLOW((inst_t *)c_, "fmi2GetReal", READABLE);
     if (c == NULL) {
         return fmi2Error;
     }
@@ -298,6 +342,7 @@ fmi2Status fmi2GetReal(fmi2Component c_, const fmi2ValueReference vr[], size_t n
 fmi2Status fmi2SetReal(fmi2Component c_, const fmi2ValueReference vr[], size_t nvr, const fmi2Real value[])
 {
     inst_t *c = (inst_t *)c_;
+    ALLOW((inst_t *)c_, "fmi2SetReal", SETTABLE);
     if (c == NULL) {
         return fmi2Error;
     }
@@ -308,6 +353,7 @@ fmi2Status fmi2SetReal(fmi2Component c_, const fmi2ValueReference vr[], size_t n
 fmi2Status fmi2GetBoolean(fmi2Component c_, const fmi2ValueReference vr[], size_t nvr, fmi2Boolean value[])
 {
     inst_t *c = (inst_t *)c_;
+    ALLOW((inst_t *)c_, "fmi2GetBoolean", READABLE);
     if (c == NULL) {
         return fmi2Error;
     }
@@ -318,6 +364,7 @@ fmi2Status fmi2GetBoolean(fmi2Component c_, const fmi2ValueReference vr[], size_
 fmi2Status fmi2SetBoolean(fmi2Component c_, const fmi2ValueReference vr[], size_t nvr, const fmi2Boolean value[])
 {
     inst_t *c = (inst_t *)c_;
+    ALLOW((inst_t *)c_, "fmi2SetBoolean", SETTABLE);
     if (c == NULL) {
         return fmi2Error;
     }
@@ -341,6 +388,7 @@ fmi2Status fmi2GetInteger(fmi2Component c_, const fmi2ValueReference vr[], size_
 {
     (void)vr;
     (void)value;
+    ALLOW((inst_t *)c_, "fmi2GetInteger", READABLE);
     return no_variables((inst_t *)c_, nvr, "Integer");
 }
 
@@ -348,6 +396,7 @@ fmi2Status fmi2SetInteger(fmi2Component c_, const fmi2ValueReference vr[], size_
 {
     (void)vr;
     (void)value;
+    ALLOW((inst_t *)c_, "fmi2SetInteger", SETTABLE);
     return no_variables((inst_t *)c_, nvr, "Integer");
 }
 
@@ -355,6 +404,7 @@ fmi2Status fmi2GetString(fmi2Component c_, const fmi2ValueReference vr[], size_t
 {
     (void)vr;
     (void)value;
+    ALLOW((inst_t *)c_, "fmi2GetString", READABLE);
     return no_variables((inst_t *)c_, nvr, "String");
 }
 
@@ -362,6 +412,7 @@ fmi2Status fmi2SetString(fmi2Component c_, const fmi2ValueReference vr[], size_t
 {
     (void)vr;
     (void)value;
+    ALLOW((inst_t *)c_, "fmi2SetString", SETTABLE);
     return no_variables((inst_t *)c_, nvr, "String");
 }
 
@@ -388,6 +439,7 @@ fmi2Status fmi2GetFMUstate(fmi2Component c_, fmi2FMUstate *state)
 {
     inst_t *c = (inst_t *)c_;
     saved_t *s;
+    ALLOW((inst_t *)c_, "fmi2GetFMUstate", ANY_PHASE);
     if (c == NULL || state == NULL) {
         return fmi2Error;
     }
@@ -405,6 +457,7 @@ fmi2Status fmi2SetFMUstate(fmi2Component c_, fmi2FMUstate state)
     inst_t *c = (inst_t *)c_;
     const saved_t *s = (const saved_t *)state;
     const char *why;
+    ALLOW((inst_t *)c_, "fmi2SetFMUstate", ANY_PHASE);
     if (c == NULL) {
         return fmi2Error;
     }
@@ -487,6 +540,7 @@ fmi2Status fmi2GetDirectionalDerivative(fmi2Component c_, const fmi2ValueReferen
     (void)nz;
     (void)dv;
     (void)dz;
+    ALLOW((inst_t *)c_, "fmi2GetDirectionalDerivative", READABLE);
     REFUSE((inst_t *)c_, fmi2Error, "directional derivatives are not provided "
            "(providesDirectionalDerivative = false)");
 }
@@ -523,6 +577,7 @@ static fmi2Status me_state_vector(inst_t *c, const char *fn, const void *x, size
 fmi2Status fmi2EnterEventMode(fmi2Component c_)
 {
     inst_t *c = (inst_t *)c_;
+    ALLOW((inst_t *)c_, "fmi2EnterEventMode", IN(FM_EVENT) | IN(FM_CONT));
     if (me_only(c, "fmi2EnterEventMode") != fmi2OK) {
         return fmi2Error;
     }
@@ -533,6 +588,7 @@ fmi2Status fmi2EnterEventMode(fmi2Component c_)
 fmi2Status fmi2NewDiscreteStates(fmi2Component c_, fmi2EventInfo *info)
 {
     inst_t *c = (inst_t *)c_;
+    ALLOW((inst_t *)c_, "fmi2NewDiscreteStates", IN(FM_EVENT));
     if (me_only(c, "fmi2NewDiscreteStates") != fmi2OK || info == NULL) {
         return fmi2Error;
     }
@@ -548,6 +604,7 @@ fmi2Status fmi2NewDiscreteStates(fmi2Component c_, fmi2EventInfo *info)
 fmi2Status fmi2EnterContinuousTimeMode(fmi2Component c_)
 {
     inst_t *c = (inst_t *)c_;
+    ALLOW((inst_t *)c_, "fmi2EnterContinuousTimeMode", IN(FM_EVENT));
     if (me_only(c, "fmi2EnterContinuousTimeMode") != fmi2OK) {
         return fmi2Error;
     }
@@ -559,6 +616,7 @@ fmi2Status fmi2CompletedIntegratorStep(fmi2Component c_, fmi2Boolean noSet, fmi2
 {
     inst_t *c = (inst_t *)c_;
     (void)noSet;
+    ALLOW((inst_t *)c_, "fmi2CompletedIntegratorStep", IN(FM_CONT));
     if (me_only(c, "fmi2CompletedIntegratorStep") != fmi2OK) {
         return fmi2Error;
     }
@@ -574,6 +632,7 @@ fmi2Status fmi2CompletedIntegratorStep(fmi2Component c_, fmi2Boolean noSet, fmi2
 fmi2Status fmi2SetTime(fmi2Component c_, fmi2Real t)
 {
     inst_t *c = (inst_t *)c_;
+    ALLOW((inst_t *)c_, "fmi2SetTime", IN(FM_EVENT) | IN(FM_CONT));
     if (me_only(c, "fmi2SetTime") != fmi2OK) {
         return fmi2Error;
     }
@@ -588,6 +647,7 @@ fmi2Status fmi2SetContinuousStates(fmi2Component c_, const fmi2Real x[], size_t 
 {
     inst_t *c = (inst_t *)c_;
     size_t i;
+    ALLOW((inst_t *)c_, "fmi2SetContinuousStates", IN(FM_CONT));
     if (me_state_vector(c, "fmi2SetContinuousStates", x, nx) != fmi2OK) {
         return fmi2Error;
     }
@@ -603,6 +663,7 @@ fmi2Status fmi2SetContinuousStates(fmi2Component c_, const fmi2Real x[], size_t 
 fmi2Status fmi2GetContinuousStates(fmi2Component c_, fmi2Real x[], size_t nx)
 {
     inst_t *c = (inst_t *)c_;
+    ALLOW((inst_t *)c_, "fmi2GetContinuousStates", ME_READABLE);
     if (me_state_vector(c, "fmi2GetContinuousStates", x, nx) != fmi2OK) {
         return fmi2Error;
     }
@@ -613,6 +674,7 @@ fmi2Status fmi2GetContinuousStates(fmi2Component c_, fmi2Real x[], size_t nx)
 fmi2Status fmi2GetDerivatives(fmi2Component c_, fmi2Real dx[], size_t nx)
 {
     inst_t *c = (inst_t *)c_;
+    ALLOW((inst_t *)c_, "fmi2GetDerivatives", ME_READABLE);
     if (me_state_vector(c, "fmi2GetDerivatives", dx, nx) != fmi2OK) {
         return fmi2Error;
     }
@@ -623,6 +685,7 @@ fmi2Status fmi2GetDerivatives(fmi2Component c_, fmi2Real dx[], size_t nx)
 fmi2Status fmi2GetEventIndicators(fmi2Component c_, fmi2Real ind[], size_t ni)
 {
     (void)ind;
+    ALLOW((inst_t *)c_, "fmi2GetEventIndicators", ME_READABLE);
     if (me_only((inst_t *)c_, "fmi2GetEventIndicators") != fmi2OK) {
         return fmi2Error;
     }
@@ -632,6 +695,7 @@ fmi2Status fmi2GetEventIndicators(fmi2Component c_, fmi2Real ind[], size_t ni)
 fmi2Status fmi2GetNominalsOfContinuousStates(fmi2Component c_, fmi2Real x[], size_t nx)
 {
     size_t i;
+    ALLOW((inst_t *)c_, "fmi2GetNominalsOfContinuousStates", ME_READABLE);
     if (me_state_vector((inst_t *)c_, "fmi2GetNominalsOfContinuousStates", x, nx) != fmi2OK) {
         return fmi2Error;
     }
@@ -670,6 +734,7 @@ fmi2Status fmi2DoStep(fmi2Component c_, fmi2Real t, fmi2Real h, fmi2Boolean noSe
     inst_t *c = (inst_t *)c_;
     fmi2Status status;
     (void)noSetPrior;
+    ALLOW((inst_t *)c_, "fmi2DoStep", IN(FM_STEP));
     if (c == NULL) {
         return fmi2Error;
     }

@@ -99,8 +99,15 @@ class Guard:
         self.phase = "step"
         return True
 
-    def terminate(self) -> None:
+    def terminate(self) -> bool:
+        if self.phase != "step":
+            self.refuse(
+                "fmi2Terminate is only allowed once, after fmi2ExitInitializationMode "
+                f"(FMI 2.0 state machine; the instance is {self.phase})"
+            )
+            return False
         self.phase = "terminated"
+        return True
 
     @property
     def initializing(self) -> bool:
@@ -160,6 +167,9 @@ class Guard:
         values), the others outputs. Returns ``[(position, value), ...]`` to apply, or None
         after refusing the whole call (nothing is to be applied then).
         """
+        if self.phase == "terminated":
+            self.refuse("fmi2SetReal is not allowed after fmi2Terminate (FMI 2.0 state machine)")
+            return None
         if len(vrs) != len(values):
             self.refuse(f"setReal got {len(vrs)} valueReferences and {len(values)} values")
             return None
