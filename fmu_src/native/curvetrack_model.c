@@ -67,13 +67,22 @@ int ct_model_load(const char *path, ct_model *md, char *err, size_t errlen)
     md->rolling = r.schema == 1;
     while ((line = sf_next_line(&r)) != NULL) {
         if (sf_starts(line, "channels")) {
+            if (md->m != 0) {
+                /* Every array is sized by the first one: a second would outgrow them. */
+                FAIL("resource %s is invalid: a second channels record at line %d", path,
+                     r.line);
+            }
             md->m = atoi(line + 9);
             if (md->m < 2 || md->m > CT_MAX_CHANNELS || md->m % 2) {
-                FAIL("resource %s is invalid: channels must be even, 2..%d", path,
-                     CT_MAX_CHANNELS);
+                FAIL("resource %s is invalid: channels must be even, 2..%d, at line %d", path,
+                     CT_MAX_CHANNELS, r.line);
             }
         } else if (sf_starts(line, "contacts")) {
             char *e;
+            if (md->n_contacts != 0) {
+                FAIL("resource %s is invalid: a second contacts record at line %d", path,
+                     r.line);
+            }
             q = line + 8;
             md->n_contacts = 0;
             for (;;) {
@@ -82,7 +91,7 @@ int ct_model_load(const char *path, ct_model *md, char *err, size_t errlen)
                     break;
                 }
                 if (md->n_contacts >= CT_MAX_CHANNELS / 2 || !isfinite(z)) {
-                    FAIL("resource %s is invalid: bad contacts record", path);
+                    FAIL("resource %s is invalid: bad contacts record at line %d", path, r.line);
                 }
                 md->contacts[md->n_contacts++] = z;
                 q = e;
@@ -110,8 +119,8 @@ int ct_model_load(const char *path, ct_model *md, char *err, size_t errlen)
             }
             if (sf_numbers(value + 1, &v, 1) == 0) {
                 if (md->n_track >= CT_MAX_TRACK) {
-                    FAIL("resource %s is invalid: more than %d track records", path,
-                         CT_MAX_TRACK);
+                    FAIL("resource %s is invalid: more than %d track records at line %d", path,
+                         CT_MAX_TRACK, r.line);
                 }
                 md->track[md->n_track++] = v;
             }
@@ -180,8 +189,8 @@ int ct_model_load(const char *path, ct_model *md, char *err, size_t errlen)
                     FAIL("resource %s is invalid: bad pole at line %d", path, r.line);
                 }
                 if (!(tmp[0] < 0)) {
-                    FAIL("resource %s is invalid: model has poles with Re p >= 0 (unstable)",
-                         path);
+                    FAIL("resource %s is invalid: a pole with Re p >= 0 (unstable) at line %d",
+                         path, r.line);
                 }
                 cur->pr[k] = tmp[0];
                 cur->pi[k] = tmp[1];
@@ -212,7 +221,8 @@ int ct_model_load(const char *path, ct_model *md, char *err, size_t errlen)
             }
         } else if (cur == md && sf_starts(line, "feedthrough")) {
             if (md->m == 0 || have_D) {
-                FAIL("resource %s is invalid: feedthrough before channels, or twice", path);
+                FAIL("resource %s is invalid: feedthrough before channels, or twice, at line %d",
+                 path, r.line);
             }
             md->D = malloc(sizeof(double) * (size_t)(md->m * md->m));
             if (md->D == NULL) {
@@ -231,13 +241,15 @@ int ct_model_load(const char *path, ct_model *md, char *err, size_t errlen)
     }
     if (md->wr == NULL || !have_D || 2 * md->n_contacts != md->m ||
         (md->rolling && !(md->speed > 0 && md->spacing > 0))) {
-        FAIL("resource %s is invalid: model arrays are incomplete or inconsistent", path);
+        FAIL("resource %s is invalid at its end: model arrays are incomplete or "
+             "inconsistent", path);
     }
     md->n_states = count_states(md);
     for (k = 0; k < md->n_harmonics; k++) {
         ct_model *h = &md->harmonics[k];
         if (h->wr == NULL) {
-            FAIL("resource %s is invalid: harmonic %d has no weights", path, md->harmonic_n[k]);
+            FAIL("resource %s is invalid at its end: harmonic %d has no weights", path,
+                 md->harmonic_n[k]);
         }
         h->D = calloc((size_t)(md->m * md->m), sizeof(double));
         if (h->D == NULL) {

@@ -1,0 +1,45 @@
+/* Fuzz harness of the CurvedTrack model-file reader: for every file named on the command
+ * line, load it (ct_model_load) and, when it is accepted, build the track on it and take a
+ * few steps, then free everything. Built with AddressSanitizer and UBSan by
+ * tests/test_parsers.py, which feeds it mutated model files with valid checksums: any
+ * crash or sanitizer report fails the test. Prints one line per file: "ok" or the
+ * reader's message. */
+#include <stdio.h>
+#include <string.h>
+
+#include "curvetrack_model.h"
+
+int main(int argc, char **argv)
+{
+    int a, k;
+    char err[1024];
+    for (a = 1; a < argc; a++) {
+        ct_model md;
+        ct_track tr;
+        double u[CT_MAX_CHANNELS], y[CT_MAX_CHANNELS], v[CT_MAX_CHANNELS];
+        if (ct_model_load(argv[a], &md, err, sizeof err) != 0) {
+            printf("refused %s\n", err);
+            continue;
+        }
+        if (ct_track_init(&tr, &md) != 0) {
+            printf("refused out of memory\n");
+            ct_model_free(&md);
+            continue;
+        }
+        for (k = 0; k < md.m; k++) {
+            u[k] = 1e4 * (k + 1);
+        }
+        ct_track_reset(&tr, u);
+        for (k = 0; k < 5; k++) {
+            ct_track_set_input(&tr, u);
+            ct_track_outputs(&tr, y, v);
+            if (ct_track_step(&tr, 2e-5) != 0) {
+                break;
+            }
+        }
+        printf("ok\n");
+        ct_track_free(&tr);
+        ct_model_free(&md);
+    }
+    return 0;
+}

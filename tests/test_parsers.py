@@ -1,0 +1,188 @@
+"""The native model-file reader cannot be crashed: mutated and truncated model files with
+valid checksums (a checksum protects against accidents, not against a malformed file) are
+refused with a message naming the file and line, under AddressSanitizer and UBSan."""
+
+from __future__ import annotations
+
+import subprocess
+
+import numpy as np
+import pytest
+from native_host import CC, SANITIZE, sanitizer_env
+
+from fmu_src.native_build import NATIVE
+from fmu_src.track_runtime.model_file import sealed
+
+#: Values a mutation puts in place of a number: non-finite, huge, negative, zero, counts
+#: far beyond the data.
+NASTY = [
+    "nan",
+    "inf",
+    "-inf",
+    "1e308",
+    "-1e308",
+    "0",
+    "-1",
+    "-7",
+    "3",
+    "65",
+    "100000",
+    "2147483647",
+    "-2147483648",
+    "1e-320",
+    "x",
+    "",
+]
+
+
+def _harness(tmp_path):
+    exe = tmp_path / "fuzz_model"
+    src = [NATIVE / "curvetrack_model.c", NATIVE / "sealed_file.c"]
+    cmd = [
+        CC,
+        "-std=c99",
+        "-O1",
+        *SANITIZE,
+        f"-I{NATIVE}",
+        str(NATIVE.parent.parent / "tests" / "native" / "fuzz_model.c"),
+        *map(str, src),
+        "-o",
+        str(exe),
+        "-lm",
+    ]
+    subprocess.run(cmd, check=True, capture_output=True, text=True)
+    return exe
+
+
+def mutate(lines: list[str], rng: np.random.Generator) -> list[str]:
+    """One to three random edits of a model file's body lines (the crc32 line excluded)."""
+    out = list(lines)
+    for _ in range(int(rng.integers(1, 4))):
+        if not out:
+            break
+        i = int(rng.integers(0, len(out)))
+        op = int(rng.integers(0, 7))
+        words = out[i].split(" ")
+        if op == 0:  # a word replaced by a nasty value
+            words[int(rng.integers(0, len(words)))] = NASTY[int(rng.integers(0, len(NASTY)))]
+            out[i] = " ".join(words)
+        elif op == 1:  # a line deleted
+            del out[i]
+        elif op == 2:  # a line repeated
+            out.insert(i, out[i])
+        elif op == 3:  # a line cut short
+            out[i] = out[i][: int(rng.integers(0, len(out[i]) + 1))]
+        elif op == 4:  # a word dropped or added
+            if len(words) > 1 and rng.random() < 0.5:
+                del words[int(rng.integers(0, len(words)))]
+            else:
+                words.insert(
+                    int(rng.integers(0, len(words) + 1)), NASTY[int(rng.integers(0, len(NASTY)))]
+                )
+            out[i] = " ".join(words)
+        elif op == 5:  # the file truncated
+            out = out[:i]
+        else:  # two lines swapped
+            j = int(rng.integers(0, len(out)))
+            out[i], out[j] = out[j], out[i]
+    return out
+
+
+def _fuzz(seed_texts: list[str], n: int, tmp_path, seed: int) -> list[str]:
+    exe = _harness(tmp_path)
+    rng = np.random.default_rng(seed)
+    bodies = [t.rstrip("\n").split("\n")[:-1] for t in seed_texts]
+    folder = tmp_path / "cases"
+    folder.mkdir()
+    results: list[str] = []
+    batch = 500
+    for start in range(0, n, batch):
+        paths = []
+        for k in range(start, min(n, start + batch)):
+            body = bodies[k % len(bodies)]
+            p = folder / f"case{k - start}.txt"
+            p.write_text(sealed(mutate(body, rng)), encoding="ascii", errors="replace")
+            paths.append(str(p))
+        res = subprocess.run(
+            [str(exe), *paths], capture_output=True, text=True, env=sanitizer_env(), timeout=600
+        )
+        assert (
+            res.returncode == 0
+            and "ERROR: AddressSanitizer" not in res.stderr
+            and "runtime error" not in res.stderr
+        ), res.stderr[-3000:]
+        lines = res.stdout.splitlines()
+        assert len(lines) == len(paths), res.stderr[-2000:]
+        results += lines
+    return results
+
+
+@pytest.fixture(scope="module")
+def model_texts(native_fmu, rolling_native_fmu):
+    import zipfile
+
+    from fmu_src.build import read_fmu_model  # noqa: F401 - the model files themselves
+
+    texts = []
+    for fmu in (native_fmu, rolling_native_fmu):
+        with zipfile.ZipFile(fmu) as zf:
+            texts.append(zf.read("resources/curvetrack_model.txt").decode("ascii"))
+    return texts
+
+
+def test_mutated_model_files_are_refused_not_crashed(model_texts, tmp_path):
+    """4,000 mutated model files (stationary and rolling; numbers replaced by NaN, inf,
+    huge or negative values and absurd counts, lines deleted, repeated, cut, swapped, the
+    file truncated), each resealed with a valid CRC-32: the reader and the track built on
+    what it accepts run under ASan and UBSan with no report, and every refusal names the
+    file and the line (or the end of the file, or its schema line). (The slow suite runs
+    10⁵.)"""
+    results = _fuzz(model_texts, 4000, tmp_path, seed=1)
+    refused = [r for r in results if r.startswith("refused")]
+    assert len(refused) > len(results) // 2  # the mutations mostly break the file
+    where = ("line", "at its end", "schema")
+    bad = [
+        r
+        for r in refused
+        if "out of memory" not in r and not ("case" in r and any(w in r for w in where))
+    ]
+    assert not bad, bad[:5]
+
+
+@pytest.mark.slow
+def test_mutated_model_files_are_refused_not_crashed_1e5(model_texts, tmp_path):
+    """The same with 10⁵ mutated files (slow suite)."""
+    _fuzz(model_texts, 100_000, tmp_path, seed=2)
+
+
+@pytest.mark.parametrize(
+    "edit, expect",
+    [
+        ("channels 16|+contacts 0.3 0.6 0.9 1.2 1.5 1.8 2.1 2.4", "second contacts record"),
+        ("+channels 8", "second channels record"),
+        ("radius_m nan", "bad radius at line"),
+        ("fastener_spacing_m -0.6", "bad fastener spacing at line"),
+    ],
+    ids=["channels16-extra-contacts", "second-channels", "radius-nan", "negative-spacing"],
+)
+def test_crafted_model_files_are_refused(model_texts, tmp_path, edit, expect):
+    """The malformed files reported against the reader (a second contacts record with
+    channels raised to 16, which crashed the host; a second channels record, which would
+    outgrow every array sized by the first; a NaN radius, which was accepted; a negative
+    spacing), resealed with a valid CRC-32, are refused naming the problem and the line."""
+    body = model_texts[0].rstrip("\n").split("\n")[:-1]
+    for part in edit.split("|"):
+        if part.startswith("+"):
+            key = part[1:].split(" ")[0]
+            i = next(k for k, line in enumerate(body) if line.split(" ")[0] == key)
+            body.insert(i + 1, part[1:])
+        else:
+            key = part.split(" ")[0]
+            body = [part if line.split(" ")[0] == key else line for line in body]
+    path = tmp_path / "crafted.txt"
+    path.write_text(sealed(body), encoding="ascii")
+    res = subprocess.run(
+        [str(_harness(tmp_path)), str(path)], capture_output=True, text=True, env=sanitizer_env()
+    )
+    assert res.returncode == 0 and res.stdout.startswith("refused"), res.stdout + res.stderr
+    assert expect in res.stdout and "crafted.txt" in res.stdout
