@@ -5,6 +5,7 @@ refused with a message naming the file and line, under AddressSanitizer and UBSa
 from __future__ import annotations
 
 import subprocess
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -35,21 +36,19 @@ NASTY = [
 ]
 
 
-def _harness(tmp_path):
-    exe = tmp_path / "fuzz_model"
-    src = [NATIVE / "curvetrack_model.c", NATIVE / "sealed_file.c"]
-    cmd = [
-        CC,
-        "-std=c99",
-        "-O1",
-        *SANITIZE,
-        f"-I{NATIVE}",
-        str(NATIVE.parent.parent / "tests" / "native" / "fuzz_model.c"),
-        *map(str, src),
-        "-o",
-        str(exe),
-        "-lm",
-    ]
+HARNESSES = Path(__file__).resolve().parent / "native"
+VEHICLE_NATIVE = Path(__file__).resolve().parent.parent / "vehicle_demo" / "native"
+
+
+def _harness(tmp_path, which: str = "model"):
+    """The fuzz harness ``fuzz_<which>.c`` compiled with the sanitizers."""
+    exe = tmp_path / f"fuzz_{which}"
+    if which == "model":
+        src = [NATIVE / "curvetrack_model.c", NATIVE / "sealed_file.c"]
+    else:
+        src = [VEHICLE_NATIVE / "vehicle_model.c", NATIVE / "sealed_file.c"]
+    cmd = [CC, "-std=c99", "-O1", *SANITIZE, f"-I{NATIVE}", f"-I{VEHICLE_NATIVE}"]
+    cmd += [str(HARNESSES / f"fuzz_{which}.c"), *map(str, src), "-o", str(exe), "-lm"]
     subprocess.run(cmd, check=True, capture_output=True, text=True)
     return exe
 
@@ -88,8 +87,8 @@ def mutate(lines: list[str], rng: np.random.Generator) -> list[str]:
     return out
 
 
-def _fuzz(seed_texts: list[str], n: int, tmp_path, seed: int) -> list[str]:
-    exe = _harness(tmp_path)
+def _fuzz(seed_texts: list[str], n: int, tmp_path, seed: int, which: str = "model") -> list[str]:
+    exe = _harness(tmp_path, which)
     rng = np.random.default_rng(seed)
     bodies = [t.rstrip("\n").split("\n")[:-1] for t in seed_texts]
     folder = tmp_path / "cases"
@@ -186,3 +185,26 @@ def test_crafted_model_files_are_refused(model_texts, tmp_path, edit, expect):
     )
     assert res.returncode == 0 and res.stdout.startswith("refused"), res.stdout + res.stderr
     assert expect in res.stdout and "crafted.txt" in res.stdout
+
+
+@pytest.fixture(scope="module")
+def vehicle_texts():
+    """The native vehicle's configuration files of every roughness type, on one and two
+    rails."""
+    import dataclasses
+
+    from vehicle_demo.native_vehicle import config_text
+    from vehicle_demo.scenario import builtin, load
+
+    texts = [config_text(load(builtin(n))) for n in ("default", "sinusoid", "dipped_joint")]
+    texts.append(config_text(dataclasses.replace(load(builtin("smooth_rail")), rails=2)))
+    return texts
+
+
+def test_mutated_vehicle_configurations_are_refused_not_crashed(vehicle_texts, tmp_path):
+    """4,000 mutated vehicle configurations (every roughness type, one and two rails),
+    resealed: the reader and the vehicle built on what it accepts run under ASan and UBSan
+    with no report, and every refusal names the file."""
+    results = _fuzz(vehicle_texts, 4000, tmp_path, seed=3, which="vehicle")
+    refused = [r for r in results if r.startswith("refused")]
+    assert refused and all("case" in r for r in refused if "out of memory" not in r)

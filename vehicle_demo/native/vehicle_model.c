@@ -87,6 +87,10 @@ int vm_config_load(const char *path, vm_config *c, char *err, size_t errlen)
             c->rails = atoi(line + 6);
         } else if (sf_starts(line, "substeps")) {
             c->substeps = atoi(line + 9);
+            if (c->substeps < 1 || c->substeps > VM_MAX_SUBSTEPS) {
+                FAIL("resource %s is invalid: substeps must be 1..%d (line %d)", path,
+                     VM_MAX_SUBSTEPS, r.line);
+            }
         } else if ((k = scalar_record(line)) >= 0) {
             const char *key = SCALARS[k].key;
             if (sf_numbers(line + strlen(key), (double *)((char *)c + SCALARS[k].offset), 1)) {
@@ -110,6 +114,15 @@ int vm_config_load(const char *path, vm_config *c, char *err, size_t errlen)
             c->nu = v[10];
             c->f22 = v[11];
             c->k_lateral_contact = v[12];
+            for (i = 0; i < 13; i++) {
+                /* Every parameter is a positive quantity except the damping (>= 0) and
+                   Poisson's ratio (0..0.5). */
+                const int damping = i == 4 || i == 6;
+                if (i == 10 ? !(v[i] >= 0 && v[i] < 0.5) : damping ? !(v[i] >= 0) : !(v[i] > 0)) {
+                    FAIL("resource %s is invalid: vehicle parameter %d = %g out of range "
+                         "(line %d)", path, (int)i + 1, v[i], r.line);
+                }
+            }
             have_vehicle = 1;
         } else if (sf_starts(line, "roughness")) {
             char *kind = line + 10;
@@ -119,19 +132,22 @@ int vm_config_load(const char *path, vm_config *c, char *err, size_t errlen)
             } else if (sf_starts(kind, "sinusoid")) {
                 c->kind = VM_SINUSOID;
                 if (sf_numbers(kind + 8, c->prof, 2) != 0 || !(c->prof[1] > 0)) {
-                    FAIL("resource %s is invalid: bad sinusoid record", path);
+                    FAIL("resource %s is invalid: bad sinusoid record at line %d", path, r.line);
                 }
             } else if (sf_starts(kind, "dipped_joint")) {
                 c->kind = VM_DIPPED_JOINT;
                 if (sf_numbers(kind + 12, c->prof, 3) != 0 || !(c->prof[1] > 0)) {
-                    FAIL("resource %s is invalid: bad dipped_joint record", path);
+                    FAIL("resource %s is invalid: bad dipped_joint record at line %d", path, r.line);
                 }
             } else if (sf_starts(kind, "table")) {
                 double n;
                 c->kind = VM_TABLE;
+                /* The n values follow, one per line of at least two bytes: n cannot exceed
+                   what is left of the file (an absurd n would ask for gigabytes first). */
                 if (sf_numbers(kind + 5, v, 3) != 0 || !(v[1] > 0) || !(v[2] >= 2) ||
-                    v[2] > 1e9) {
-                    FAIL("resource %s is invalid: bad roughness table record", path);
+                    v[2] != floor(v[2]) || v[2] > (double)(r.end - r.p) / 2.0) {
+                    FAIL("resource %s is invalid: bad roughness table record at line %d", path,
+                         r.line);
                 }
                 c->prof[0] = v[0];
                 c->prof[1] = v[1];

@@ -15,6 +15,7 @@
 
 #define VM_MAX_CHANNELS 8 /* 4 per rail */
 #define VM_MAX_STATES 22  /* 14 on one rail, 22 on two */
+#define VM_MAX_SUBSTEPS 10000 /* Runge-Kutta substeps per communication step */
 
 typedef enum { VM_NONE, VM_SINUSOID, VM_DIPPED_JOINT, VM_TABLE } vm_profile_kind;
 
