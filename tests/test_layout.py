@@ -17,6 +17,7 @@ import pytest
 ROOT = Path(__file__).resolve().parent.parent
 STAGES = ["curvetrack_core", "fmu_src", "vehicle_demo", "studies", "curvetrack"]
 
+
 def _imports(path: Path) -> list[tuple[str, int]]:
     """(absolute module name, line) of every import in the file."""
     tree = ast.parse(path.read_text(encoding="utf-8"))

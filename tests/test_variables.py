@@ -139,6 +139,9 @@ def test_track_views_agree(kind, request, tmp_path):
         )
         s.instantiate()
         try:
+            # Values may be read from initialization mode on (FMI 2.0 state machine).
+            s.setupExperiment(startTime=0.0)
+            s.enterInitializationMode()
             got = s.getReal([v.vr for v in calc])
             assert got == [v.value for v in calc]
             (eq,) = s.getBoolean([by_group(python_rows)["start_in_equilibrium"][0].vr])

@@ -44,6 +44,14 @@ def read_resource(path: Path) -> str:
         ) from None
 
 
+#: The pythonfmu class of each variable type, and the attribute value it starts with (a
+#: calculated parameter's build value; a Boolean parameter's start).
+_TYPES = {
+    "Real": (Real, lambda row: float(row["value"] or 0.0)),
+    "Boolean": (Boolean, lambda row: row["start"] == "true"),
+}
+
+
 class TableSlave(Fmi2Slave):
     """Base of the project's pythonfmu slaves; subclasses set ``model_name`` and
     ``input_unit`` and implement the model hooks below."""
@@ -118,26 +126,17 @@ class TableSlave(Fmi2Slave):
             causality = Fmi2Causality[row["causality"]]
             variability = Fmi2Variability[row["variability"]]
             initial = Fmi2Initial[row["initial"]] if row["initial"] else None
-            if kind == "Real":
-                setattr(self, name, float(row["value"] or 0.0))
-                var = Real(
-                    name,
-                    causality=causality,
-                    description=row["description"],
-                    variability=variability,
-                    initial=initial,
-                )
-            elif kind == "Boolean":
-                setattr(self, name, row["start"] == "true")
-                var = Boolean(
-                    name,
-                    causality=causality,
-                    description=row["description"],
-                    variability=variability,
-                    initial=initial,
-                )
-            else:
+            if kind not in _TYPES:
                 raise RuntimeError(f"{self.model_name}: variable {name} has unknown type {kind}")
+            cls, initial_value = _TYPES[kind]
+            setattr(self, name, initial_value(row))
+            var = cls(
+                name,
+                causality=causality,
+                description=row["description"],
+                variability=variability,
+                initial=initial,
+            )
             self.register_variable(var)
             if var.value_reference != row["vr"]:
                 raise RuntimeError(
