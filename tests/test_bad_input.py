@@ -579,3 +579,38 @@ def test_contact_limit_is_checked_before_any_work(gb60):
     with pytest.raises(ValueError, match=f"1 to {MAX_CONTACTS} contacts"):
         rolling_model_text(gb60, speed=20.0, contacts=contacts)
     assert time.perf_counter() - t0 < 1.0
+
+
+def test_cycling_step_sizes_are_not_recomputed(gb60_table):
+    """A host cycling through 9 step sizes (which thrashed the 8-slot cache: 15.6 µs per
+    step against 1.7 µs) keeps every discretisation after the first cycle, in the Python
+    stepper; the native runtime keeps as many (the same constant in its header)."""
+    import re
+
+    from fmu_src.build import build_description
+    from fmu_src.native_build import NATIVE
+    from fmu_src.track_runtime.model_file import model_text, read_model
+    from fmu_src.track_runtime.stepper import CACHE_SIZE, Stepper
+
+    header = (NATIVE / "curvetrack_model.h").read_text(encoding="utf-8")
+    assert int(re.search(r"#define CT_CACHE (\d+)", header).group(1)) == CACHE_SIZE
+    table, model = gb60_table
+    st = Stepper(read_model(model_text(model.to_dict(), build_description(table, model))))
+    st.reset(np.array([6e4, 1e4, 6e4, 1e4]))
+    sizes = [1e-5 * (1 + 0.1 * k) for k in range(9)]
+    computed = []
+    original = st._coefficients.__func__
+
+    def counting(self, h):
+        if h not in self._cache:
+            computed.append(h)
+        return original(self, h)
+
+    st._coefficients = counting.__get__(st)
+    for cycle in range(3):
+        for h in sizes:
+            st.set_input(np.array([6e4, 1e4, 6e4, 1e4]))
+            st.step(h)
+        if cycle == 0:
+            first = len(computed)
+    assert first > 0 and len(computed) == first  # nothing recomputed after the first cycle

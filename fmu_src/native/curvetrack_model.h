@@ -21,7 +21,7 @@
 
 #define CT_MAX_CHANNELS 64
 #define CT_MAX_TRACK 64 /* numeric "track" records (the build's Track fields) */
-#define CT_CACHE 8 /* discretisations kept (step sizes) */
+#define CT_CACHE 32 /* discretisations kept (step sizes); as CACHE_SIZE in stepper.py */
 
 typedef struct ct_model_s {
     int m;              /* channels (2 per contact) */

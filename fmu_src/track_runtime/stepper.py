@@ -25,8 +25,10 @@ import math
 
 import numpy as np
 
-#: Discretisations kept (step sizes and step-size pairs): a fixed-step master needs two.
-CACHE_SIZE = 8
+#: Discretisations kept (step sizes and step-size pairs): a fixed-step master needs two; a
+#: host cycling through up to 16 step sizes (each size and each pair) recomputes none.
+#: The native runtime keeps as many (``CT_CACHE`` in ``native/curvetrack_model.h``).
+CACHE_SIZE = 32
 
 
 def _phi(z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
