@@ -1,8 +1,9 @@
 """Names and order of the wheel–rail force/displacement channels: the one definition.
 
-Standard library only: this module is also shipped inside both FMUs (as ``channels`` of
-their runtime package), so the track FMU, the vehicle FMU, the tables, the co-simulation
-master, the SSP export and the regression references all name the channels the same way.
+Standard library only. The FMU variable tables (`fmu_src.track_variables`,
+`vehicle_demo.vehicle_variables`) name their variables with it, so the track FMU, the
+vehicle FMU, the tables, the co-simulation master, the SSP export and the regression
+references all name the channels the same way.
 
 Order: per contact ``i`` (1-based) the vertical channel, then the lateral one,
 ``[vertical_1, lateral_1, vertical_2, lateral_2, ...]``. With both rails the outer rail's

@@ -1,8 +1,8 @@
 """The `Track` fields: SI unit and meaning of each, in declaration order.
 
-Standard library only: besides `params`, the CurvedTrack FMU's runtime reads this table (a
-copy ships inside the pythonfmu FMU, as `channels` does) to declare every numeric field of
-its build as a calculated parameter ``track_<field>`` with its unit.
+Standard library only: besides `params`, the CurvedTrack FMU's variable table
+(`fmu_src.track_variables`) reads it to declare every numeric field of its build as a
+calculated parameter ``track_<field>`` with its unit.
 
 Units are written as in messages and TOML comments (``"N s/m"``, ``"m^4"``; ``"1"`` for a
 pure number, ``""`` for text); `fmi_unit` gives the FMI spelling.

@@ -1,7 +1,7 @@
 """FMI 2.0 co-simulation call checks for our pythonfmu slaves, without raising.
 
-Standard library only: shipped inside both pythonfmu FMUs (``guard`` of their runtime
-package) and used by their slaves.
+Standard library only: part of the `fmu_src.protocol` folder shipped inside both pythonfmu
+FMUs, used by `slave.TableSlave`.
 
 Why no exceptions: pythonfmu 0.7 turns an exception raised in a slave method into
 fmi2Fatal, and after a few of them the host process crashes. So a refused call is signalled
