@@ -21,6 +21,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+from abc import abstractmethod
 from pathlib import Path
 
 import numpy as np
@@ -54,40 +55,41 @@ _TYPES = {
 
 class TableSlave(Fmi2Slave):
     """Base of the project's pythonfmu slaves; subclasses set ``model_name`` and
-    ``input_unit`` and implement the model hooks below."""
+    ``input_unit`` and implement the abstract model hooks below (Python refuses to
+    instantiate a slave that lacks one); `inputs_set` and `start` do nothing by default."""
 
     model_name = "Model"
     input_unit = ""
 
     # ------------------------------------------------------------- model hooks
+    @abstractmethod
     def load(self, resources: Path) -> None:
         """Read the model's resources; raise OSError if one cannot be read, ValueError
         (naming the file) if one is invalid."""
-        raise NotImplementedError
 
     def inputs_set(self, u: np.ndarray) -> None:
         """The inputs (a copy, in table order) were changed by an accepted call."""
 
+    @abstractmethod
     def outputs(self, u: np.ndarray, initializing: bool) -> np.ndarray:
         """Every output in table order, at the current time for inputs ``u``; during
         initialisation they show the starting state."""
-        raise NotImplementedError
 
     def start(self, u: np.ndarray) -> None:
         """fmi2ExitInitializationMode: the starting state from the inputs ``u``."""
 
+    @abstractmethod
     def step(self, current_time: float, step_size: float, u: np.ndarray) -> str | None:
         """Advance by ``step_size`` (s) with the inputs ``u`` held (or interpolated) from the
         start; returns None, or the reason the step is refused (nothing changed then)."""
-        raise NotImplementedError
 
+    @abstractmethod
     def model_state(self) -> dict:
         """The model's complete state (JSON-serialisable)."""
-        raise NotImplementedError
 
+    @abstractmethod
     def set_model_state(self, state: dict) -> None:
         """Restore `model_state`'s result; raise on anything that is not one."""
-        raise NotImplementedError
 
     # ------------------------------------------------------------ construction
     def __init__(self, **kwargs):
