@@ -70,10 +70,6 @@ class CurvedTrack(TableSlave):
         self._start_state(u)
 
     def step(self, current_time: float, step_size: float, u: np.ndarray) -> str | None:
-        if self._speed is not None:
-            why = self._stepper.check_step(step_size)
-            if why is not None:
-                return why
         self._stepper.set_input(u)  # the force at the start of this interval
         self._stepper.step(step_size)
         return None

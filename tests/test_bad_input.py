@@ -166,8 +166,13 @@ SCENARIO_CASES = [
     ("unknown field", dict(colour="red"), "colour"),
     (
         "rolling: step too coarse",
-        dict(contact="rolling", step=1e-3, roughness={"type": "none"}),
-        "step = 0.001 s is too coarse for the fastener-passing",
+        dict(contact="rolling", speed=100.0, step=2e-4, roughness={"type": "none"}),
+        "step = 0.0002 s is too coarse for the fastener-passing",
+    ),
+    (
+        "step does not resolve the contact",
+        dict(contact="fixed", step=1e-3, roughness={"type": "none"}),
+        "step = 0.001 s does not resolve the wheel-rail contact",
     ),
     (
         "rolling: speed above 0.8 x the critical speed",
@@ -579,6 +584,40 @@ def test_contact_limit_is_checked_before_any_work(gb60):
     with pytest.raises(ValueError, match=f"1 to {MAX_CONTACTS} contacts"):
         rolling_model_text(gb60, speed=20.0, contacts=contacts)
     assert time.perf_counter() - t0 < 1.0
+
+
+def test_steps_differing_in_the_last_bits_reuse_one_discretisation(gb60_table):
+    """The steps fmpy passes, (k+1)h - kh (h in the last bits), are the fixed step h: the
+    Python stepper keeps three discretisations (the size, and the transitions from the
+    start and from a step of that size) over 5000 steps,
+    where it used to discretise at every call (rolling pythonfmu: 16 ms a step), and its
+    outputs equal the fixed-step run bit for bit. The tolerance is the native runtime's
+    (the same constant in its header)."""
+    import re
+
+    from fmu_src.build import build_description
+    from fmu_src.native_build import NATIVE
+    from fmu_src.track_runtime.model_file import model_text, read_model
+    from fmu_src.track_runtime.stepper import STEP_RTOL, Stepper
+
+    header = (NATIVE / "curvetrack_model.h").read_text(encoding="utf-8")
+    assert float(re.search(r"#define CT_STEP_RTOL (\S+)", header).group(1)) == STEP_RTOL
+    table, model = gb60_table
+    text = model_text(model.to_dict(), build_description(table, model))
+    h, n = 2e-5, 5000
+    runs = []
+    for steps in ([h] * n, [(k + 1) * h - k * h for k in range(n)]):
+        st = Stepper(read_model(text))
+        st.reset(np.array([6e4, 1e4, 6e4, 1e4]))
+        y = []
+        for k, hk in enumerate(steps):
+            st.set_input(np.array([6e4 + 5e3 * np.sin(0.01 * k), 1e4, 6e4, 1e4]))
+            y.append(st.outputs()[0])
+            st.step(hk)
+        assert st.cached_discretisations <= 3
+        runs.append(np.array(y))
+    assert len({(k + 1) * h - k * h for k in range(n)}) > 1  # the steps do differ
+    assert np.array_equal(runs[0], runs[1])
 
 
 def test_cycling_step_sizes_are_not_recomputed(gb60_table):

@@ -90,8 +90,9 @@ def _table_at(table, f0):
         (2e-5, [20.0, 60.0, 200.0, 555.0, 640.0, 1100.0, 2000.0], 0.02, 2.0),
         (2e-5, [3000.0, 4000.0], 0.05, 5.0),
         (1e-4, [50.0, 200.0, 500.0], 0.02, None),
+        (1e-3, [20.0, 50.0], 0.02, None),
     ],
-    ids=["2e-5s-to-2kHz", "2e-5s-to-4kHz", "1e-4s-to-500Hz"],
+    ids=["2e-5s-to-2kHz", "2e-5s-to-4kHz", "1e-4s-to-500Hz", "1e-3s-to-50Hz"],
 )
 @pytest.mark.parametrize("runtime", ["pythonfmu", "native"])
 def test_harmonic_steady_state_matches_table(
@@ -102,8 +103,8 @@ def test_harmonic_steady_state_matches_table(
     Transfer and cross terms (to the other contact and the other direction) are judged on
     the scale √(|H_ii||H_jj|), as in the fit criterion, since a transfer term can be much
     smaller than the point terms it couples. Discretisation: the first-order hold
-    attenuates a harmonic by ≈ (ωh)²/12 (0.5 % at 2 kHz, 2 % at 4 kHz for h = 2e-5 s) with
-    no phase error; the model adds ≤ 1 %."""
+    attenuates a harmonic by ≈ (ωh)²/12 (0.5 % at 2 kHz, 2 % at 4 kHz for h = 2e-5 s; 0.8 %
+    at 50 Hz for 1e-3 s) with no phase error; the model adds ≤ 1 %."""
     track_fmu = request.getfixturevalue("track_fmu" if runtime == "pythonfmu" else "native_fmu")
     table, _ = gb60_table
     d = np.abs(np.einsum("fii->fi", table.H))

@@ -128,6 +128,25 @@ def test_plain_c_host_equals_python_runtime(native_fmu, unzipped, track_fmu, tmp
     assert np.max(np.abs(got[:, 1:] - ref[:, 1:]) / scale) < 1e-12
 
 
+def test_steps_differing_in_the_last_bits_are_the_fixed_step(native_fmu, unzipped, tmp_path):
+    """The C host stepping at (k+1)h - kh (what fmpy passes: h in the last bits, up to
+    ~2e-16 k relative) prints the same displacements, bit for bit, as at h: a step within
+    CT_STEP_RTOL (1e-8) of a kept size is that size, so these steps are neither
+    rediscretised at every call (they were: 12x the fixed-step cost) nor different from
+    the fixed-step run. Nine sizes in turn and a new size at every call run too."""
+    exe = compile_host(tmp_path)
+    plat, ext = native_build.platform_dir()
+    lib = unzipped / "binaries" / plat / f"CurvedTrack{ext}"
+    out = {}
+    for pattern in ("fixed", "jitter", "cycle9", "vary"):
+        res = run_host(exe, lib, unzipped, _guid(native_fmu), 20_000, 1000, "run", 1, pattern)
+        assert res.returncode == 0, res.stderr
+        out[pattern] = res.stdout
+    assert out["jitter"] == out["fixed"]
+    for pattern in ("cycle9", "vary"):
+        assert np.all(np.isfinite(np.loadtxt(out[pattern].splitlines())))
+
+
 def test_host_under_address_and_undefined_sanitizers(native_fmu, unzipped, tmp_path):
     """Host and runtime built with -fsanitize=address,undefined: bad inputs, state
     round trips and a second instance run with no sanitizer report."""

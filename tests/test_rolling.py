@@ -189,35 +189,6 @@ def test_rolling_fmu_steps_the_rolling_model(rolling_fmus, runtime):
             ref.step(h)
 
 
-@pytest.mark.parametrize("runtime", ["pythonfmu", "native"])
-def test_rolling_fmu_refuses_a_step_too_coarse_for_the_modulation(rolling_fmus, runtime):
-    """A communication step above 1/(10 N f_p) (N the highest kept harmonic, f_p = v/L)
-    is refused with a message naming the limit, in either runtime; nothing changes, and
-    the next valid step runs."""
-    from fmpy.fmi1 import FMICallException
-
-    from fmu_src.build import read_fmu_model
-    from fmu_src.fmi import FmuInstance
-
-    fmu = rolling_fmus(runtime)
-    coarse = 1.5 * RollingStepper.from_model(read_fmu_model(fmu)).max_step
-    with FmuInstance(fmu, f"coarse_{runtime}") as f:
-        s, vr = f.slave, f.vr
-        s.setupExperiment(startTime=0.0)
-        s.enterInitializationMode()
-        s.setReal([vr["force_vertical_1"]], [6e4])
-        s.exitInitializationMode()
-        s.doStep(0.0, 2e-5)
-        before = s.getReal([vr["disp_vertical_1"], vr["travelled_m"]])
-        for _ in range(3):
-            with pytest.raises(FMICallException):
-                s.doStep(2e-5, coarse)
-        assert "1/(10 N f_p)" in f.last_message()
-        assert s.getReal([vr["disp_vertical_1"], vr["travelled_m"]]) == before
-        s.setReal([vr["force_vertical_1"]], [6e4])  # the pythonfmu runtime wants fresh inputs
-        s.doStep(2e-5, 2e-5)
-
-
 def test_native_rolling_model_exchange_matches_cosimulation(rolling_fmus):
     """The native rolling build in model exchange (CVode through fmpy, the modulation taken
     at the integrator's time) reproduces its co-simulation displacement under a steady

@@ -175,7 +175,7 @@ def test_random_roughness_follows_iso3095_spectrum():
         (dict(wheels=2), "unknown scenario field"),
         (dict(vehicle={"unsprung_mass": -1.0}), "unsprung_mass"),
         (dict(speed=0.0), "speed"),
-        (dict(step=5e-4), "tenth of the period"),
+        (dict(step=2.3e-4), "tenth of the period"),
         (dict(roughness={"type": "sinusoid", "amplitude": 1e-5}), "roughness"),
         (dict(curve={"cant": 0.12, "superelevation": 1}), "unknown curve field"),
     ],

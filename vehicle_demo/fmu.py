@@ -42,20 +42,20 @@ def vehicle_config(sc: Scenario) -> dict:
         "rails": sc.rails,
         "rail_distance": sc.rail_distance,
         "h_cg": H_CG,
-        "substeps": substeps(sc),
+        "substep_rate_per_s": substep_rate(sc),
     }
 
 
-def substeps(sc: Scenario) -> int:
-    """Runge–Kutta substeps per communication step: enough that the fastest vehicle
-    time scales — the lateral creep relaxation c_yc/k_yc and the Hertz contact on the
-    unsprung mass — are resolved (|λ h_sub| ≤ 1, inside RK4's stability region)."""
+def substep_rate(sc: Scenario) -> float:
+    """The vehicle's fastest rate |λ| (1/s): the lateral creep relaxation k_yc v/f22 or
+    the Hertz contact on the unsprung mass √(k_H/m_w). A communication step h is taken in
+    ⌈h |λ|⌉ Runge–Kutta substeps (`vehicle_runtime.simulator.substeps`), so |λ h_sub| ≤ 1,
+    inside RK4's stability region, whatever step the host chooses."""
     p = sc.vehicle
-    rates = [
+    return max(
         p.k_lateral_contact * sc.speed / p.f22,
         math.sqrt(p.linear_contact_stiffness() / p.unsprung_mass),
-    ]
-    return max(1, math.ceil(sc.step * max(rates)))
+    )
 
 
 def build_vehicle_fmu(sc: Scenario, out: str | Path) -> Path:

@@ -9,12 +9,12 @@ value references, units and sign conventions; co-simulation only. ``curvetrack d
 without Python inside the FMUs: the Python vehicle is what limits a co-simulation once the
 track is native (README, Benchmarks).
 
-Resource ``vehicle_config.txt`` (schema ``curvetrack-vehicle/1``, sealed with a CRC-32 that
+Resource ``vehicle_config.txt`` (schema ``curvetrack-vehicle/2``, sealed with a CRC-32 that
 is part of the GUID)::
 
-    curvetrack-vehicle/1
+    curvetrack-vehicle/2
     rails <1|2>
-    substeps <Runge-Kutta substeps per step>
+    substep_rate_per_s <the fastest rate (1/s): a step h takes ceil(h rate) RK4 substeps>
     speed_m_per_s <v>
     lateral_load_N <Y>            quasi-static lateral load per outer wheel
     rail_distance_m <s>
@@ -36,7 +36,7 @@ from fmu_src.native_build import NativeRuntime, source_files_element, write_nati
 from fmu_src.track_runtime.model_file import sealed
 from fmu_src.variables import add_model_variables
 
-from .fmu import substeps
+from .fmu import substep_rate
 from .scenario import H_CG, Scenario
 from .vehicle_runtime.roughness import DippedJoint, RandomProfile, Sinusoid, profile_from_dict
 from .vehicle_runtime.vehicle import VehicleParams
@@ -49,7 +49,7 @@ VEHICLE_RUNTIME = NativeRuntime(
     (NATIVE / "vehicle_model.h", NATIVE / "vehicle_vr.h"),
 )
 CONFIG_FILE = "vehicle_config.txt"
-SCHEMA = "curvetrack-vehicle/1"
+SCHEMA = "curvetrack-vehicle/2"
 
 
 def config_text(sc: Scenario) -> str:
@@ -58,7 +58,7 @@ def config_text(sc: Scenario) -> str:
     lines = [
         SCHEMA,
         f"rails {sc.rails}",
-        f"substeps {substeps(sc)}",
+        f"substep_rate_per_s {substep_rate(sc)!r}",
         f"speed_m_per_s {float(sc.speed)!r}",
         f"lateral_load_N {float(sc.lateral_load)!r}",
         f"rail_distance_m {float(sc.rail_distance)!r}",

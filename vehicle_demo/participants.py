@@ -245,7 +245,6 @@ class TrackGroup:
             [t.displacement(f) for t, f in zip(self.tracks, self._split(forces), strict=True)]
         )
 
-
     def set_forces(self, forces) -> None:
         for t, f in zip(self.tracks, self._split(forces), strict=True):
             t.set_forces(f)

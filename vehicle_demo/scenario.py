@@ -290,6 +290,16 @@ def from_mapping(data: dict, *, source: str = "<mapping>") -> Scenario:
         profile = sc.profile()
     except (KeyError, TypeError, ValueError) as exc:
         raise ValueError(f"{source}: roughness: {exc}") from None
+    contact_limit = max_contact_step(vehicle)
+    if step > contact_limit:
+        # Measured on the dipped joint (README, Step size): 1.3 % rms of the dynamic force
+        # at 1e-4 s, 5 % at 2e-4 s; at 1e-3 s the implicit master still converges but the
+        # forces are wrong by twice their dynamic amplitude.
+        raise ValueError(
+            f"{source}: step = {step:g} s does not resolve the wheel-rail contact: the "
+            f"wheel on its Hertz spring oscillates at {1 / (20 * contact_limit):.3g} Hz; use "
+            f"step <= 1/(20 f_H) = {contact_limit:.3g} s"
+        )
     if profile is not None:
         period = profile.shortest_wavelength() / speed
         if step > period / 10:
@@ -322,6 +332,14 @@ def _check_rolling(sc: Scenario, source: str) -> None:
             f"fastener-passing modulation; allowed: step <= 1/(10 N v/L) = {limit:.3g} s "
             f"(N = {ROLLING_HARMONICS} harmonics)"
         )
+
+
+def max_contact_step(vehicle: VehicleParams) -> float:
+    """The longest co-simulation step (s) that resolves the wheel–rail contact:
+    1/(20 f_H), f_H = √(k_H/m_w)/2π the wheel's frequency on its linearised Hertz spring
+    (209 Hz, so 2.4e-4 s, for the default vehicle)."""
+    f_h = math.sqrt(vehicle.linear_contact_stiffness() / vehicle.unsprung_mass) / (2 * math.pi)
+    return 1.0 / (20.0 * f_h)
 
 
 def load(path: str | Path) -> Scenario:

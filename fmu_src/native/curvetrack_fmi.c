@@ -265,12 +265,9 @@ fmi2Status fm_set_boolean(fm_model *c, fm_phase ph, const fmi2ValueReference vr[
 fmi2Status fm_do_step(fm_model *c, double t, double h, char *err, size_t errlen)
 {
     (void)t;
-    if (h > c->tr.max_step) {
-        SAY("step size %.17g s is too coarse for the rolling contacts: it must be <= "
-            "1/(10 N f_p) = %.6g s (N = %d, the highest harmonic; f_p = v/L = %.6g Hz)", h,
-            c->tr.max_step, c->tr.top, c->tr.omega / (2 * 3.141592653589793));
-        return fmi2Discard;
-    }
+    /* Any h: every part is stepped exactly for forces linear over the step and the
+       modulation is taken at the new point, so a step coarse against the fastener-passing
+       period needs no sub-steps. */
     if (ct_track_step(&c->tr, h) != 0) {
         SAY("out of memory");
         return fmi2Error;

@@ -620,6 +620,21 @@ static void advance4(double *restrict xr, double *restrict xi, const double *res
     }
 }
 
+/* The kept step size nearest to h within CT_STEP_RTOL, or h (stepper.Stepper._kept_step). */
+static double kept_step(const ct_stepper *s, double h)
+{
+    double best = h, dist = CT_STEP_RTOL * h;
+    int c;
+    for (c = 0; c < s->n_cache; c++) {
+        const double d = fabs(s->cache[c].h - h);
+        if (d <= dist && s->cache[c].h > 0.0) {
+            best = s->cache[c].h;
+            dist = d;
+        }
+    }
+    return best;
+}
+
 int ct_stepper_step(ct_stepper *s, double h)
 {
     const ct_model *md = s->model;
@@ -628,6 +643,7 @@ int ct_stepper_step(ct_stepper *s, double h)
     ct_disc *d;
     int k, j;
 
+    h = kept_step(s, h);
     if (s->h > 0.0 && s->h != h) {
         const ct_disc *dp = discretise(s, s->h);
         if (dp == NULL) {
@@ -801,10 +817,6 @@ int ct_track_init(ct_track *tr, const ct_model *md)
     }
     /* fmu_src.rolling.RollingStepper.from_model: 2 pi v / L */
     tr->omega = md->rolling ? 2 * CT_PI * md->speed / md->spacing : 0.0;
-    for (p = 0; p < md->n_harmonics; p++) {
-        tr->top = md->harmonic_n[p] > tr->top ? md->harmonic_n[p] : tr->top;
-    }
-    tr->max_step = tr->top > 0 ? 2 * CT_PI / (10 * tr->top * tr->omega) : HUGE_VAL;
     return 0;
 }
 

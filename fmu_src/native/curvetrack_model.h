@@ -22,6 +22,12 @@
 #define CT_MAX_CHANNELS 64
 #define CT_MAX_TRACK 64 /* numeric "track" records (the build's Track fields) */
 #define CT_CACHE 32 /* discretisations kept (step sizes); as CACHE_SIZE in stepper.py */
+/* A step within this relative distance of a kept step size is taken as that size (the
+   model's time scale then differs from the host's by at most 1e-8 for that step): hosts
+   pass steps that differ in the last bits (fmpy's (n+1)dt - n dt, up to ~2e-16 n
+   relative), which would otherwise be discretised afresh at every call. As
+   STEP_RTOL in stepper.py. */
+#define CT_STEP_RTOL 1e-8
 
 typedef struct ct_model_s {
     int m;              /* channels (2 per contact) */
@@ -93,7 +99,8 @@ void ct_stepper_set_input(ct_stepper *s, const double *u);
 void ct_stepper_outputs(ct_stepper *s, double *y, double *v);
 /* One-step compliance d y / d u (m/N), row-major R x m. */
 void ct_stepper_compliance(ct_stepper *s, double *C);
-/* Advance by h (s, finite and > 0; checked by the caller). Returns 0, -1 on no memory. */
+/* Advance by h (s, finite and > 0; checked by the caller), or by a kept step size within
+   CT_STEP_RTOL of it. Returns 0, -1 on no memory. */
 int ct_stepper_step(ct_stepper *s, double h);
 
 /* Model exchange: continuous states (real), derivatives and outputs at a point. */
@@ -113,8 +120,6 @@ typedef struct {
     int n_parts;
     ct_stepper *parts;
     double omega;  /* rad/s: 2 pi v / L (0 for fixed contacts) */
-    int top;       /* the highest harmonic (0 for fixed contacts) */
-    double max_step; /* s: 1/(10 top f_p), the coarsest step resolving the modulation */
     double t;      /* s since the last reset: the contacts have rolled v t */
     double u[CT_MAX_CHANNELS];
     double u_ref[CT_MAX_CHANNELS]; /* the forces of the last reset (N) */

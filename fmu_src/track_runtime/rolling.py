@@ -22,8 +22,6 @@ Numpy only, like `stepper`: it is meant to run inside an FMU.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from .stepper import Stepper
@@ -68,26 +66,6 @@ class RollingStepper:
         self.u_ref = u_ref
         self._yc = [(n, C @ u_ref) for n, C in self._corrections]
 
-    @property
-    def max_step(self) -> float:
-        """The coarsest communication step (s) that resolves the output modulation:
-        ``1/(10 N f_p)``, N the highest kept harmonic and f_p = Ω/2π the fastener-passing
-        frequency (ten points per period of the fastest line; inf with harmonic 0 only)."""
-        top = max(n for n, _ in self._parts)
-        return math.inf if top == 0 else 2 * math.pi / (10 * top * self.Omega)
-
-    def check_step(self, h: float) -> str | None:
-        """Why the step ``h`` (s) is refused, or None if it is allowed."""
-        if h > self.max_step:
-            fp = self.Omega / (2 * math.pi)
-            top = max(n for n, _ in self._parts)
-            return (
-                f"step size {h!r} s is too coarse for the rolling contacts: it must be <= "
-                f"1/(10 N f_p) = {self.max_step:.6g} s (N = {top}, the highest harmonic; "
-                f"f_p = v/L = {fp:.6g} Hz)"
-            )
-        return None
-
     def _factors(self) -> list[complex]:
         return [
             1.0 if n == 0 else 2.0 * np.exp(1j * n * self.Omega * self.t) for n, _ in self._parts
@@ -128,10 +106,10 @@ class RollingStepper:
         return C
 
     def step(self, h: float) -> None:
-        """Advance from the current point by ``h`` (s, > 0, at most `max_step`)."""
-        why = self.check_step(h)
-        if why is not None:
-            raise ValueError(why)
+        """Advance from the current point by ``h`` (s, finite and > 0; checked by the
+        caller). Any step is exact for forces linear over it: each part is stepped exactly
+        and the modulation is taken at the new point, so no sub-step is needed however
+        coarse ``h`` is against the fastener-passing period."""
         for _, st in self._parts:
             st.step(h)
         self.t += h

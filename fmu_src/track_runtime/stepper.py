@@ -30,6 +30,13 @@ import numpy as np
 #: The native runtime keeps as many (``CT_CACHE`` in ``native/curvetrack_model.h``).
 CACHE_SIZE = 32
 
+#: A step within this relative distance of a kept step size is taken as that size: hosts
+#: pass steps that differ in the last bits (fmpy's ``(n+1)Δ − nΔ``, up to ~2e-16·n
+#: relative), which would otherwise be discretised afresh at every call. The model's time
+#: scale then differs from the host's by at most 1e-8 over such a step, far below the fit's
+#: accuracy. As ``CT_STEP_RTOL`` in the native runtime.
+STEP_RTOL = 1e-8
+
 
 def _phi(z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``(e^z − 1)/z`` and ``(e^z − 1 − z)/z²`` without cancellation for small |z|."""
@@ -169,10 +176,20 @@ class Stepper:
             self._remember(key, c)
         return c
 
+    def _kept_step(self, h: float) -> float:
+        """The kept step size nearest to ``h`` within `STEP_RTOL`, or ``h``."""
+        best, dist = h, STEP_RTOL * h
+        for key in self._cache:
+            if isinstance(key, float) and abs(key - h) <= dist:
+                best, dist = key, abs(key - h)
+        return best
+
     def step(self, h: float) -> None:
-        """Advance from the current point by ``h`` (s, > 0)."""
+        """Advance from the current point by ``h`` (s, > 0), or by a kept step size within
+        `STEP_RTOL` of it."""
         if not (h > 0 and math.isfinite(h)):
             raise ValueError(f"step size must be finite and > 0 s, got {h!r}")
+        h = self._kept_step(float(h))
         E, gamma, Dv, F = self._transition(h)
         u = self._u
         x = self._x

@@ -1,6 +1,7 @@
 /* A plain C host for the native FMUs: nothing but libc, libm and libdl.
  *
  * usage: host <binary.so> <resources URI> <GUID> <steps> <every> [run|exercise|time] [scale]
+ *             [fixed|jitter|cycle9|vary]
  * Both native models have four inputs at value references 0..3 and four outputs at 4..7
  * (CurvedTrack: forces in, displacements out; TwoAxleVehicle: rail displacements in,
  * contact forces out). Steps the co-simulation at h = 2e-5 s with inputs
@@ -11,7 +12,10 @@
  * each refusal returns the documented status and changes nothing. With "time" it prints
  * the mean wall time of fmi2Instantiate (+ fmi2FreeInstance) over 50 instances and of one
  * step of the loop (set 4 forces, get 4 displacements, doStep; the sin/cos of the input
- * signal included). Exit status 0 on success.
+ * signal included). The last argument is the pattern of step sizes (default fixed, h):
+ * jitter, the steps (k+1)h - kh that fmpy passes (equal to h but in the last bits); cycle9,
+ * nine sizes h (1 + 0.1 (k mod 9)) in turn; vary, h (1 + 0.25 sin(0.7 k)), a new size at
+ * every call as a variable-step host asks. Exit status 0 on success.
  */
 #define _POSIX_C_SOURCE 199309L /* clock_gettime */
 #include <dlfcn.h>
@@ -67,8 +71,9 @@ int main(int argc, char **argv)
     fmi2Real u[4], y[4], y2[4];
     long k, steps, every;
     int exercise, timing;
-    double t_start = 0.0, scale;
+    double t_start = 0.0, scale, t = 0.0;
     const double h = 2e-5;
+    const char *pattern;
 
     if (argc < 6) {
         fprintf(stderr, "usage: host lib uri guid steps every [run|exercise|time] [scale]\n");
@@ -79,6 +84,7 @@ int main(int argc, char **argv)
     exercise = argc > 6 && strcmp(argv[6], "exercise") == 0;
     timing = argc > 6 && strcmp(argv[6], "time") == 0;
     scale = argc > 7 ? atof(argv[7]) : 1.0;
+    pattern = argc > 8 ? argv[8] : "fixed";
     /* The environment's locale, as an application sets it (LC_ALL=de_DE.UTF-8 gives a
        decimal comma): the FMU must read its resources the same in any locale. */
     setlocale(LC_ALL, "");
@@ -191,7 +197,18 @@ int main(int argc, char **argv)
                 CHECK(fmi2Instantiate("bad", fmi2CoSimulation, "{wrong}", argv[2], &cb,
                                       fmi2False, fmi2False) == NULL);
             }
-            CHECK(fmi2DoStep(c, (double)k * h, h, fmi2True) == fmi2OK);
+            if (strcmp(pattern, "fixed") == 0) {
+                CHECK(fmi2DoStep(c, (double)k * h, h, fmi2True) == fmi2OK);
+            } else if (strcmp(pattern, "jitter") == 0) {
+                const double t0 = (double)k * h, t1 = (double)(k + 1) * h;
+                CHECK(fmi2DoStep(c, t0, t1 - t0, fmi2True) == fmi2OK);
+            } else {
+                const double hk = strcmp(pattern, "cycle9") == 0
+                                      ? h * (1.0 + 0.1 * (double)(k % 9))
+                                      : h * (1.0 + 0.25 * sin(0.7 * (double)k));
+                CHECK(fmi2DoStep(c, t, hk, fmi2True) == fmi2OK);
+                t += hk;
+            }
         }
         if (timing) {
             printf("step_s %.6g\n", (now() - t_start) / (double)steps);

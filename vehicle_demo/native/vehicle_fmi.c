@@ -192,9 +192,10 @@ fmi2Status fm_set_boolean(fm_model *c, fm_phase ph, const fmi2ValueReference vr[
 fmi2Status fm_do_step(fm_model *c, double t, double h, char *err, size_t errlen)
 {
     char why[512];
-    if (vm_sim_step(&c->sim, t, h, why, sizeof why) != 0) {
+    const int rc = vm_sim_step(&c->sim, t, h, why, sizeof why);
+    if (rc != 0) {
         SAY("step at t = %.17g s failed: %s", t, why);
-        return fmi2Error;
+        return rc == -2 ? fmi2Discard : fmi2Error;
     }
     return fmi2OK;
 }

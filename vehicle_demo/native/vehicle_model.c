@@ -22,7 +22,7 @@
         goto fail;                                 \
     } while (0)
 
-static const char *const SCHEMAS[] = {"curvetrack-vehicle/1", NULL};
+static const char *const SCHEMAS[] = {"curvetrack-vehicle/2", NULL};
 
 /* The one-number records of the configuration and the fields they set. */
 static const struct {
@@ -85,11 +85,11 @@ int vm_config_load(const char *path, vm_config *c, char *err, size_t errlen)
     while ((line = sf_next_line(&r)) != NULL) {
         if (sf_starts(line, "rails")) {
             c->rails = atoi(line + 6);
-        } else if (sf_starts(line, "substeps")) {
-            c->substeps = atoi(line + 9);
-            if (c->substeps < 1 || c->substeps > VM_MAX_SUBSTEPS) {
-                FAIL("resource %s is invalid: substeps must be 1..%d (line %d)", path,
-                     VM_MAX_SUBSTEPS, r.line);
+        } else if (sf_starts(line, "substep_rate_per_s")) {
+            if (sf_numbers(line + 19, &c->substep_rate, 1) != 0 || !(c->substep_rate > 0) ||
+                c->substep_rate > VM_MAX_SUBSTEP_RATE) {
+                FAIL("resource %s is invalid: substep_rate_per_s must be a number in (0, %g] "
+                     "1/s (line %d)", path, VM_MAX_SUBSTEP_RATE, r.line);
             }
         } else if ((k = scalar_record(line)) >= 0) {
             const char *key = SCALARS[k].key;
@@ -171,7 +171,7 @@ int vm_config_load(const char *path, vm_config *c, char *err, size_t errlen)
             FAIL("resource %s is invalid: unknown record at line %d", path, r.line);
         }
     }
-    if (!have_vehicle || !have_profile || (c->rails != 1 && c->rails != 2) || c->substeps < 1 ||
+    if (!have_vehicle || !have_profile || (c->rails != 1 && c->rails != 2) || !(c->substep_rate > 0) ||
         !(c->speed > 0) || !(c->rail_distance > 0)) {
         FAIL("resource %s is invalid: the configuration is incomplete or inconsistent", path);
     }
@@ -530,10 +530,19 @@ int vm_sim_step(vm_sim *s, double t, double h, char *err, size_t errlen)
 {
     double vr[VM_MAX_CHANNELS], x[VM_MAX_STATES], y[VM_MAX_STATES];
     double k1[VM_MAX_STATES], k2[VM_MAX_STATES], k3[VM_MAX_STATES], k4[VM_MAX_STATES];
-    const int n = s->n, nx = s->nx, steps = s->cfg->substeps;
-    const double dt = h / steps;
-    double tau = 0.0;
-    int k, q;
+    const int n = s->n, nx = s->nx;
+    const double want = ceil(h * s->cfg->substep_rate); /* simulator.substeps */
+    int k, q, steps;
+    double dt, tau = 0.0;
+    if (!(want <= VM_MAX_SUBSTEPS)) {
+        snprintf(err, errlen, "step size %.17g s needs %.0f Runge-Kutta substeps at the "
+                 "vehicle's rate %.6g 1/s; at most %d are taken in one step (steps up to "
+                 "%.6g s)", h, want, s->cfg->substep_rate, VM_MAX_SUBSTEPS,
+                 VM_MAX_SUBSTEPS / s->cfg->substep_rate);
+        return -2;
+    }
+    steps = want < 1 ? 1 : (int)want;
+    dt = h / steps;
     for (k = 0; k < n; k++) {
         vr[k] = s->h_prev > 0 ? (s->u[k] - s->u_prev[k]) / s->h_prev : 0.0;
     }

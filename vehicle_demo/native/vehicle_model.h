@@ -5,7 +5,7 @@
  * linearly over the step, classical Runge-Kutta in substeps), with the same operations in
  * the same order so that both runtimes give the same numbers; the two are tested equal.
  * The configuration is the sealed text file written by vehicle_demo/native_vehicle.py
- * (schema curvetrack-vehicle/1). SI units; vertical positive downward, lateral positive
+ * (schema curvetrack-vehicle/2). SI units; vertical positive downward, lateral positive
  * outward.
  */
 #ifndef VEHICLE_MODEL_H
@@ -15,7 +15,11 @@
 
 #define VM_MAX_CHANNELS 8 /* 4 per rail */
 #define VM_MAX_STATES 22  /* 14 on one rail, 22 on two */
-#define VM_MAX_SUBSTEPS 10000 /* Runge-Kutta substeps per communication step */
+/* A step h takes ceil(h rate) Runge-Kutta substeps (simulator.substeps): the rate is at
+   most VM_MAX_SUBSTEP_RATE, so any step up to VM_MAX_SUBSTEPS / VM_MAX_SUBSTEP_RATE = 1 s
+   runs; a longer one needing more substeps is refused (fmi2Discard). */
+#define VM_MAX_SUBSTEP_RATE 1e6 /* 1/s */
+#define VM_MAX_SUBSTEPS 1000000
 
 typedef enum { VM_NONE, VM_SINUSOID, VM_DIPPED_JOINT, VM_TABLE } vm_profile_kind;
 
@@ -28,7 +32,7 @@ typedef struct {
     double lateral_load;    /* N: quasi-static lateral load per wheel (axle on two rails) */
     double rail_distance;   /* m */
     double h_cg;            /* m */
-    int substeps;
+    double substep_rate;    /* 1/s: the fastest vehicle rate (fmu.substep_rate) */
     vm_profile_kind kind;
     double prof[3];         /* sinusoid: A, lambda; dipped joint: depth, length, position;
                                table: x0, dx */
@@ -63,7 +67,8 @@ void vm_sim_init(vm_sim *s, const vm_config *cfg);
 int vm_sim_start(vm_sim *s, char *err, size_t errlen);
 /* Forces (n), dF/du (n), wheel displacements (n/2), roughness (n/2) at the current point. */
 int vm_sim_outputs(const vm_sim *s, double *out, char *err, size_t errlen);
-/* Advance from t by h; on failure -1 with a message and the state unchanged. */
+/* Advance from t by h; on failure a message and the state unchanged: -2 for a step needing
+   more than VM_MAX_SUBSTEPS substeps (the host may retry shorter), -1 otherwise. */
 int vm_sim_step(vm_sim *s, double t, double h, char *err, size_t errlen);
 
 /* Serialised state: number of doubles, and copying in and out. */

@@ -6,7 +6,8 @@ step the vehicle with the same code.
 
 Within a step of size h the rail displacement under each wheel is extrapolated linearly
 with the rail velocity estimated from the last two communication points, and the vehicle
-is integrated with the classical Runge–Kutta method in ``substeps`` substeps.
+is integrated with the classical Runge–Kutta method in `substeps` substeps, as many as the
+configuration's fastest rate asks for at that h: any step the host chooses is stable.
 """
 
 from __future__ import annotations
@@ -16,6 +17,24 @@ import math
 from .roughness import profile_from_dict
 from .two_rail import TwoRailModel
 from .vehicle import VehicleModel, VehicleParams
+
+#: Largest ``substep_rate_per_s`` (1/s) and substeps in one step, as the native runtime's
+#: VM_MAX_SUBSTEP_RATE and VM_MAX_SUBSTEPS: every step up to 1 s runs.
+MAX_SUBSTEP_RATE = 1e6
+MAX_SUBSTEPS = 1_000_000
+
+
+def substeps(h: float, rate: float) -> int:
+    """Runge–Kutta substeps for a step of ``h`` (s) at the vehicle's fastest rate ``rate``
+    (1/s): ⌈h·rate⌉, at least 1, so |λ h_sub| ≤ 1. ValueError beyond `MAX_SUBSTEPS`."""
+    want = math.ceil(h * rate)
+    if want > MAX_SUBSTEPS:
+        raise ValueError(
+            f"step size {h!r} s needs {want} Runge-Kutta substeps at the vehicle's rate "
+            f"{rate:.6g} 1/s; at most {MAX_SUBSTEPS} are taken in one step (steps up to "
+            f"{MAX_SUBSTEPS / rate:.6g} s)"
+        )
+    return max(1, want)
 
 
 class VehicleSimulator:
@@ -42,7 +61,12 @@ class VehicleSimulator:
         self.params = params
         self.lateral_load = lateral
         self.profile = profile_from_dict(cfg["roughness"], float(cfg["track_length"]))
-        self.substeps = int(cfg.get("substeps", 1))
+        self.substep_rate = float(cfg["substep_rate_per_s"])
+        if not 0 < self.substep_rate <= MAX_SUBSTEP_RATE:
+            raise ValueError(
+                f"substep_rate_per_s must be in (0, {MAX_SUBSTEP_RATE:g}] 1/s, "
+                f"got {self.substep_rate!r}"
+            )
         self.n = self.model.n_channels
         self._offsets = self.model.wheel_offsets
         self.u = [0.0] * self.n
@@ -93,7 +117,8 @@ class VehicleSimulator:
             u = [a + b * tau for a, b in zip(u0, vr, strict=True)]
             return m.rate(x, u, self.roughness(t + tau))
 
-        x = _rk4(f, self.x, self.substeps, h / self.substeps)
+        n_sub = substeps(h, self.substep_rate)
+        x = _rk4(f, self.x, n_sub, h / n_sub)
         if not all(math.isfinite(v) for v in x):
             raise ValueError("the vehicle state became non-finite")
         self.x = x

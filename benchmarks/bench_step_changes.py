@@ -1,0 +1,133 @@
+"""Benchmark: the cost of a communication step that changes at every call.
+
+Run with ``.venv/bin/python benchmarks/bench_step_changes.py``.
+
+The native CurvedTrack FMUs of the default scenario (stationary: fixed contacts; rolling:
+80 km/h), built through the FMU cache, in the plain C host of the tests
+(``tests/native/host.c`` with ``-O2``: set 4 forces, get 4 displacements, doStep), and the
+same models stepped by the Python runtime (`fmu_src.track_runtime`, what the pythonfmu
+FMUs run). Step patterns around h = 2e-5 s (the host's last argument):
+
+- ``fixed``: h at every call (the baseline);
+- ``jitter``: ``(k+1)h − kh``, what fmpy passes: equal to h but in the last bits
+  (target: at most 2× fixed);
+- ``cycle9``: nine sizes in turn (target: at most 2× fixed);
+- ``vary``: ``h (1 + 0.25 sin 0.7k)``, a new size at every call (reported; each new size
+  is a new discretisation).
+
+Each time is the best of ``--repeat`` runs of ``--steps`` steps.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import re
+import subprocess
+import tempfile
+import time
+import zipfile
+from pathlib import Path
+
+import numpy as np
+from fmpy import read_model_description
+
+from fmu_src import native_build
+from fmu_src.build import read_fmu_model
+from fmu_src.track_runtime.rolling import RollingStepper
+from fmu_src.track_runtime.stepper import Stepper
+from vehicle_demo.fmu_cache import DEFAULT_CACHE, track_fmu_for
+from vehicle_demo.scenario import builtin, from_mapping, load
+
+HERE = Path(__file__).resolve().parent
+HOST = HERE.parent / "tests" / "native" / "host.c"
+PATTERNS = ("fixed", "jitter", "cycle9", "vary")
+H = 2e-5
+
+
+def steps_of(pattern: str, n: int) -> list[float]:
+    """The step sizes (s) of ``pattern``, as tests/native/host.c computes them."""
+    k = np.arange(n)
+    if pattern == "fixed":
+        return [H] * n
+    if pattern == "jitter":
+        return [float((i + 1) * H - i * H) for i in range(n)]
+    if pattern == "cycle9":
+        return list(H * (1.0 + 0.1 * (k % 9)))
+    return list(H * (1.0 + 0.25 * np.sin(0.7 * k)))
+
+
+def c_host_step(fmu: Path, tmp: Path, pattern: str, steps: int, repeat: int) -> float:
+    """Seconds per step of the native FMU in the plain C host, best of ``repeat``."""
+    exe = tmp / "host"
+    if not exe.exists():
+        subprocess.run(
+            ["cc", "-std=c99", "-O2", f"-I{native_build.fmi_headers_dir()}", str(HOST)]
+            + ["-o", str(exe), "-ldl", "-lm"],
+            check=True,
+        )
+    unzip = tmp / fmu.stem
+    if not unzip.exists():
+        with zipfile.ZipFile(fmu) as zf:
+            zf.extractall(unzip)
+    plat, ext = native_build.platform_dir()
+    lib = unzip / "binaries" / plat / f"{native_build.MODEL_IDENTIFIER}{ext}"
+    guid = read_model_description(fmu).guid
+    best = math.inf
+    for _ in range(repeat):
+        out = subprocess.run(
+            [str(exe), str(lib), (unzip / "resources").as_uri(), guid, str(steps)]
+            + [str(steps + 1), "time", "1", pattern],
+            check=True,
+            capture_output=True,
+            text=True,
+        ).stdout
+        best = min(best, float(re.search(r"step_s (\S+)", out).group(1)))
+    return best
+
+
+def python_step(model: dict, pattern: str, steps: int, repeat: int) -> float:
+    """Seconds per step (set forces, outputs, step) of the Python runtime."""
+    hs = steps_of(pattern, steps)
+    u = 5e4 + 1e3 * np.sin(np.arange(steps) * 0.01)
+    best = math.inf
+    for _ in range(repeat):
+        st = RollingStepper.from_model(model) if "harmonics" in model else Stepper(model)
+        st.reset(np.array([5e4, 0.0, 5e4, 0.0]))
+        t0 = time.perf_counter()
+        for k in range(steps):
+            st.set_input(np.array([u[k], 0.0, u[k], 0.0]))
+            st.outputs()
+            st.step(hs[k])
+        best = min(best, (time.perf_counter() - t0) / steps)
+    return best
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--steps", type=int, default=20000, help="steps per native run")
+    ap.add_argument("--python-steps", type=int, default=400, help="steps per Python run")
+    ap.add_argument("--repeat", type=int, default=5)
+    args = ap.parse_args()
+    sc = load(builtin("default"))
+    fmus = {
+        "stationary": track_fmu_for(
+            from_mapping(dict(sc.source, contact="fixed")), DEFAULT_CACHE, "native"
+        ),
+        "rolling": track_fmu_for(sc, DEFAULT_CACHE, "native"),
+    }
+    with tempfile.TemporaryDirectory(prefix="curvetrack_bench_") as tmp:
+        for name, fmu in fmus.items():
+            c = {p: c_host_step(fmu, Path(tmp), p, args.steps, args.repeat) for p in PATTERNS}
+            model = read_fmu_model(fmu)
+            py = {p: python_step(model, p, args.python_steps, args.repeat) for p in PATTERNS}
+            for p in PATTERNS:
+                print(
+                    f"{name:10s} {p:7s} native {1e6 * c[p]:8.2f} µs/step "
+                    f"({c[p] / c['fixed']:5.2f}x fixed)   python {1e6 * py[p]:9.1f} µs/step "
+                    f"({py[p] / py['fixed']:5.2f}x fixed)"
+                )
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,148 @@
+"""Any communication step a host may choose, up to 1 s, in every FMU: fmpy's
+``simulate_fmu`` at output intervals from 2e-5 s to 1e-2 s (and 1 s), stationary and
+rolling track, pythonfmu and native, and the vehicle."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from fmpy import simulate_fmu
+
+from vehicle_demo.fmu import build_vehicle_fmu
+from vehicle_demo.native_vehicle import build_native_vehicle_fmu
+from vehicle_demo.scenario import builtin, from_mapping, load
+
+#: Output intervals (s) fmpy is asked for; each is also the communication step.
+INTERVALS = (2e-5, 1e-4, 1e-3, 1e-2)
+
+TRACKS = ["track_fmu", "native_fmu", "rolling_track_fmu", "rolling_native_fmu"]
+
+
+def _held_force(stop: float) -> np.ndarray:
+    """fmpy input signal: constant forces (N) on contact 1 from t = 0 (set during
+    initialisation too), so that the input is held exactly whatever the step."""
+    sig = np.zeros(
+        2, dtype=[("time", float), ("force_vertical_1", float), ("force_lateral_1", float)]
+    )
+    sig["time"] = [0.0, stop]
+    sig["force_vertical_1"] = 6e4
+    sig["force_lateral_1"] = 1e4
+    return sig
+
+
+def _track_run(fmu, h: float, stop: float) -> tuple[np.ndarray, np.ndarray]:
+    out = ["disp_vertical_1", "disp_lateral_1", "disp_vertical_2"]
+    r = simulate_fmu(
+        str(fmu),
+        stop_time=stop,
+        output_interval=h,
+        input=_held_force(stop),
+        start_values={"start_in_equilibrium": False},
+        output=out,
+    )
+    return r["time"], np.column_stack([r[name] for name in out])
+
+
+def _at(t: np.ndarray, y: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """Rows of ``y`` at the recorded times nearest to ``points`` (each a recorded time)."""
+    k = np.array([np.argmin(np.abs(t - p)) for p in points])
+    assert np.allclose(t[k], points, rtol=0, atol=1e-9)
+    return y[k]
+
+
+@pytest.mark.parametrize("which", TRACKS)
+def test_track_fmus_take_any_step_exactly(which, request):
+    """Under a force switched on at t = 0 from rest (`start_in_equilibrium = false`), the
+    rail's transient (stationary) and its fastener-passing modulation (rolling) at the
+    points t = 0.01, ..., 0.05 s are the same whether fmpy steps at 2e-5, 1e-4, 1e-3 or
+    1e-2 s, within 1e-9 of the largest displacement. The bound: each part of the model is
+    stepped exactly for a force linear over the step (a held force is), and the rolling
+    modulation is evaluated at the point itself, so the step changes only the rounding,
+    about 1e-13 after 2500 steps; no step is discarded (the rolling FMU used to refuse any
+    step above 1/(10 N f_p), 6.8e-4 s here)."""
+    fmu = request.getfixturevalue(which)
+    stop = 0.05
+    points = np.arange(1, 6) * 0.01
+    runs = {h: _at(*_track_run(fmu, h, stop), points) for h in INTERVALS}
+    ref = runs[INTERVALS[0]]
+    scale = np.max(np.abs(ref))
+    assert scale > 0
+    for h, got in runs.items():
+        assert np.max(np.abs(got - ref)) <= 1e-9 * scale, h
+
+
+@pytest.mark.parametrize("which", TRACKS)
+def test_track_fmus_take_one_second_steps(which, request):
+    """Steps of 1 s (the longest a host is promised) run, and give at t = 1 s and 2 s the
+    displacements of a run at 1e-2 s within 1e-9 of their size (same reason as above)."""
+    fmu = request.getfixturevalue(which)
+    points = np.array([1.0, 2.0])
+    coarse = _at(*_track_run(fmu, 1.0, 2.0), points)
+    fine = _at(*_track_run(fmu, 1e-2, 2.0), points)
+    assert np.all(np.isfinite(coarse))
+    assert np.max(np.abs(coarse - fine)) <= 1e-9 * np.max(np.abs(fine))
+
+
+@pytest.fixture(scope="module")
+def vehicles(tmp_path_factory):
+    """Vehicle FMUs (pythonfmu, native) of the sinusoid scenario with fixed contacts: a
+    20 µm, 50 mm corrugation at 80 km/h (444 Hz under the wheels)."""
+    sc = from_mapping(dict(load(builtin("sinusoid")).source, contact="fixed"))
+    root = tmp_path_factory.mktemp("step_vehicles")
+    return {
+        "pythonfmu": build_vehicle_fmu(sc, root / "py.fmu"),
+        "native": build_native_vehicle_fmu(sc, root / "c.fmu"),
+    }
+
+
+@pytest.mark.parametrize("runtime", ["pythonfmu", "native"])
+def test_vehicle_fmus_take_any_step(vehicles, runtime):
+    """On a rigid rail (rail displacements left at 0), the vehicle's vertical contact force
+    of wheel 1 at 1e-4, 1e-3 and 1e-2 s stays within 0.1 %, 2 % and 2 % of its dynamic
+    amplitude (rms) of the 2e-5 s run (measured 0.01 %, 1.0 %, 0.8 %); a 1 s step runs.
+    The vehicle takes ⌈h·|λ|max⌉ Runge–Kutta substeps, |λ|max its fastest rate
+    (2,800 1/s here), so the substep is stable whatever the step; what remains is RK4's
+    error at up to one substep per 1/|λ|max, a few substeps per period of the 444 Hz
+    excitation (before, the substeps were fixed at the build's step, and a 1e-2 s step
+    went unstable)."""
+    fmu = vehicles[runtime]
+    runs = {}
+    for h in INTERVALS:
+        r = simulate_fmu(str(fmu), stop_time=0.1, output_interval=h, output=["force_vertical_1"])
+        runs[h] = (r["time"], r["force_vertical_1"])
+    t0, f0 = runs[INTERVALS[0]]
+    amplitude = np.std(f0)
+    assert amplitude > 1e3  # the excitation is there: ~23 kN rms
+    for h, bound in zip(INTERVALS[1:], (1e-3, 2e-2, 2e-2), strict=True):
+        t, f = runs[h]
+        assert np.max(np.abs(f - np.interp(t, t0, f0))) <= bound * amplitude, h
+    r = simulate_fmu(str(fmu), stop_time=2.0, output_interval=1.0, output=["force_vertical_1"])
+    assert np.all(np.isfinite(r["force_vertical_1"]))
+
+
+def test_cosimulation_accuracy_per_step(native_fmu, tmp_path):
+    """The README's co-simulation table: the dipped joint (1 mm over 0.5 m at 80 km/h,
+    fixed contacts, native FMUs, our implicit master) at 1e-4 s and 2e-4 s against 2e-5 s:
+    the rms difference of wheel 1's vertical force within 2 % and 8 % of its rms dynamic
+    part (measured 1.3 % and 5.4 %; the P1 peak, of ~1 ms, is what a coarser step smears),
+    and the scenario refuses a step above 1/(20 f_H) = 2.4e-4 s, at which the result stops
+    being usable (at 1e-3 s the forces were off by twice their dynamic amplitude)."""
+    from vehicle_demo import cosim
+    from vehicle_demo.scenario import max_contact_step
+
+    base = dict(load(builtin("dipped_joint")).source, contact="fixed")
+    runs = {}
+    for h in (2e-5, 1e-4, 2e-4):
+        sc = from_mapping(dict(base, step=h))
+        vehicle = build_native_vehicle_fmu(sc, tmp_path / f"v{h:g}.fmu")
+        res = cosim.run_fmus(sc, native_fmu, vehicle)
+        runs[h] = (res["time_s"], res["force"][:, 0])
+    t0, f0 = runs[2e-5]
+    dyn = np.std(f0)
+    for h, bound in ((1e-4, 0.02), (2e-4, 0.08)):
+        t, f = runs[h]
+        assert np.sqrt(np.mean((f - np.interp(t, t0, f0)) ** 2)) <= bound * dyn, h
+    sc = from_mapping(base)
+    assert 2e-4 < max_contact_step(sc.vehicle) < 1e-3
+    with pytest.raises(ValueError, match="does not resolve the wheel-rail contact"):
+        from_mapping(dict(base, step=1e-3))
