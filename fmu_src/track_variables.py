@@ -136,13 +136,6 @@ def _build_parameters(b: TrackBuild) -> list[Element]:
         )
         for i, z in enumerate(md["contacts_m"])
     ]
-    out.append(
-        Element(
-            "fit_order",
-            "Number of poles of the rational model [-]; fixed by the build",
-            value=float(md["fit_order"]),
-        )
-    )
     if b.rolling:
         out.append(
             Element(
@@ -152,6 +145,16 @@ def _build_parameters(b: TrackBuild) -> list[Element]:
             )
         )
     return out
+
+
+def _fit_order(b: TrackBuild) -> list[Element]:
+    return [
+        Element(
+            "fit_order",
+            "Number of poles of the rational model (a count); fixed by the build",
+            value=int(b.model["fit_order"]),
+        )
+    ]
 
 
 def _track_fields(b: TrackBuild) -> list[Element]:
@@ -216,7 +219,7 @@ CURVED_TRACK = ModelTable(
         Group("vel", "m", elements=_per_channel("vel", "rail-head velocity", "m/s"), **_OUT),
         Group("compliance", "m*m", elements=_compliance, **_OUT),
         Group("travelled", "r", elements=_travelled, **_OUT),
-        Group("build", "3+n+r", elements=_build_parameters, **_CALC),
+        Group("build", "2+n+r", elements=_build_parameters, **_CALC),
         Group("track", "n_track", elements=_track_fields, **_CALC),
         Group(
             "start_in_equilibrium",
@@ -227,6 +230,7 @@ CURVED_TRACK = ModelTable(
             initial="exact",
             kind="Boolean",
         ),
+        Group("fit_order", "1", elements=_fit_order, kind="Integer", **_CALC),
         Group("state", "n_x", elements=_states, **_LOCAL),
         Group("derivative", "n_x", elements=_derivatives, derivative_of="state", **_LOCAL),
     ),

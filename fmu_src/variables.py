@@ -5,7 +5,7 @@ of them (one per contact, channel, channel pair, track field or state). A group 
 causality, variability, initial, type and size (a C expression over the model's size
 symbols), and for one build its elements: name, description (with the unit in brackets,
 `fmu_src.description`), start and the build's value. Value references are positions in the
-table (Real and Boolean numbered together, as pythonfmu does), so both runtimes give every
+table (every type numbered together, as pythonfmu does), so both runtimes give every
 variable the same value reference.
 
 Generated from a table:
@@ -45,7 +45,7 @@ class Element:
     name: str
     description: str
     start: str | None = None  # the start attribute (inputs and parameters)
-    value: float | bool | None = None  # the build's value (calculated parameters)
+    value: float | int | bool | None = None  # the build's value (calculated parameters)
 
 
 @dataclass(frozen=True)
@@ -77,7 +77,7 @@ class Variable:
     initial: str | None
     description: str
     start: str | None
-    value: float | bool | None
+    value: float | int | bool | None
     group: str
     index: int  # position in its group (contact, channel, field or state index)
     derivative_of: str | None = None  # the state's name, for a derivative

@@ -207,6 +207,38 @@ def test_description_units_and_experiment(either_fmu):
     assert md.coSimulation.canGetAndSetFMUstate and md.coSimulation.canSerializeFMUstate
 
 
+def test_fit_order_is_an_integer(either_fmu):
+    """fit_order, a count, is an Integer calculated parameter in both runtimes (it was a
+    Real without a unit): fmi2GetInteger gives the model file's pole count, fmi2GetReal
+    refuses its value reference, and fmi2SetInteger is refused (fmi2Error natively; a
+    logged refusal and a Discarded next step in pythonfmu) and changes nothing."""
+    from fmpy.fmi1 import FMICallException
+
+    from fmu_src.build import read_fmu_model
+    from fmu_src.fmi import FmuInstance
+
+    md = read_model_description(either_fmu)
+    (var,) = [v for v in md.modelVariables if v.name == "fit_order"]
+    assert var.type == "Integer" and var.causality == "calculatedParameter"
+    poles = read_fmu_model(either_fmu)["fit_order"]
+    assert isinstance(poles, int) and poles > 0
+    with FmuInstance(either_fmu, "fit_order") as f:
+        s = f.slave
+        s.setupExperiment(startTime=0.0)
+        s.enterInitializationMode()
+        s.exitInitializationMode()
+        assert s.getInteger([var.valueReference]) == [poles]
+        try:
+            s.setInteger([var.valueReference], [poles + 1])
+        except FMICallException:
+            pass
+        assert "fixed by the build" in f.last_message()
+        assert s.getInteger([var.valueReference]) == [poles]
+        if "native" in str(either_fmu):
+            with pytest.raises(FMICallException):
+                s.getReal([var.valueReference])
+
+
 def test_libcosim_gives_the_same_outputs(either_fmu):
     """libcosim (C++ master on FMI Library) and fmpy, same input sequence and the same
     order of calls (set inputs, doStep, read outputs): outputs agree within 1e-12 (the same

@@ -142,8 +142,11 @@ def test_track_views_agree(kind, request, tmp_path):
             # Values may be read from initialization mode on (FMI 2.0 state machine).
             s.setupExperiment(startTime=0.0)
             s.enterInitializationMode()
-            got = s.getReal([v.vr for v in calc])
-            assert got == [v.value for v in calc]
+            reals = [v for v in calc if v.kind == "Real"]
+            integers = [v for v in calc if v.kind == "Integer"]
+            assert [v.name for v in integers] == ["fit_order"]
+            assert s.getReal([v.vr for v in reals]) == [v.value for v in reals]
+            assert s.getInteger([v.vr for v in integers]) == [v.value for v in integers]
             (eq,) = s.getBoolean([by_group(python_rows)["start_in_equilibrium"][0].vr])
             assert eq
         finally:

@@ -5,7 +5,8 @@
  * gives as the first one of each group (ct_vr_<group>) for the build's sizes (ct_sizes):
  * the forces (inputs, N), displacements, velocities, one-step compliances, the rolled
  * distance (rolling contacts), the build's and the track's calculated parameters, the
- * Boolean start_in_equilibrium, then the continuous states and their derivatives.
+ * Boolean start_in_equilibrium, the Integer fit_order, then the continuous states and
+ * their derivatives.
  * Channel order vertical_1, lateral_1, ...
  */
 #include <math.h>
@@ -33,6 +34,7 @@ struct fm_model {
 
 static int m_of(const fm_model *c) { return c->model.m; }
 static fmi2ValueReference vr_bool(const fm_model *c) { return ct_vr_start_in_equilibrium(&c->sz); }
+static fmi2ValueReference vr_int(const fm_model *c) { return ct_vr_fit_order(&c->sz); }
 static fmi2ValueReference vr_end(const fm_model *c) { return ct_vr_end(&c->sz); }
 
 fm_model *fm_instantiate(const char *path, const char *guid, fmi2Type type, char *err,
@@ -114,9 +116,9 @@ fmi2Status fm_get_real(fm_model *c, fm_phase ph, double t, const fmi2ValueRefere
     const int m = m_of(c), me = c->type == fmi2ModelExchange;
     size_t i;
     for (i = 0; i < nvr; i++) {
-        if (vr[i] >= vr_end(c) || vr[i] == vr_bool(c)) {
+        if (vr[i] >= vr_end(c) || vr[i] == vr_bool(c) || vr[i] == vr_int(c)) {
             SAY("valueReference %u is not a Real variable (valid: 0..%u and %u..%u)",
-                (unsigned)vr[i], (unsigned)vr_bool(c) - 1, (unsigned)vr_bool(c) + 1,
+                (unsigned)vr[i], (unsigned)vr_bool(c) - 1, (unsigned)vr_int(c) + 1,
                 (unsigned)vr_end(c) - 1);
             return fmi2Error;
         }
@@ -159,13 +161,12 @@ fmi2Status fm_get_real(fm_model *c, fm_phase ph, double t, const fmi2ValueRefere
         } else if (r < ct_vr_build(&c->sz)) {
             value[i] = c->model.speed * (me ? t : c->tr.t); /* travelled_m */
         } else if (r < ct_vr_track(&c->sz)) {
-            /* radius, spacing, the contact positions, fit order, (rolling) speed */
+            /* radius, spacing, the contact positions, (rolling) speed */
             const unsigned k = r - ct_vr_build(&c->sz), n = c->sz.n;
             value[i] = k == 0      ? c->model.radius
                        : k == 1    ? c->model.spacing
                        : k < 2 + n ? c->model.contacts[k - 2]
-                       : k == 2 + n ? (double)c->model.fit_order
-                                    : c->model.speed;
+                                   : c->model.speed;
         } else if (r < ct_vr_start_in_equilibrium(&c->sz)) {
             value[i] = c->model.track[r - ct_vr_track(&c->sz)];
         } else {
@@ -260,6 +261,48 @@ fmi2Status fm_set_boolean(fm_model *c, fm_phase ph, const fmi2ValueReference vr[
         c->start_eq = value[i] ? 1 : 0;
     }
     return fmi2OK;
+}
+
+static fmi2Status integers_exist(const fm_model *c, const fmi2ValueReference vr[], size_t nvr,
+                                 char *err, size_t errlen)
+{
+    size_t i;
+    for (i = 0; i < nvr; i++) {
+        if (vr[i] != vr_int(c)) {
+            SAY("Integer valueReference %u does not exist (valid: %u, fit_order)",
+                (unsigned)vr[i], (unsigned)vr_int(c));
+            return fmi2Error;
+        }
+    }
+    return fmi2OK;
+}
+
+fmi2Status fm_get_integer(fm_model *c, const fmi2ValueReference vr[], size_t nvr,
+                          fmi2Integer value[], char *err, size_t errlen)
+{
+    size_t i;
+    if (integers_exist(c, vr, nvr, err, errlen) != fmi2OK) {
+        return fmi2Error;
+    }
+    for (i = 0; i < nvr; i++) {
+        value[i] = c->model.fit_order;
+    }
+    return fmi2OK;
+}
+
+fmi2Status fm_set_integer(fm_model *c, const fmi2ValueReference vr[], size_t nvr,
+                          const fmi2Integer value[], char *err, size_t errlen)
+{
+    (void)value;
+    if (integers_exist(c, vr, nvr, err, errlen) != fmi2OK) {
+        return fmi2Error;
+    }
+    if (nvr == 0) {
+        return fmi2OK;
+    }
+    SAY("fit_order (valueReference %u) is fixed by the build (calculatedParameter); rebuild "
+        "the FMU to change it", (unsigned)vr_int(c));
+    return fmi2Error;
 }
 
 fmi2Status fm_do_step(fm_model *c, double t, double h, char *err, size_t errlen)

@@ -41,7 +41,7 @@ static inline unsigned ct_vr_travelled(const ct_sizes *s)
 {
     return ct_vr_compliance(s) + (s->m*s->m);
 }
-/* build: Real calculatedParameter, 3+n+r value(s) */
+/* build: Real calculatedParameter, 2+n+r value(s) */
 static inline unsigned ct_vr_build(const ct_sizes *s)
 {
     return ct_vr_travelled(s) + s->r;
@@ -49,17 +49,22 @@ static inline unsigned ct_vr_build(const ct_sizes *s)
 /* track: Real calculatedParameter, n_track value(s) */
 static inline unsigned ct_vr_track(const ct_sizes *s)
 {
-    return ct_vr_build(s) + (3u+s->n+s->r);
+    return ct_vr_build(s) + (2u+s->n+s->r);
 }
 /* start_in_equilibrium: Boolean parameter, 1 value(s) */
 static inline unsigned ct_vr_start_in_equilibrium(const ct_sizes *s)
 {
     return ct_vr_track(s) + s->n_track;
 }
+/* fit_order: Integer calculatedParameter, 1 value(s) */
+static inline unsigned ct_vr_fit_order(const ct_sizes *s)
+{
+    return ct_vr_start_in_equilibrium(s) + 1u;
+}
 /* state: Real local, n_x value(s) */
 static inline unsigned ct_vr_state(const ct_sizes *s)
 {
-    return ct_vr_start_in_equilibrium(s) + 1u;
+    return ct_vr_fit_order(s) + 1u;
 }
 /* derivative: Real local, n_x value(s) */
 static inline unsigned ct_vr_derivative(const ct_sizes *s)

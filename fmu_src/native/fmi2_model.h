@@ -41,6 +41,11 @@ fmi2Status fm_get_boolean(fm_model *m, const fmi2ValueReference vr[], size_t n,
                           fmi2Boolean value[], char *err, size_t errlen);
 fmi2Status fm_set_boolean(fm_model *m, fm_phase ph, const fmi2ValueReference vr[], size_t n,
                           const fmi2Boolean value[], char *err, size_t errlen);
+/* Integer variables are calculated parameters: setting one is refused. */
+fmi2Status fm_get_integer(fm_model *m, const fmi2ValueReference vr[], size_t n,
+                          fmi2Integer value[], char *err, size_t errlen);
+fmi2Status fm_set_integer(fm_model *m, const fmi2ValueReference vr[], size_t n,
+                          const fmi2Integer value[], char *err, size_t errlen);
 
 /* fmi2ExitInitializationMode: the starting state from the inputs set so far. */
 void fm_exit_initialization(fm_model *m);

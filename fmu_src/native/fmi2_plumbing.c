@@ -372,7 +372,7 @@ fmi2Status fmi2SetBoolean(fmi2Component c_, const fmi2ValueReference vr[], size_
     return model_said(c, fm_set_boolean(c->model, c->ph, vr, nvr, value, c->err, sizeof c->err));
 }
 
-/* The models have Real and Boolean variables only: any other access is refused. */
+/* The models have Real, Boolean and Integer variables only: String access is refused. */
 static fmi2Status no_variables(inst_t *c, size_t nvr, const char *kind)
 {
     if (c == NULL) {
@@ -386,18 +386,24 @@ static fmi2Status no_variables(inst_t *c, size_t nvr, const char *kind)
 
 fmi2Status fmi2GetInteger(fmi2Component c_, const fmi2ValueReference vr[], size_t nvr, fmi2Integer value[])
 {
-    (void)vr;
-    (void)value;
+    inst_t *c = (inst_t *)c_;
     ALLOW((inst_t *)c_, "fmi2GetInteger", READABLE);
-    return no_variables((inst_t *)c_, nvr, "Integer");
+    if (c == NULL) {
+        return fmi2Error;
+    }
+    CHECK_ARRAYS(c, "fmi2GetInteger");
+    return model_said(c, fm_get_integer(c->model, vr, nvr, value, c->err, sizeof c->err));
 }
 
 fmi2Status fmi2SetInteger(fmi2Component c_, const fmi2ValueReference vr[], size_t nvr, const fmi2Integer value[])
 {
-    (void)vr;
-    (void)value;
+    inst_t *c = (inst_t *)c_;
     ALLOW((inst_t *)c_, "fmi2SetInteger", SETTABLE);
-    return no_variables((inst_t *)c_, nvr, "Integer");
+    if (c == NULL) {
+        return fmi2Error;
+    }
+    CHECK_ARRAYS(c, "fmi2SetInteger");
+    return model_said(c, fm_set_integer(c->model, vr, nvr, value, c->err, sizeof c->err));
 }
 
 fmi2Status fmi2GetString(fmi2Component c_, const fmi2ValueReference vr[], size_t nvr, fmi2String value[])

@@ -25,7 +25,15 @@ from abc import abstractmethod
 from pathlib import Path
 
 import numpy as np
-from pythonfmu import Boolean, Fmi2Causality, Fmi2Initial, Fmi2Slave, Fmi2Variability, Real
+from pythonfmu import (
+    Boolean,
+    Fmi2Causality,
+    Fmi2Initial,
+    Fmi2Slave,
+    Fmi2Variability,
+    Integer,
+    Real,
+)
 from pythonfmu.enums import Fmi2Status
 
 from . import VARIABLES_FILE, VARIABLES_SCHEMA
@@ -46,10 +54,12 @@ def read_resource(path: Path) -> str:
 
 
 #: The pythonfmu class of each variable type, and the attribute value it starts with (a
-#: calculated parameter's build value; a Boolean parameter's start).
+#: calculated parameter's build value; a Boolean parameter's start). Integer variables
+#: are calculated parameters (counts fixed by the build).
 _TYPES = {
     "Real": (Real, lambda row: float(row["value"] or 0.0)),
     "Boolean": (Boolean, lambda row: row["start"] == "true"),
+    "Integer": (Integer, lambda row: int(row["value"] or 0)),
 }
 
 
@@ -122,7 +132,7 @@ class TableSlave(Fmi2Slave):
         self._identity = identity.hexdigest()
 
     def _register(self, rows: list[dict]) -> None:
-        names, reals, booleans = [], [], {}
+        names, reals, booleans, integers = [], [], {}, {}
         for row in rows:
             name, kind = row["name"], row["kind"]
             causality = Fmi2Causality[row["causality"]]
@@ -147,6 +157,10 @@ class TableSlave(Fmi2Slave):
             if kind == "Real":
                 reals.append(row)
                 names.append(name)
+            elif kind == "Integer":
+                if row["causality"] != "calculatedParameter":
+                    raise RuntimeError(f"{self.model_name}: Integer {name} must be calculated")
+                integers[var.value_reference] = name
             else:
                 booleans[var.value_reference] = name
         causes = [r["causality"] for r in reals]
@@ -163,6 +177,7 @@ class TableSlave(Fmi2Slave):
         self._index = {vr: vr for vr in range(len(names))}  # Reals come first
         self._values = np.array([getattr(self, k) for k in names], dtype=float)
         self._booleans = booleans
+        self._integers = integers
         self._dirty = True
 
     # --------------------------------------------------------------- variables
@@ -222,11 +237,14 @@ class TableSlave(Fmi2Slave):
         self._dirty = True
 
     def get_integer(self, vrs):
-        self._guard.known(vrs, {}, "Integer")
-        return [0] * len(vrs)
+        if not self._guard.known(vrs, self._integers, "Integer"):
+            return [0] * len(vrs)
+        return [int(getattr(self, self._integers[vr])) for vr in vrs]
 
     def set_integer(self, vrs, values):
-        self._guard.known(vrs, {}, "Integer")
+        if self._guard.known(vrs, self._integers, "Integer") and len(vrs) > 0:
+            names = ", ".join(self._integers[vr] for vr in vrs)
+            self._guard.refuse(f"{names} is fixed by the build (calculatedParameter); rebuild")
 
     def get_string(self, vrs):
         self._guard.known(vrs, {}, "String")

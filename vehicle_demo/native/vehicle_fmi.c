@@ -189,6 +189,33 @@ fmi2Status fm_set_boolean(fm_model *c, fm_phase ph, const fmi2ValueReference vr[
     return no_booleans(nvr, err, errlen);
 }
 
+static fmi2Status no_integers(size_t nvr, char *err, size_t errlen)
+{
+    if (nvr == 0) {
+        return fmi2OK;
+    }
+    SAY("the model has no Integer variables");
+    return fmi2Error;
+}
+
+fmi2Status fm_get_integer(fm_model *c, const fmi2ValueReference vr[], size_t nvr,
+                          fmi2Integer value[], char *err, size_t errlen)
+{
+    (void)c;
+    (void)vr;
+    (void)value;
+    return no_integers(nvr, err, errlen);
+}
+
+fmi2Status fm_set_integer(fm_model *c, const fmi2ValueReference vr[], size_t nvr,
+                          const fmi2Integer value[], char *err, size_t errlen)
+{
+    (void)c;
+    (void)vr;
+    (void)value;
+    return no_integers(nvr, err, errlen);
+}
+
 fmi2Status fm_do_step(fm_model *c, double t, double h, char *err, size_t errlen)
 {
     char why[512];
