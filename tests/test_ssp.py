@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import shutil
+import tempfile
 import zipfile
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -123,3 +125,92 @@ def test_missing_fmu_is_named(system, tmp_path):
         ssp.read_ssd(broken)
     with pytest.raises(ValueError, match="missing FMU"):
         ssp.run_libcosim(broken, stop_time=0.001, step=2e-5, record=[])
+
+
+@pytest.fixture(scope="module")
+def native_system(system, native_fmu, tmp_path_factory):
+    """The `system` scenario exported with the native track and the native vehicle."""
+    from vehicle_demo.native_vehicle import build_native_vehicle_fmu
+
+    sc, _ = system
+    root = tmp_path_factory.mktemp("native_ssp")
+    cache = root / "cache"
+    cache.mkdir()
+    shutil.copy2(native_fmu, fmu_cache.track_fmu_path(sc, cache, "native"))
+    build_native_vehicle_fmu(sc, fmu_cache.vehicle_fmu_path(sc, cache, "native"))
+    return sc, ssp.export_ssp(sc, root / "native.ssp", cache=cache, runtime="native")
+
+
+def test_ecos_runs_the_native_pair_and_converges_to_the_implicit_master(
+    native_system, native_fmu, tmp_path
+):
+    """Ecos (a third independent master, NTNU's C++ engine through ecospy) runs the SSP
+    package of the native track and vehicle. Its fixed-step explicit coupling has the
+    first-order lag of the other explicit masters: against our implicit master the rms
+    difference of wheel 1's vertical force is 18 % of the rms dynamic force at 2e-5 s and
+    halves with the step (libcosim: 19 %; the schemes order their exchanges differently).
+    Asserted as for libcosim: < 25 % at 2e-5 s and a ratio of 1.6-2.6 to 1e-5 s."""
+    sc, path = native_system
+    with zipfile.ZipFile(path) as zf:
+        zf.extract("resources/TwoAxleVehicle.fmu", tmp_path)
+    vfmu = tmp_path / "resources" / "TwoAxleVehicle.fmu"
+    W = sc.vehicle.static_wheel_load
+    rel = []
+    for h in (2e-5, 1e-5):
+        sch = from_mapping(dict(sc.source, step=h))
+        eco = ssp.run_ecos(path, stop_time=sch.duration, step=h, record=REC[:1])
+        imp = cosim.run_fmus(sch, native_fmu, vfmu)
+        f_imp = imp["force"][1 : eco["time_s"].size + 1, 0]
+        dyn = np.sqrt(np.mean((f_imp - W) ** 2))
+        rel.append(np.sqrt(np.mean((eco[REC[0]] - f_imp) ** 2)) / dyn)
+    assert rel[0] < 0.25
+    assert 1.6 < rel[0] / rel[1] < 2.6
+
+
+@pytest.mark.parametrize("which", ["track", "vehicle"])
+def test_ecos_drives_each_native_fmu_as_fmpy_does(native_system, which):
+    """One native FMU alone in Ecos and in fmpy, the same inputs set before each step
+    (track: varying forces; vehicle: varying rail displacements) and the outputs read after
+    it: equal within 1e-12 of their scale (the same binary doing the same arithmetic; only
+    the host differs). The step is the SSD's, 2e-5 s, and 1e-3 s (a host's coarse step)."""
+    from ecospy import EcosSimulation, EcosSimulationStructure
+
+    from fmu_src.fmi import FmuInstance
+
+    sc, path = native_system
+    name = {"track": "CurvedTrack", "vehicle": "TwoAxleVehicle"}[which]
+    ins = [f"force_{c}" if which == "track" else f"rail_disp_{c}" for c in ssp.CH]
+    outs = [f"disp_{c}" if which == "track" else f"force_{c}" for c in ssp.CH]
+    _, _, starts = ssp.read_ssd(path)
+    u0 = np.array([starts[which][k] for k in ins])
+    with tempfile.TemporaryDirectory() as tmp:
+        with zipfile.ZipFile(path) as zf:
+            fmu = Path(zf.extract(f"resources/{name}.fmu", tmp))
+        for h in (2e-5, 1e-3):
+            n = 200
+            u = u0 * (1 + 0.05 * np.sin(0.1 * np.arange(n)))[:, None]
+            with EcosSimulationStructure() as ss:
+                ss.add_model(which, str(fmu))
+                with EcosSimulation(structure=ss, step_size=h) as sim:
+                    for k, v in zip(ins, u0, strict=True):
+                        sim.set_real(f"{which}::{k}", float(v))
+                    assert sim.init()
+                    got = []
+                    for k in range(n):
+                        for var, v in zip(ins, u[k], strict=True):
+                            sim.set_real(f"{which}::{var}", float(v))
+                        sim.step()
+                        got.append([sim.get_real(f"{which}::{o}") for o in outs])
+            with FmuInstance(fmu, which) as f:
+                s = f.slave
+                s.setupExperiment(startTime=0.0)
+                s.enterInitializationMode()
+                s.setReal([f.vr[k] for k in ins], u0.tolist())
+                s.exitInitializationMode()
+                ref = []
+                for k in range(n):
+                    s.setReal([f.vr[k2] for k2 in ins], u[k].tolist())
+                    s.doStep(k * h, h)
+                    ref.append(s.getReal([f.vr[o] for o in outs]))
+            got, ref = np.array(got), np.array(ref)
+            assert np.max(np.abs(got - ref)) <= 1e-12 * np.max(np.abs(ref)), h

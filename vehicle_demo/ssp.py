@@ -250,13 +250,53 @@ def run_libcosim(
 
     index = {name(i.name): i.index for i in ex.slave_infos()}
     refs = {c: {name(v.name): v.reference for v in ex.slave_variables(index[c])} for c in index}
-    n = int(round(stop_time / step))
-    out = {"time_s": (np.arange(n) + 1) * step}
+
+    def advance(k: int) -> None:
+        if not ex.step():
+            raise RuntimeError(f"libcosim step {k} failed")
+
+    def read(c: str, v: str) -> float:
+        return obs.last_real_values(index[c], [refs[c][v]])[0]
+
+    return _sampled(stop_time, step_size=step, record=record, advance=advance, read=read)
+
+
+def run_ecos(
+    ssp: str | Path, *, stop_time: float, record: list[tuple[str, str]], step: float | None = None
+) -> dict:
+    """The same package run by Ecos (NTNU's C++ co-simulation engine, through ecospy),
+    sampled after every step like `run_ssp`. ``step`` (s): None uses the step the SSD
+    states. Ecos applies an SSD parameter set only when it is named at initialisation and
+    ours are one per component, so the start values are set on the instances before
+    initialisation instead (the same values, in the same initialisation mode)."""
+    from ecospy import EcosSimulation
+
+    _, _, starts = read_ssd(ssp)  # same up-front checks (missing FMUs named)
+    h = ssd_step(ssp) if step is None else step
+    with EcosSimulation(ssp_path=str(ssp), step_size=h) as sim:
+        for comp, values in starts.items():
+            for var, value in values.items():
+                sim.set_real(f"{comp}::{var}", value)
+        if not sim.init():
+            raise RuntimeError("Ecos could not initialise the system")
+        return _sampled(
+            stop_time,
+            step_size=h,
+            record=record,
+            advance=lambda k: sim.step(),
+            read=lambda c, v: sim.get_real(f"{c}::{v}"),
+        )
+
+
+def _sampled(stop_time: float, *, step_size: float, record, advance, read) -> dict:
+    """Step a master ``stop_time/step_size`` times (``advance(k)``) and sample each recorded
+    (component, variable) after every step (``read(c, v)``), as `run_ssp` returns it."""
+    n = int(round(stop_time / step_size))
+    out = {"time_s": (np.arange(n) + 1) * step_size}
     for key in record:
         out[key] = np.zeros(n)
     for k in range(n):
-        if not ex.step():
-            raise RuntimeError(f"libcosim step {k} failed")
+        advance(k)
         for c, v in record:
-            out[(c, v)][k] = obs.last_real_values(index[c], [refs[c][v]])[0]
+            out[(c, v)][k] = read(c, v)
     return out
