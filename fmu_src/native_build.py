@@ -180,6 +180,7 @@ def model_description(text: str) -> bytes:
             canGetAndSetFMUstate="true",
             canSerializeFMUstate="true",
             canNotUseMemoryManagementFunctions="true",
+            providesDirectionalDerivative="true",
             **attrs,
         )
         source_files_element(el, TRACK_RUNTIME)

@@ -305,6 +305,90 @@ fmi2Status fm_set_integer(fm_model *c, const fmi2ValueReference vr[], size_t nvr
     return fmi2Error;
 }
 
+const int FM_DIRECTIONAL = 1;
+
+/* The model is linear in its states and forces, plus constant terms (the rolling contacts'
+   quasi-static corrections for the reference forces): a directional derivative is the
+   output of the model with everything zeroed but the seeds (exact, no difference quotient).
+   Evaluated on the instance itself, whose state is saved first and restored after. */
+fmi2Status fm_directional_derivative(fm_model *c, fm_phase ph, double t,
+                                     const fmi2ValueReference unknown[], size_t n_unknown,
+                                     const fmi2ValueReference known[], size_t n_known,
+                                     const fmi2Real dv[], fmi2Real dz[], char *err, size_t errlen)
+{
+    const unsigned m = c->sz.m, nx = c->sz.n_x, x0 = ct_vr_state(&c->sz);
+    const unsigned d0 = ct_vr_derivative(&c->sz);
+    const int me = c->type == fmi2ModelExchange;
+    double u[CT_MAX_CHANNELS];
+    double *saved, *xs;
+    fmi2Status status;
+    size_t i;
+    for (i = 0; i < n_known; i++) {
+        const fmi2ValueReference r = known[i];
+        const int state = me && r >= x0 && r < x0 + nx;
+        if (r >= m && !state) {
+            SAY("fmi2GetDirectionalDerivative: known valueReference %u is neither a force "
+                "input (0..%u)%s", (unsigned)r, m - 1,
+                me ? " nor a continuous state" : " (co-simulation: the inputs only)");
+            return fmi2Error;
+        }
+        if (state && ph == FM_INIT) {
+            SAY("fmi2GetDirectionalDerivative: during initialisation the states follow from "
+                "the forces; valueReference %u (a state) is a known only afterwards",
+                (unsigned)r);
+            return fmi2Error;
+        }
+        if (!isfinite(dv[i])) {
+            SAY("fmi2GetDirectionalDerivative: seed %g of valueReference %u is not finite",
+                dv[i], (unsigned)r);
+            return fmi2Error;
+        }
+    }
+    for (i = 0; i < n_unknown; i++) {
+        const fmi2ValueReference r = unknown[i];
+        const int output = r >= ct_vr_disp(&c->sz) && r < ct_vr_build(&c->sz);
+        if (!output && !(me && r >= d0 && r < d0 + nx)) {
+            SAY("fmi2GetDirectionalDerivative: unknown valueReference %u is neither an output "
+                "(%u..%u)%s", (unsigned)r, (unsigned)ct_vr_disp(&c->sz),
+                (unsigned)ct_vr_build(&c->sz) - 1, me ? " nor a state derivative" : "");
+            return fmi2Error;
+        }
+    }
+    saved = malloc(sizeof(double) * fm_state_size(c));
+    xs = calloc((size_t)nx + 1, sizeof(double));
+    if (saved == NULL || xs == NULL) {
+        free(saved);
+        free(xs);
+        SAY("out of memory");
+        return fmi2Error;
+    }
+    fm_get_state(c, saved);
+    ct_track_zero(&c->tr);
+    memset(u, 0, sizeof u);
+    for (i = 0; i < n_known; i++) {
+        if (known[i] < m) {
+            u[known[i]] += dv[i];
+        } else {
+            xs[known[i] - x0] += dv[i];
+        }
+    }
+    ct_track_set_input(&c->tr, u);
+    if (me) {
+        ct_track_me_set_states(&c->tr, xs);
+    }
+    status = fm_get_real(c, ph, t, unknown, n_unknown, dz, err, errlen);
+    for (i = 0; i < n_unknown; i++) {
+        /* The compliances and the rolled distance do not depend on states or forces. */
+        if (unknown[i] >= ct_vr_compliance(&c->sz) && unknown[i] < ct_vr_build(&c->sz)) {
+            dz[i] = 0.0;
+        }
+    }
+    fm_set_state(c, saved);
+    free(saved);
+    free(xs);
+    return status;
+}
+
 fmi2Status fm_do_step(fm_model *c, double t, double h, char *err, size_t errlen)
 {
     (void)t;
@@ -344,3 +428,9 @@ void fm_get_states(fm_model *c, fm_phase ph, double *x)
 void fm_set_states(fm_model *c, const double *x) { ct_track_me_set_states(&c->tr, x); }
 
 void fm_derivatives(const fm_model *c, double *dx) { ct_track_me_derivatives(&c->tr, dx); }
+
+/* A state is a force integral (N s): a force F held on its channel gives F/|p| at pole p,
+   so the nominal is that of a 10 kN wheel-rail force. */
+#define CT_NOMINAL_FORCE 1e4
+
+void fm_nominals(const fm_model *c, double *x) { ct_track_me_nominals(&c->tr, CT_NOMINAL_FORCE, x); }

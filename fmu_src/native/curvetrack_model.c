@@ -1001,6 +1001,23 @@ void ct_track_me_derivatives(const ct_track *tr, double *dx)
     }
 }
 
+void ct_track_me_nominals(const ct_track *tr, double force, double *x)
+{
+    int p, k, j;
+    for (p = 0; p < tr->n_parts; p++) {
+        const ct_model *md = tr->parts[p].model;
+        for (k = 0; k < md->K; k++) {
+            const double nominal = force / hypot(md->pr[k], md->pi[k]);
+            for (j = 0; j < md->m; j++) {
+                *x++ = nominal;
+                if (md->pi[k] != 0.0) {
+                    *x++ = nominal;
+                }
+            }
+        }
+    }
+}
+
 void ct_track_me_outputs(const ct_track *tr, double t, double *y, double *v)
 {
     double yp[2 * CT_MAX_CHANNELS], vp[2 * CT_MAX_CHANNELS];
@@ -1011,6 +1028,22 @@ void ct_track_me_outputs(const ct_track *tr, double t, double *y, double *v)
         modulate(tr, p, t, yp, vp, y, v);
     }
     corrections(tr, t, y, v);
+}
+
+void ct_track_zero(ct_track *tr)
+{
+    const size_t m = (size_t)tr->model->m;
+    int p;
+    for (p = 0; p < tr->n_parts; p++) {
+        ct_stepper *s = &tr->parts[p];
+        memset(s->xr, 0, sizeof(double) * 2 * (size_t)s->model->K * m);
+        memset(s->u, 0, sizeof(double) * m);
+        memset(s->u_prev, 0, sizeof(double) * m);
+        state_changed(s);
+    }
+    memset(tr->u, 0, sizeof(double) * m);
+    memset(tr->u_ref, 0, sizeof(double) * m);
+    reference_products(tr);
 }
 
 /* The parts' states, then u_ref and t. */

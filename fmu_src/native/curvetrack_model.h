@@ -138,7 +138,13 @@ int ct_track_n_states(const ct_track *tr);
 void ct_track_me_get_states(const ct_track *tr, double *x);
 void ct_track_me_set_states(ct_track *tr, const double *x);
 void ct_track_me_derivatives(const ct_track *tr, double *dx);
+/* force / |p| for each state, in the order of the states. */
+void ct_track_me_nominals(const ct_track *tr, double force, double *x);
 void ct_track_me_outputs(const ct_track *tr, double t, double *y, double *v);
+/* Zero states, forces (current and previous) and reference forces, keeping the time and
+   the pending step of every part: what is left of the outputs is then linear in what is
+   set next (directional derivatives). */
+void ct_track_zero(ct_track *tr);
 size_t ct_track_state_size(const ct_track *tr);
 void ct_track_get_state(const ct_track *tr, double *buf);
 void ct_track_set_state(ct_track *tr, const double *buf);

@@ -59,6 +59,15 @@ void fm_exit_initialization(fm_model *m);
    plumbing). */
 fmi2Status fm_do_step(fm_model *m, double t, double h, char *err, size_t errlen);
 
+/* fmi2GetDirectionalDerivative: dz = (d unknowns / d knowns) dv at the current point (t as
+   for fm_get_real); a model without them (FM_DIRECTIONAL 0) refuses. */
+extern const int FM_DIRECTIONAL;
+fmi2Status fm_directional_derivative(fm_model *m, fm_phase ph, double t,
+                                     const fmi2ValueReference unknown[], size_t n_unknown,
+                                     const fmi2ValueReference known[], size_t n_known,
+                                     const fmi2Real dv[], fmi2Real dz[], char *err,
+                                     size_t errlen);
+
 /* The complete model state as doubles, for FMU states. */
 size_t fm_state_size(const fm_model *m);
 void fm_get_state(const fm_model *m, double *buf);
@@ -69,5 +78,7 @@ size_t fm_n_states(const fm_model *m);
 void fm_get_states(fm_model *m, fm_phase ph, double *x);
 void fm_set_states(fm_model *m, const double *x);
 void fm_derivatives(const fm_model *m, double *dx);
+/* fmi2GetNominalsOfContinuousStates: the states' typical magnitudes. */
+void fm_nominals(const fm_model *m, double *x);
 
 #endif

@@ -540,15 +540,17 @@ fmi2Status fmi2GetDirectionalDerivative(fmi2Component c_, const fmi2ValueReferen
                                         const fmi2ValueReference z[], size_t nz,
                                         const fmi2Real dv[], fmi2Real dz[])
 {
-    (void)u;
-    (void)nu;
-    (void)z;
-    (void)nz;
-    (void)dv;
-    (void)dz;
+    inst_t *c = (inst_t *)c_;
     ALLOW((inst_t *)c_, "fmi2GetDirectionalDerivative", READABLE);
-    REFUSE((inst_t *)c_, fmi2Error, "directional derivatives are not provided "
-           "(providesDirectionalDerivative = false)");
+    if (c == NULL) {
+        return fmi2Error;
+    }
+    if ((nu > 0 && (u == NULL || dz == NULL)) || (nz > 0 && (z == NULL || dv == NULL))) {
+        REFUSE(c, fmi2Error, "fmi2GetDirectionalDerivative with NULL arrays");
+    }
+    /* FMI 2.0 names the unknowns first (vUnknown_ref, nUnknown) and the knowns second. */
+    return model_said(c, fm_directional_derivative(c->model, c->ph, c->time - c->start, u, nu, z,
+                                                   nz, dv, dz, c->err, sizeof c->err));
 }
 
 /* ------------------------------------------------------------------ model exchange */
@@ -700,14 +702,11 @@ fmi2Status fmi2GetEventIndicators(fmi2Component c_, fmi2Real ind[], size_t ni)
 
 fmi2Status fmi2GetNominalsOfContinuousStates(fmi2Component c_, fmi2Real x[], size_t nx)
 {
-    size_t i;
     ALLOW((inst_t *)c_, "fmi2GetNominalsOfContinuousStates", ME_READABLE);
     if (me_state_vector((inst_t *)c_, "fmi2GetNominalsOfContinuousStates", x, nx) != fmi2OK) {
         return fmi2Error;
     }
-    for (i = 0; i < nx; i++) {
-        x[i] = 1.0;
-    }
+    fm_nominals(((inst_t *)c_)->model, x);
     return fmi2OK;
 }
 

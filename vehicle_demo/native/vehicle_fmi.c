@@ -216,6 +216,26 @@ fmi2Status fm_set_integer(fm_model *c, const fmi2ValueReference vr[], size_t nvr
     return no_integers(nvr, err, errlen);
 }
 
+const int FM_DIRECTIONAL = 0;
+
+fmi2Status fm_directional_derivative(fm_model *c, fm_phase ph, double t,
+                                     const fmi2ValueReference unknown[], size_t n_unknown,
+                                     const fmi2ValueReference known[], size_t n_known,
+                                     const fmi2Real dv[], fmi2Real dz[], char *err, size_t errlen)
+{
+    (void)c;
+    (void)ph;
+    (void)t;
+    (void)unknown;
+    (void)n_unknown;
+    (void)known;
+    (void)n_known;
+    (void)dv;
+    (void)dz;
+    SAY("directional derivatives are not provided (providesDirectionalDerivative = false)");
+    return fmi2Error;
+}
+
 fmi2Status fm_do_step(fm_model *c, double t, double h, char *err, size_t errlen)
 {
     char why[512];
@@ -255,4 +275,10 @@ void fm_derivatives(const fm_model *c, double *dx)
 {
     (void)c;
     (void)dx;
+}
+
+void fm_nominals(const fm_model *c, double *x)
+{
+    (void)c;
+    (void)x;
 }
