@@ -38,6 +38,10 @@ UNITS: dict[str, dict[str, str]] = {
     "N.s/m": {"kg": "1", "s": "-1"},
     "N.m/rad": {"kg": "1", "m": "2", "s": "-2", "rad": "-1"},
     "N.m.s/rad": {"kg": "1", "m": "2", "s": "-1", "rad": "-1"},
+    "m/s2": {"m": "1", "s": "-2"},
+    "rad": {"rad": "1"},
+    "rad/s": {"rad": "1", "s": "-1"},
+    "rad/s2": {"rad": "1", "s": "-2"},
 }
 DIMENSIONLESS = "-"
 _BRACKETS = re.compile(r"\[([^\[\]]+)\]")
@@ -150,16 +154,25 @@ def add_variable(
 
 def add_initial_unknowns(root: ET.Element) -> None:
     """List in ``<ModelStructure><InitialUnknowns>`` what FMI 2.0 requires there (section
-    2.2.8): calculated parameters and outputs whose initial value is calculated or approx
-    (without dependencies, i.e. depending on everything). Replaces an existing list."""
+    2.2.8): calculated parameters, and outputs, continuous states and state derivatives whose
+    initial value is calculated or approx (without dependencies, i.e. depending on
+    everything). Replaces an existing list."""
     structure = root.find("ModelStructure")
     if structure is None:
         structure = ET.SubElement(root, "ModelStructure")
+    variables = list(root.iter("ScalarVariable"))
+    derivative_of = {
+        int(real.get("derivative"))
+        for sv in variables
+        for real in sv.iter("Real")
+        if real.get("derivative")
+    }
     unknowns = []
-    for i, sv in enumerate(root.iter("ScalarVariable"), start=1):
+    for i, sv in enumerate(variables, start=1):
         causality, initial = sv.get("causality", "local"), sv.get("initial")
+        continuous = i in derivative_of or any(r.get("derivative") for r in sv.iter("Real"))
         if causality == "calculatedParameter" or (
-            causality == "output" and initial in ("approx", "calculated", None)
+            (causality == "output" or continuous) and initial in ("approx", "calculated", None)
         ):
             unknowns.append(i)
     for old in structure.findall("InitialUnknowns"):

@@ -12,7 +12,7 @@ from native_host import SANITIZE, compile_host, run_host, sanitizer_env, unpack
 
 from curvetrack_core.channels import rail_channel_names
 from fmu_src import native_build
-from fmu_src.fmi import FmuInstance, messages_of, process_callbacks
+from fmu_src.fmi import FmuInstance
 from vehicle_demo import cosim
 from vehicle_demo.fmu import build_vehicle_fmu
 from vehicle_demo.native_vehicle import VEHICLE_RUNTIME, build_native_vehicle_fmu
@@ -138,9 +138,8 @@ def test_bad_input_state_and_end_of_profile(vehicle_pair):
     """Through fmpy: a NaN rail displacement is refused with a message naming the input and
     changes nothing; h <= 0 is discarded; a set FMU state restores the outputs exactly;
     stepping past the end of the synthesised roughness is refused with the reason and
-    leaves the instance as it was; model exchange is refused at instantiation."""
+    leaves the instance as it was."""
     from fmpy.fmi1 import FMICallException
-    from fmpy.fmi2 import FMU2Model
 
     _, fmu = vehicle_pair("random")
     with FmuInstance(fmu, "native_vehicle_bad") as f:
@@ -178,16 +177,36 @@ def test_bad_input_state_and_end_of_profile(vehicle_pair):
         assert "outside the synthesised roughness profile" in f.last_message()
         assert s.getReal(force) == moved
         s.doStep(4e-5, 2e-5)  # still usable
-    with FmuInstance(fmu, "unzip_only") as d:
-        me = FMU2Model(
-            guid=d.md.guid,
-            unzipDirectory=str(d.unzip_dir),
-            modelIdentifier="TwoAxleVehicle",
-            instanceName="me_refused",
-        )
-        with pytest.raises(Exception, match="instantiate"):
-            me.instantiate(callbacks=process_callbacks())
-        assert "co-simulation only" in " ".join(messages_of("me_refused"))
+
+
+def test_vehicle_model_exchange_matches_cosimulation(vehicle_pair):
+    """The native vehicle in model exchange (its 14 states integrated by fmpy's CVode at
+    rtol 1e-8, the roughness taken at the integrator's time) on a rigid rail under the
+    444 Hz corrugation gives wheel 1's vertical force of its co-simulation (Runge–Kutta at
+    2e-5 s, 1 substep) within 0.5 % of the force's dynamic amplitude (rms): both are
+    accurate integrations of one ODE; what differs is RK4's error at |λ h| ≈ 0.06 and
+    CVode's tolerance. The model exchange description lists the states and derivatives."""
+    from fmpy import read_model_description, simulate_fmu
+
+    _, fmu = vehicle_pair("sinusoid")
+    md = read_model_description(fmu)
+    assert md.modelExchange is not None and len(md.derivatives) == 14
+    out = ["force_vertical_1"]
+    cs = simulate_fmu(str(fmu), stop_time=0.05, output_interval=2e-5, output=out)
+    me = simulate_fmu(
+        str(fmu),
+        fmi_type="ModelExchange",
+        solver="CVode",
+        relative_tolerance=1e-8,
+        stop_time=0.05,
+        output_interval=2e-5,
+        output=out,
+    )
+    f_cs, f_me = cs["force_vertical_1"], me["force_vertical_1"]
+    n = min(f_cs.size, f_me.size)
+    dyn = np.std(f_cs)
+    assert dyn > 1e3
+    assert np.sqrt(np.mean((f_me[:n] - f_cs[:n]) ** 2)) <= 5e-3 * dyn
 
 
 def test_all_native_cosimulation_equals_pythonfmu(

@@ -155,8 +155,9 @@ def test_track_views_agree(kind, request, tmp_path):
 
 @pytest.mark.parametrize("rails", [1, 2])
 def test_vehicle_views_agree(rails, tmp_path):
-    """Both TwoAxleVehicle runtimes declare exactly the table's variables, and the header's
-    value references are the table's, on one rail and on two."""
+    """Both TwoAxleVehicle runtimes declare exactly the table's variables (the pythonfmu one
+    the prefix without the native model-exchange states and derivatives), and the
+    header's value references are the table's, on one rail and on two."""
     import dataclasses
 
     from vehicle_demo.fmu import build_vehicle_fmu
@@ -165,10 +166,12 @@ def test_vehicle_views_agree(rails, tmp_path):
 
     sc = dataclasses.replace(load(builtin("default")), rails=rails)
     rows = vehicle_rows(sc, "native")
-    assert vehicle_rows(sc, "pythonfmu") == rows
+    python_rows = vehicle_rows(sc, "pythonfmu")
+    assert rows[: len(python_rows)] == python_rows
+    assert {v.group for v in rows} - {v.group for v in python_rows} == {"state", "derivative"}
     py = build_vehicle_fmu(sc, tmp_path / "py.fmu")
     nat = build_native_vehicle_fmu(sc, tmp_path / "nat.fmu")
-    assert _same(_view(read_model_description(str(py))), _table_view(rows))
+    assert _same(_view(read_model_description(str(py))), _table_view(python_rows))
     assert _same(_view(read_model_description(str(nat))), _table_view(rows))
     offsets = _header_offsets(
         tmp_path,

@@ -4,7 +4,8 @@ The same vehicle as the pythonfmu FMU (`vehicle_demo.fmu`): the C runtime in ``n
 (``vehicle_model.c`` the equations, transcribed operation by operation from `vehicle`,
 `two_rail`, `roughness` and `simulator`; ``vehicle_fmi.c`` its variables) on the FMI
 plumbing shared with the native CurvedTrack (`fmu_src.native_build`). Same variable names,
-value references, units and sign conventions; co-simulation only. ``curvetrack demo
+value references, units and sign conventions; co-simulation (the vehicle's Runge–Kutta
+substeps) and model exchange (its 14 or 22 states integrated by the host). ``curvetrack demo
 --runtime native`` runs it with the native track, so that the whole co-simulation runs
 without Python inside the FMUs: the Python vehicle is what limits a co-simulation once the
 track is native (README, Benchmarks).
@@ -107,16 +108,20 @@ def model_description(sc: Scenario, text: str) -> bytes:
         variableNamingConvention="flat",
         numberOfEventIndicators="0",
     )
-    cs = ET.SubElement(
-        root,
-        "CoSimulation",
-        modelIdentifier=VEHICLE_RUNTIME.model_identifier,
-        canHandleVariableCommunicationStepSize="true",
-        canGetAndSetFMUstate="true",
-        canSerializeFMUstate="true",
-        canNotUseMemoryManagementFunctions="true",
-    )
-    source_files_element(cs, VEHICLE_RUNTIME)
+    for kind, attrs in (
+        ("ModelExchange", {"completedIntegratorStepNotNeeded": "true"}),
+        ("CoSimulation", {"canHandleVariableCommunicationStepSize": "true"}),
+    ):
+        el = ET.SubElement(
+            root,
+            kind,
+            modelIdentifier=VEHICLE_RUNTIME.model_identifier,
+            canGetAndSetFMUstate="true",
+            canSerializeFMUstate="true",
+            canNotUseMemoryManagementFunctions="true",
+            **attrs,
+        )
+        source_files_element(el, VEHICLE_RUNTIME)
     set_default_experiment(root, step_size=sc.step, stop_time=sc.duration)
     variables = vehicle_rows(sc, "native")
     index = add_model_variables(root, variables)
@@ -126,6 +131,10 @@ def model_description(sc: Scenario, text: str) -> bytes:
     for v in variables:
         if v.causality == "output":
             ET.SubElement(outputs, "Unknown", index=str(index[v.name]))
+    derivatives = ET.SubElement(structure, "Derivatives")
+    for v in variables:
+        if v.derivative_of is not None:
+            ET.SubElement(derivatives, "Unknown", index=str(index[v.name]))
     add_initial_unknowns(root)
     ET.indent(root)
     return ET.tostring(root, encoding="UTF-8", xml_declaration=True)

@@ -83,13 +83,72 @@ def _parameters(sc: Scenario) -> list[Element]:
     ]
 
 
+#: The native model's continuous states (model exchange), in the order of
+#: `vehicle_runtime.vehicle.VehicleModel` (one rail) and `vehicle_runtime.two_rail` (two):
+#: (name, unit, meaning).
+_BODY_ONE_RAIL = [
+    ("z_c", "m", "bounce of the car body"),
+    ("theta", "rad", "pitch of the car body"),
+    ("z_1", "m", "vertical displacement of wheel 1"),
+    ("z_2", "m", "vertical displacement of wheel 2"),
+    ("y_1", "m", "lateral displacement of wheel 1"),
+    ("y_2", "m", "lateral displacement of wheel 2"),
+]
+_BODY_TWO_RAILS = [
+    ("z_c", "m", "bounce of the car body"),
+    ("theta", "rad", "pitch of the car body"),
+    ("psi", "rad", "roll of the car body"),
+    ("z_1", "m", "vertical displacement of axle 1"),
+    ("phi_1", "rad", "roll of axle 1"),
+    ("z_2", "m", "vertical displacement of axle 2"),
+    ("phi_2", "rad", "roll of axle 2"),
+    ("y_1", "m", "lateral displacement of axle 1"),
+    ("y_2", "m", "lateral displacement of axle 2"),
+]
+
+
+def state_table(rails: int) -> list[tuple[str, str, str]]:
+    """(name, unit, meaning) of the vehicle's continuous states on ``rails`` rails: the
+    body and wheel coordinates (down and outward positive), their rates, then the lateral
+    creep states of the wheels."""
+    body = _BODY_ONE_RAIL if rails == 1 else _BODY_TWO_RAILS
+    rates = [(f"v_{n}", f"{u}/s", f"rate of the {m}") for n, u, m in body]
+    wheels = ["1", "2"] if rails == 1 else ["outer_1", "outer_2", "inner_1", "inner_2"]
+    creep = [(f"creep_{w}", "m", f"lateral creep displacement of wheel {w}") for w in wheels]
+    return body + rates + creep
+
+
+def _states(sc: Scenario) -> list[Element]:
+    return [
+        Element(f"state_{n}", f"Vehicle state: {meaning} [{unit}]")
+        for n, unit, meaning in state_table(sc.rails)
+    ]
+
+
+def _per_second(unit: str) -> str:
+    return unit[:-2] + "/s2" if unit.endswith("/s") else unit + "/s"
+
+
+def _derivatives(sc: Scenario) -> list[Element]:
+    return [
+        Element(f"der(state_{n})", f"Time derivative of the {meaning} [{_per_second(unit)}]")
+        for n, unit, meaning in state_table(sc.rails)
+    ]
+
+
 _OUT = dict(causality="output", variability="continuous", initial="calculated")
+_LOCAL = dict(
+    causality="local", variability="continuous", initial="calculated", runtimes=("native",)
+)
 
 TWO_AXLE_VEHICLE = ModelTable(
     model="TwoAxleVehicle",
     prefix="vm",
-    sizes={"n": "channels: 4 per rail (vertical and lateral of two wheels)"},
-    sizes_of=lambda sc: {"n": len(_channels(sc))},
+    sizes={
+        "n": "channels: 4 per rail (vertical and lateral of two wheels)",
+        "n_x": "continuous states (native model exchange): 14 on one rail, 22 on two",
+    },
+    sizes_of=lambda sc: {"n": len(_channels(sc)), "n_x": len(state_table(sc.rails))},
     groups=(
         Group("rail_disp", "n", "input", "continuous", _rail_disp),
         Group("force", "n", elements=_forces, **_OUT),
@@ -104,6 +163,8 @@ TWO_AXLE_VEHICLE = ModelTable(
             _parameters,
             initial="calculated",
         ),
+        Group("state", "n_x", elements=_states, **_LOCAL),
+        Group("derivative", "n_x", elements=_derivatives, derivative_of="state", **_LOCAL),
     ),
 )
 

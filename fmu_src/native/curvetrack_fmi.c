@@ -427,7 +427,16 @@ void fm_get_states(fm_model *c, fm_phase ph, double *x)
 
 void fm_set_states(fm_model *c, const double *x) { ct_track_me_set_states(&c->tr, x); }
 
-void fm_derivatives(const fm_model *c, double *dx) { ct_track_me_derivatives(&c->tr, dx); }
+fmi2Status fm_derivatives(fm_model *c, fm_phase ph, double t, double *dx, char *err,
+                          size_t errlen)
+{
+    (void)t; /* the modulation of the rolling contacts is in the outputs only */
+    (void)err;
+    (void)errlen;
+    equilibrium_preview(c, ph);
+    ct_track_me_derivatives(&c->tr, dx);
+    return fmi2OK;
+}
 
 /* A state is a force integral (N s): a force F held on its channel gives F/|p| at pole p,
    so the nominal is that of a 10 kN wheel-rail force. */

@@ -77,7 +77,9 @@ void fm_set_state(fm_model *m, const double *buf);
 size_t fm_n_states(const fm_model *m);
 void fm_get_states(fm_model *m, fm_phase ph, double *x);
 void fm_set_states(fm_model *m, const double *x);
-void fm_derivatives(const fm_model *m, double *dx);
+/* The state derivatives at time t (as for fm_get_real); a refusal has a message in err. */
+fmi2Status fm_derivatives(fm_model *m, fm_phase ph, double t, double *dx, char *err,
+                          size_t errlen);
 /* fmi2GetNominalsOfContinuousStates: the states' typical magnitudes. */
 void fm_nominals(const fm_model *m, double *x);
 

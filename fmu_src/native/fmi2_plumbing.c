@@ -686,8 +686,8 @@ fmi2Status fmi2GetDerivatives(fmi2Component c_, fmi2Real dx[], size_t nx)
     if (me_state_vector(c, "fmi2GetDerivatives", dx, nx) != fmi2OK) {
         return fmi2Error;
     }
-    fm_derivatives(c->model, dx);
-    return fmi2OK;
+    return model_said(c, fm_derivatives(c->model, c->ph, c->time - c->start, dx, c->err,
+                                        sizeof c->err));
 }
 
 fmi2Status fmi2GetEventIndicators(fmi2Component c_, fmi2Real ind[], size_t ni)

@@ -1,12 +1,14 @@
 /* TwoAxleVehicle native runtime: the model's side of the FMI interface (fmi2_model.h, in
- * fmu_src/native); the equations are in vehicle_model.c. Co-simulation only.
+ * fmu_src/native); the equations are in vehicle_model.c. Co-simulation (the vehicle's own
+ * Runge-Kutta substeps) and model exchange (the host integrates the states).
  *
  * Variables: the table vehicle_demo/vehicle_variables.py, whose value references
  * vehicle_vr.h gives as the first one of each group (vm_vr_<group>) for n channels (4 per
  * rail, in the order of curvetrack_core.channels.rail_channel_names): the rail
  * displacements (inputs, m), the contact forces, their derivatives, the wheel
  * displacements and the roughness under each wheel (outputs), then speed_m_per_s,
- * static_wheel_load_N and lateral_load_N (calculated parameters).
+ * static_wheel_load_N and lateral_load_N (calculated parameters), then (model exchange)
+ * the continuous states and their derivatives.
  */
 #include <math.h>
 #include <stdio.h>
@@ -19,11 +21,12 @@
 
 const char FM_MODEL_NAME[] = "TwoAxleVehicle";
 const char FM_RESOURCE_FILE[] = "vehicle_config.txt";
-const int FM_MODEL_EXCHANGE = 0;
+const int FM_MODEL_EXCHANGE = 1;
 
 struct fm_model {
     vm_config cfg;
     vm_sim sim;
+    fmi2Type type;
 };
 
 #define SAY(...) snprintf(err, errlen, __VA_ARGS__)
@@ -33,7 +36,6 @@ fm_model *fm_instantiate(const char *path, const char *guid, fmi2Type type, char
 {
     char expect[64];
     fm_model *c = calloc(1, sizeof *c);
-    (void)type;
     if (c == NULL) {
         SAY("out of memory");
         return NULL;
@@ -51,6 +53,7 @@ fm_model *fm_instantiate(const char *path, const char *guid, fmi2Type type, char
         return NULL;
     }
     vm_sim_init(&c->sim, &c->cfg);
+    c->type = type;
     return c;
 }
 
@@ -76,6 +79,7 @@ static vm_sizes sizes_of(const fm_model *c)
 {
     vm_sizes s;
     s.n = (unsigned)c->sim.n;
+    s.n_x = (unsigned)c->sim.nx;
     return s;
 }
 
@@ -88,12 +92,12 @@ static fmi2ValueReference n_real(const fm_model *c)
 fmi2Status fm_get_real(fm_model *c, fm_phase ph, double t, const fmi2ValueReference vr[],
                        size_t nvr, fmi2Real value[], char *err, size_t errlen)
 {
-    double out[4 * VM_MAX_CHANNELS];
+    double out[4 * VM_MAX_CHANNELS], dx[VM_MAX_STATES];
     const vm_sizes s = sizes_of(c);
     const fmi2ValueReference first_out = vm_vr_force(&s), first_par = vm_vr_parameter(&s);
-    int have_out = 0;
+    const fmi2ValueReference first_x = vm_vr_state(&s), first_dx = vm_vr_derivative(&s);
+    int have_out = 0, have_dx = 0;
     size_t i;
-    (void)t;
     for (i = 0; i < nvr; i++) {
         if (vr[i] >= n_real(c)) {
             SAY("valueReference %u is not a Real variable (valid: 0..%u)", (unsigned)vr[i],
@@ -104,6 +108,9 @@ fmi2Status fm_get_real(fm_model *c, fm_phase ph, double t, const fmi2ValueRefere
     /* Outputs read during initialisation show the equilibrium. */
     if ((ph == FM_INSTANTIATED || ph == FM_INIT) && vm_sim_start(&c->sim, err, errlen) != 0) {
         return fmi2Error;
+    }
+    if (c->type == fmi2ModelExchange && ph != FM_INSTANTIATED && ph != FM_INIT) {
+        c->sim.t = t; /* the integrator's time: the roughness under the wheels */
     }
     for (i = 0; i < nvr; i++) {
         const fmi2ValueReference r = vr[i];
@@ -125,8 +132,18 @@ fmi2Status fm_get_real(fm_model *c, fm_phase ph, double t, const fmi2ValueRefere
             value[i] = c->cfg.speed;
         } else if (r == first_par + 1) {
             value[i] = c->cfg.W;
-        } else {
+        } else if (r < first_x) {
             value[i] = c->cfg.lateral_load;
+        } else if (r < first_dx) {
+            value[i] = c->sim.x[r - first_x];
+        } else {
+            if (!have_dx) {
+                if (vm_sim_rate(&c->sim, c->sim.t, dx, err, errlen) != 0) {
+                    return fmi2Error;
+                }
+                have_dx = 1;
+            }
+            value[i] = dx[r - first_dx];
         }
     }
     return fmi2OK;
@@ -252,33 +269,43 @@ void fm_get_state(const fm_model *c, double *buf) { vm_sim_get_state(&c->sim, bu
 void fm_set_state(fm_model *c, const double *buf) { vm_sim_set_state(&c->sim, buf); }
 
 /* Co-simulation only (FM_MODEL_EXCHANGE = 0): the plumbing never calls these. */
-size_t fm_n_states(const fm_model *c)
-{
-    (void)c;
-    return 0;
-}
+size_t fm_n_states(const fm_model *c) { return (size_t)c->sim.nx; }
 
 void fm_get_states(fm_model *c, fm_phase ph, double *x)
 {
-    (void)c;
-    (void)ph;
-    (void)x;
+    char err[256];
+    /* During initialisation the states show the equilibrium the inputs give. */
+    if (ph == FM_INSTANTIATED || ph == FM_INIT) {
+        (void)vm_sim_start(&c->sim, err, sizeof err);
+    }
+    memcpy(x, c->sim.x, sizeof(double) * (size_t)c->sim.nx);
 }
 
 void fm_set_states(fm_model *c, const double *x)
 {
-    (void)c;
-    (void)x;
+    memcpy(c->sim.x, x, sizeof(double) * (size_t)c->sim.nx);
 }
 
-void fm_derivatives(const fm_model *c, double *dx)
+fmi2Status fm_derivatives(fm_model *c, fm_phase ph, double t, double *dx, char *err,
+                          size_t errlen)
 {
-    (void)c;
-    (void)dx;
+    if ((ph == FM_INSTANTIATED || ph == FM_INIT) && vm_sim_start(&c->sim, err, errlen) != 0) {
+        return fmi2Error;
+    }
+    if (ph != FM_INSTANTIATED && ph != FM_INIT) {
+        c->sim.t = t;
+    }
+    return vm_sim_rate(&c->sim, c->sim.t, dx, err, errlen) == 0 ? fmi2OK : fmi2Error;
 }
 
+/* Typical magnitudes (vehicle_variables.state_table's order): 1 mm (or mrad) for the body
+   and wheel coordinates, 0.1 m/s for their rates (a 20 um corrugation at 444 Hz moves a
+   wheel at 0.06 m/s), 10 um for the creep states. */
 void fm_nominals(const fm_model *c, double *x)
 {
-    (void)c;
-    (void)x;
+    const int creep = c->sim.n / 2, body = (c->sim.nx - creep) / 2;
+    int k;
+    for (k = 0; k < c->sim.nx; k++) {
+        x[k] = k < body ? 1e-3 : k < 2 * body ? 1e-1 : 1e-5;
+    }
 }

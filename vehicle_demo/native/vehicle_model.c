@@ -526,6 +526,12 @@ static int rate_at(const vm_sim *s, const double *x, double t, double tau, const
     return 0;
 }
 
+int vm_sim_rate(const vm_sim *s, double t, double *dx, char *err, size_t errlen)
+{
+    static const double still[VM_MAX_CHANNELS] = {0};
+    return rate_at(s, s->x, t, 0.0, s->u, still, dx, err, errlen);
+}
+
 int vm_sim_step(vm_sim *s, double t, double h, char *err, size_t errlen)
 {
     double vr[VM_MAX_CHANNELS], x[VM_MAX_STATES], y[VM_MAX_STATES];

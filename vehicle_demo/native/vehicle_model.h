@@ -67,6 +67,9 @@ void vm_sim_init(vm_sim *s, const vm_config *cfg);
 int vm_sim_start(vm_sim *s, char *err, size_t errlen);
 /* Forces (n), dF/du (n), wheel displacements (n/2), roughness (n/2) at the current point. */
 int vm_sim_outputs(const vm_sim *s, double *out, char *err, size_t errlen);
+/* The state rate at time t for the current state and rail displacements (model exchange);
+   -1 with a message if the roughness cannot be evaluated at t. */
+int vm_sim_rate(const vm_sim *s, double t, double *dx, char *err, size_t errlen);
 /* Advance from t by h; on failure a message and the state unchanged: -2 for a step needing
    more than VM_MAX_SUBSTEPS substeps (the host may retry shorter), -1 otherwise. */
 int vm_sim_step(vm_sim *s, double t, double h, char *err, size_t errlen);

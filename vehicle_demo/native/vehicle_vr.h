@@ -9,6 +9,7 @@
 /* The build's sizes. */
 typedef struct {
     unsigned n; /* channels: 4 per rail (vertical and lateral of two wheels) */
+    unsigned n_x; /* continuous states (native model exchange): 14 on one rail, 22 on two */
 } vm_sizes;
 
 /* rail_disp: Real input, n value(s) */
@@ -42,10 +43,20 @@ static inline unsigned vm_vr_parameter(const vm_sizes *s)
 {
     return vm_vr_roughness(s) + (s->n/2u);
 }
+/* state: Real local, n_x value(s) */
+static inline unsigned vm_vr_state(const vm_sizes *s)
+{
+    return vm_vr_parameter(s) + 3u;
+}
+/* derivative: Real local, n_x value(s) */
+static inline unsigned vm_vr_derivative(const vm_sizes *s)
+{
+    return vm_vr_state(s) + s->n_x;
+}
 /* One past the last value reference. */
 static inline unsigned vm_vr_end(const vm_sizes *s)
 {
-    return vm_vr_parameter(s) + 3u;
+    return vm_vr_derivative(s) + s->n_x;
 }
 
 #endif /* VM_VR_H */
