@@ -8,7 +8,7 @@ import time
 from pathlib import Path
 
 from vehicle_demo import regress
-from vehicle_demo.cosim import run_scenario
+from vehicle_demo.cosim import INTERFACES, run_scenario
 from vehicle_demo.master import CosimError, CosimInterrupted
 from vehicle_demo.scenario import builtin, from_mapping, load
 from vehicle_demo.ssp import export_ssp
@@ -29,6 +29,11 @@ def cmd_demo(args: argparse.Namespace) -> int:
     sc = load(path)
     if args.rails is not None and args.rails != sc.rails:
         sc = from_mapping(dict(sc.source, rails=args.rails), source=str(path))
+    if args.interface == "me" and (args.runtime != "native" or sc.rails != 1):
+        raise CliError(
+            "--interface me needs --runtime native (the pythonfmu FMUs are co-simulation "
+            f"only) and one rail (the scenario has rails = {sc.rails})"
+        )
     try:
         out = args.out if args.out else output_dir(str(Path("results") / sc.name))
     except argparse.ArgumentTypeError as exc:
@@ -37,13 +42,23 @@ def cmd_demo(args: argparse.Namespace) -> int:
         f"curvetrack demo: scenario {sc.name} ({path}), {sc.duration:g} s at "
         f"{3.6 * sc.speed:.0f} km/h, step {sc.step:g} s, R = {sc.track.R:g} m"
     )
+    coupling = (
+        "model exchange, one ODE (scipy BDF)" if args.interface == "me" else "co-simulation"
+    )
     print(
         f"  building/loading the CurvedTrack and TwoAxleVehicle FMUs ({args.runtime} runtime) "
-        f"(cached in {args.cache}) ..."
+        f"(cached in {args.cache}); coupling: {coupling} ..."
     )
     t0 = time.perf_counter()
     try:
-        s = run_scenario(sc, out, cache=Path(args.cache), progress=True, runtime=args.runtime)
+        s = run_scenario(
+            sc,
+            out,
+            cache=Path(args.cache),
+            progress=True,
+            runtime=args.runtime,
+            interface=args.interface,
+        )
     except CosimInterrupted as exc:
         kept = f"results so far in {out}/" if exc.has_results else "nothing computed yet"
         print(f"curvetrack demo: {exc}; {kept}", file=sys.stderr)
@@ -52,7 +67,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
         kept = f"results so far in {out}/" if exc.has_results else "no results"
         raise CliError(f"co-simulation stopped: {exc} ({kept})") from None
     print(
-        f"  co-simulation done in {time.perf_counter() - t0:.1f} s; outputs in {out}/: "
+        f"  {coupling} done in {time.perf_counter() - t0:.1f} s; outputs in {out}/: "
         "forces.csv, summary.json, forces.png, force_spectrum.png"
     )
     print(
@@ -121,6 +136,14 @@ def register(sub: argparse._SubParsersAction) -> None:
         default=None,
         help="1: outer rail only; 2: both rails with rolling wheelsets "
         "(overrides the scenario's rails field)",
+    )
+    dm.add_argument(
+        "--interface",
+        choices=INTERFACES,
+        default="cs",
+        help="cs: co-simulation, the implicit master (default); me: both FMUs in model "
+        "exchange integrated together as one stiff ODE (scipy BDF with the track's exact "
+        "directional derivatives; needs --runtime native and one rail)",
     )
     dm.set_defaults(func=cmd_demo)
 

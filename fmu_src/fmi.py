@@ -67,10 +67,12 @@ def messages_of(name: str) -> list[str]:
 
 
 class FmuInstance:
-    """An FMI 2.0 co-simulation instance of the FMU at ``fmu``.
+    """An FMI 2.0 instance of the FMU at ``fmu``: co-simulation (``interface="cs"``) or
+    model exchange (``"me"``).
 
     Attributes: ``md`` (fmpy's model description), ``vr`` (variable name → value
-    reference), ``slave`` (the `FMU2Slave`, instantiated), ``unzip_dir``.
+    reference), ``slave`` (the `FMU2Slave`, or for model exchange the `FMU2Model`,
+    instantiated), ``unzip_dir``.
     ``unzip_dir`` may name a folder the FMU is already extracted to (it is then neither
     written nor deleted); otherwise a private one is made and removed by `close`.
     """
@@ -82,17 +84,22 @@ class FmuInstance:
         *,
         unzip_dir: str | Path | None = None,
         logging: bool = True,
+        interface: str = "cs",
     ) -> None:
         from fmpy import extract, read_model_description
-        from fmpy.fmi2 import FMU2Slave
+        from fmpy.fmi2 import FMU2Model, FMU2Slave
 
+        if interface not in ("cs", "me"):
+            raise ValueError(f"interface must be 'cs' or 'me', got {interface!r}")
         fmu = Path(fmu)
         if not fmu.is_file():
             raise ValueError(f"FMU {fmu} does not exist")
         self.name = name
         self.md = read_model_description(str(fmu))
-        if self.md.coSimulation is None:
-            raise ValueError(f"FMU {fmu} does not support co-simulation")
+        kind = self.md.coSimulation if interface == "cs" else self.md.modelExchange
+        if kind is None:
+            what = "co-simulation" if interface == "cs" else "model exchange"
+            raise ValueError(f"FMU {fmu} does not support {what}")
         self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
         self._owned = unzip_dir is None
         if self._owned:
@@ -101,10 +108,10 @@ class FmuInstance:
         _MESSAGES[name] = []
         self.slave = None
         try:
-            slave = FMU2Slave(
+            slave = (FMU2Slave if interface == "cs" else FMU2Model)(
                 guid=self.md.guid,
                 unzipDirectory=str(self.unzip_dir),
-                modelIdentifier=self.md.coSimulation.modelIdentifier,
+                modelIdentifier=kind.modelIdentifier,
                 instanceName=name,
             )
             slave.instantiate(callbacks=process_callbacks(), loggingOn=logging)

@@ -19,6 +19,9 @@ from .participants import FmuTrack, FmuVehicle, TrackGroup
 from .results import summary, write_results
 from .scenario import Scenario
 
+#: How the two FMUs are coupled: co-simulation (the implicit master) or model exchange.
+INTERFACES = ("cs", "me")
+
 
 def check_track_fmu(sc: Scenario, track: Track, fmu: Path) -> None:
     """ValueError unless the CurvedTrack FMU ``fmu`` was built for ``track`` (one rail of
@@ -85,13 +88,31 @@ def run_scenario(
     cache: Path | None = None,
     progress: bool = True,
     runtime: str = "pythonfmu",
+    interface: str = "cs",
 ) -> dict:
     """Build (or reuse) both FMUs, co-simulate, write the outputs; returns the summary.
-    ``runtime``: the runtime of both FMUs (`fmu_src.build.RUNTIMES`). On an FMU failure the
-    results so far are written and CosimError is raised."""
+    ``runtime``: the runtime of both FMUs (`fmu_src.build.RUNTIMES`). ``interface``:
+    ``"cs"``, co-simulation by the implicit master (`master.run`), or ``"me"``, both FMUs
+    in model exchange integrated together as one ODE (`exchange.run`; native runtime, one
+    rail). On an FMU failure the results so far are written and CosimError is raised."""
+    if interface not in INTERFACES:
+        raise ValueError(f"interface must be one of {INTERFACES}, got {interface!r}")
+    if interface == "me" and (runtime != "native" or sc.rails != 1):
+        raise ValueError(
+            "model exchange (interface me) needs the native runtime (the pythonfmu FMUs are "
+            "co-simulation only) and one rail"
+        )
     cache = DEFAULT_CACHE if cache is None else Path(cache)
     t_fmus = track_fmus_for(sc, cache, runtime)
     v_fmu = vehicle_fmu_for(sc, cache, runtime)
+    if interface == "me":
+        from .exchange import run as run_exchange
+
+        for path, (_, track) in zip(t_fmus, sc.rail_tracks(), strict=True):
+            check_track_fmu(sc, track, Path(path))
+        res = run_exchange(sc, t_fmus[0], v_fmu)
+        write_results(sc, res, out_dir)
+        return summary(sc, res)
     try:
         res = run_fmus(sc, t_fmus, v_fmu, progress=progress)
     except CosimError as exc:

@@ -84,7 +84,7 @@ class Progress:
 
 
 @contextlib.contextmanager
-def _deferred_interrupt():
+def deferred_interrupt():
     """Turn Ctrl-C (SIGINT) into a flag the loop checks between steps.
 
     A KeyboardInterrupt raised while Python code runs inside a pythonfmu FMU would pass
@@ -141,21 +141,21 @@ def run(
     bar = Progress(n, progress)
     state = {"k": 0}  # the point being computed, for the partial results
     try:
-        with _deferred_interrupt() as interrupt:
+        with deferred_interrupt() as interrupt:
             _loop(sc, track, vehicle, out, u, bar, interrupt, state)
     except KeyboardInterrupt:
         raise CosimInterrupted(
             f"interrupted at t = {state['k'] * h:.6g} s of {sc.duration:g} s",
-            _truncate(out, state["k"]),
+            truncate(out, state["k"]),
         ) from None
     except CosimError as exc:
-        exc.partial = _truncate(out, state["k"])
+        exc.partial = truncate(out, state["k"])
         raise
     except Exception as exc:  # an FMU returned an error status, or a local step failed
         k = state["k"]
         msgs = [m for m in (track.last_message(), vehicle.last_message()) if m]
         raise CosimError(
-            f"{exc} at t = {k * h:.6g} s: {'; '.join(msgs) or 'no FMU message'}", _truncate(out, k)
+            f"{exc} at t = {k * h:.6g} s: {'; '.join(msgs) or 'no FMU message'}", truncate(out, k)
         ) from exc
     finally:
         bar.close()
@@ -230,5 +230,5 @@ def _loop(sc, track, vehicle, out: dict, u: np.ndarray, bar, interrupt, state) -
         update(k)
 
 
-def _truncate(out: dict, k: int) -> dict:
+def truncate(out: dict, k: int) -> dict:
     return {key: val[:k] for key, val in out.items()}
