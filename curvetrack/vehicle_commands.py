@@ -103,10 +103,20 @@ def cmd_regress(args: argparse.Namespace) -> int:
     except CosimError as exc:
         raise CliError(f"co-simulation stopped: {exc}") from None
     print(res.table())
-    print(f"excitation max deviation: {res.excitation_max_deviation:.3g} m")
+    print(
+        f"excitation max deviation: {res.excitation_max_deviation:.3g} m (tolerance "
+        f"{res.excitation_tolerance:.3g} m): {'pass' if res.excitation_passed else 'FAIL'}"
+    )
+    if res.description_difference:
+        print(f"FAIL: {res.description_difference}")
     if res.plot:
         print(f"overlay plot: {res.plot}")
-    print("PASS" if res.passed else "FAIL: forces outside the tolerance band")
+    if res.passed:
+        print("PASS")
+    elif not all(c.passed for c in res.channels):
+        print("FAIL: forces outside the tolerance band")
+    else:
+        print("FAIL")
     return 0 if res.passed else 1
 
 

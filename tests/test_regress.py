@@ -102,3 +102,79 @@ def test_bad_reference_folders_are_reported(tmp_path, cache):
         regress.check(scen, ref, cache=cache)
     with pytest.raises(ValueError, match="does not exist"):
         regress.check(scen, tmp_path / "nothing", cache=cache)
+
+
+@pytest.mark.parametrize(
+    "edit, field",
+    [
+        (("track.toml", "kv = ", "kv = 1.2e8 # "), "track.toml differs in kv"),
+        (("vehicle.json", '"unsprung_mass": 710.0', '"unsprung_mass": 800.0'), "unsprung_mass"),
+        (("sinusoid.toml", "amplitude = 2e-5", "amplitude = 3e-5"), "roughness.amplitude"),
+    ],
+    ids=["track kv", "vehicle mass", "scenario amplitude"],
+)
+def test_edited_reference_description_fails_naming_the_field(edit, field, tmp_path, cache):
+    """A reference whose track, vehicle or scenario file was edited no longer describes the
+    run it is checked against: the check fails (it used to pass: these files were only
+    checked to exist) and names the file and the field, and the CLI exits 1, even though
+    the forces themselves still match the re-run."""
+    ref = _copy(tmp_path)
+    name, old, new = edit
+    path = ref / name
+    text = path.read_text()
+    assert old in text
+    path.write_text(text.replace(old, new, 1))
+    res = regress.check(builtin("sinusoid"), ref, cache=cache)
+    assert not res.passed
+    assert res.description_difference is not None and field in res.description_difference
+    assert all(c.passed for c in res.channels)
+
+
+def test_altered_excitation_fails_the_check(tmp_path, cache):
+    """A reference whose recorded roughness input was zeroed fails the check (it used to
+    print "excitation max deviation: 3.44e-05 m" and pass): the recorded excitation must
+    equal the run's within EXCITATION_TOL of its largest value (1e-8; the file's 9
+    significant digits round to 5e-10)."""
+    ref = _copy(tmp_path)
+    path = ref / "sinusoid_in.csv"
+    lines = path.read_text().splitlines()
+    zeroed = [lines[0]] + [ln.split(",")[0] + ",0,0" for ln in lines[1:]]
+    path.write_text("\n".join(zeroed) + "\n")
+    res = regress.check(builtin("sinusoid"), ref, cache=cache)
+    assert not res.excitation_passed and not res.passed
+    assert res.excitation_max_deviation > 1e-5
+    assert all(c.passed for c in res.channels)
+
+
+def test_unreadable_reference_files_are_named(tmp_path, cache):
+    """A reference file replaced by binary garbage gives an error naming the file (it used
+    to be "'utf-8' codec can't decode ..." alone), before anything is simulated."""
+    for name in ("sinusoid_ref.csv", "sinusoid_ref.opt", "track.toml", "vehicle.json"):
+        ref = _copy(tmp_path / name)
+        (ref / name).write_bytes(bytes(range(128, 256)) * 4)
+        with pytest.raises(ValueError, match=rf"{name}.*(not UTF-8|invalid|not valid)"):
+            regress.check(builtin("sinusoid"), ref, cache=cache)
+
+
+def test_record_refuses_an_unusable_folder_before_simulating(tmp_path, monkeypatch):
+    """`record --into .` (the working folder, which the staged swap would replace) is
+    refused at once naming the folder, with and without --force (it used to simulate the
+    whole run and then fail with "PosixPath('.') has an empty name"); so is a folder
+    whose parent cannot be written. No simulation is started."""
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "keep.txt").write_text("x")
+
+    def never(*args, **kwargs):
+        raise AssertionError("simulated before refusing the target")
+
+    monkeypatch.setattr(regress, "_simulate", never)
+    for force in (False, True):
+        with pytest.raises(ValueError, match="working folder"):
+            regress.record(builtin("sinusoid"), ".", force=force)
+    with pytest.raises(ValueError, match="working folder"):
+        regress.record(builtin("sinusoid"), tmp_path.parent, force=True)
+    # A parent without write permission (as os.access reports it: root may write anyway).
+    monkeypatch.setattr(regress.os, "access", lambda path, mode: False)
+    with pytest.raises(ValueError, match="not writable"):
+        regress.record(builtin("sinusoid"), tmp_path / "new" / "ref")
+    assert (tmp_path / "keep.txt").read_text() == "x"

@@ -11,8 +11,12 @@ A reference folder for scenario ``<Name>`` holds
 * ``<Name>.toml`` (the scenario as run), ``track.toml`` and ``vehicle.json`` (the track and
   vehicle parameters it used).
 
-`check` re-runs the scenario and compares every force channel at the reference times
-inside the band ``|F − F_ref| ≤ ABS_TOL + REL_TOL·|F_ref|``. The runs are deterministic
+`check` first requires the reference to describe the run it is compared with: its scenario,
+track and vehicle files must equal the scenario being checked field by field (a
+difference fails naming the field), before anything is simulated. It then re-runs the
+scenario and compares every force channel at the reference times inside the band
+``|F − F_ref| ≤ ABS_TOL + REL_TOL·|F_ref|``, and the recorded excitation with the run's
+within `EXCITATION_TOL` (the 9 significant digits it is written with). The runs are deterministic
 (seeded roughness, deterministic fit and fixed step), so a re-run on the same platform
 agrees to about 1e-9 N; the band (0.5 N plus 1e-5 relative, i.e. under 1.5 N on a 64 kN
 wheel) leaves room for rounding differences across platforms and library versions, while
@@ -32,6 +36,7 @@ from pathlib import Path
 import numpy as np
 
 from curvetrack_core.channels import rail_channel_names, wheel_names
+from curvetrack_core.params import read_toml
 
 from .cosim import run_fmus
 from .fmu_cache import DEFAULT_CACHE, track_fmus_for, vehicle_fmu_for
@@ -40,6 +45,9 @@ from .scenario import Scenario, load
 OUTPUT_INTERVAL = 1e-4  # s
 ABS_TOL = 0.5  # N
 REL_TOL = 1e-5
+#: Relative to the largest roughness of the run (plus 1e-15 m for a smooth rail): the
+#: excitation is written with 9 significant digits, so a faithful file is within 5e-10.
+EXCITATION_TOL = 1e-8
 
 
 def channels(sc: Scenario) -> tuple[list[str], list[str]]:
@@ -76,15 +84,28 @@ def _write_csv(path: Path, names: list[str], t: np.ndarray, data: np.ndarray) ->
         np.savetxt(fh, np.column_stack([t, data]), delimiter=",", fmt="%.9g")
 
 
-def _read_csv(path: Path) -> tuple[list[str], np.ndarray]:
-    if not path.exists():
+def _read_text(path: Path) -> str:
+    """A reference file's text; ValueError naming the file if it is missing, unreadable or
+    not UTF-8."""
+    if not path.is_file():
         raise ValueError(f"reference file {path} is missing")
-    with path.open(encoding="utf-8") as fh:
-        header = [h.strip().strip('"') for h in fh.readline().strip().split(",")]
-        try:
-            data = np.loadtxt(fh, delimiter=",", ndmin=2)
-        except ValueError as exc:
-            raise ValueError(f"reference file {path} is not a numeric CSV: {exc}") from None
+    try:
+        return path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as exc:
+        raise ValueError(
+            f"reference file {path} is not UTF-8 text (byte {exc.start}: {exc.reason})"
+        ) from None
+    except OSError as exc:
+        raise ValueError(f"reference file {path} cannot be read: {exc.strerror}") from None
+
+
+def _read_csv(path: Path) -> tuple[list[str], np.ndarray]:
+    lines = _read_text(path).splitlines()
+    header = [h.strip().strip('"') for h in (lines[0] if lines else "").strip().split(",")]
+    try:
+        data = np.loadtxt(lines[1:], delimiter=",", ndmin=2)
+    except ValueError as exc:
+        raise ValueError(f"reference file {path} is not a numeric CSV: {exc}") from None
     if data.shape[1] != len(header):
         raise ValueError(
             f"reference file {path}: {len(header)} columns in the header but "
@@ -104,10 +125,8 @@ def _read_csv(path: Path) -> tuple[list[str], np.ndarray]:
 
 
 def _read_opt(path: Path) -> dict:
-    if not path.exists():
-        raise ValueError(f"reference file {path} is missing")
     opt = {}
-    for n, line in enumerate(path.read_text(encoding="utf-8").splitlines(), start=1):
+    for n, line in enumerate(_read_text(path).splitlines(), start=1):
         if line.strip():
             key, _, value = line.partition(",")
             try:
@@ -138,13 +157,7 @@ def record(
     scenario_path = Path(scenario_path)
     sc = load(scenario_path)
     cache = DEFAULT_CACHE if cache is None else Path(cache)
-    into = Path(into)
-    if into.exists() and not into.is_dir():
-        raise ValueError(f"reference folder {into} is a file")
-    if into.is_dir() and any(into.iterdir()) and not force:
-        raise ValueError(
-            f"reference folder {into} is not empty; pass --force (force=True) to replace it"
-        )
+    into = _usable_target(Path(into), force)
     res = _simulate(sc, cache, runtime)
     # Written into a staging folder beside `into` and swapped in at the end, so an
     # interrupted or failed record never leaves a half-written reference.
@@ -178,6 +191,88 @@ def record(
     return final
 
 
+def _usable_target(into: Path, force: bool) -> Path:
+    """``into`` made absolute, if `record` can write a reference there; ValueError naming
+    the folder otherwise, before anything is simulated. The reference is staged beside the
+    folder and swapped in, so the folder must not be the working folder or hold it, and
+    its parent must be writable."""
+    into = into.absolute()
+    resolved = into.resolve()
+    if into.exists() and not into.is_dir():
+        raise ValueError(f"reference folder {into} is a file")
+    if resolved == Path(resolved.anchor) or Path.cwd().resolve().is_relative_to(resolved):
+        raise ValueError(
+            f"reference folder {into} is the working folder or holds it; name a folder of "
+            "its own (e.g. references/<name>), which record replaces as a whole"
+        )
+    if into.is_dir() and any(into.iterdir()) and not force:
+        raise ValueError(
+            f"reference folder {into} is not empty; pass --force (force=True) to replace it"
+        )
+    parent = resolved.parent
+    while not parent.exists():
+        parent = parent.parent
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise ValueError(f"reference folder {into}: {parent} is not writable")
+    return into
+
+
+def _first_difference(ref, run, prefix: str = "") -> str | None:
+    """The first field (dotted path) in which two dataclasses or mappings differ, with both
+    values, or None."""
+    import dataclasses
+
+    if dataclasses.is_dataclass(ref) and type(ref) is type(run):
+        names = [f.name for f in dataclasses.fields(ref) if f.name != "source"]
+        pairs = [(n, getattr(ref, n), getattr(run, n)) for n in names]
+    elif isinstance(ref, dict) and isinstance(run, dict):
+        pairs = [(k, ref.get(k), run.get(k)) for k in sorted(set(ref) | set(run), key=str)]
+    else:
+        return None if ref == run else f"{prefix or 'value'}: reference {ref!r}, run {run!r}"
+    for name, a, b in pairs:
+        why = _first_difference(a, b, f"{prefix}{name}" if not prefix else f"{prefix}.{name}")
+        if why is not None:
+            return why
+    return None
+
+
+def _description_difference(sc: Scenario, ref_dir: Path) -> str | None:
+    """Where the reference's scenario, track and vehicle files differ from the run's: the
+    file and the first field that differs, or None. A file that cannot be read or parsed
+    raises ValueError naming it."""
+    from curvetrack_core.params import Track
+
+    from .scenario import from_mapping
+    from .vehicle_runtime.vehicle import VehicleParams
+
+    path = ref_dir / f"{sc.name}.toml"
+    _read_text(path)
+    recorded = from_mapping(read_toml(path, "reference scenario file"), source=str(path))
+    track_file = ref_dir / "track.toml"
+    _read_text(track_file)
+    try:
+        track = Track.load(track_file)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"reference file {track_file} is invalid: {exc}") from None
+    vehicle_file = ref_dir / "vehicle.json"
+    try:
+        vehicle = VehicleParams(**json.loads(_read_text(vehicle_file)))
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"reference file {vehicle_file} is invalid: {exc}") from None
+    for file, ref, run in (
+        (path, recorded, sc),
+        (track_file, track, sc.track),
+        (vehicle_file, vehicle, sc.vehicle),
+    ):
+        why = _first_difference(ref, run)
+        if why is not None:
+            return (
+                f"the reference does not describe this run: {file.name} differs in {why} "
+                "(record the reference again if the change is intended)"
+            )
+    return None
+
+
 @dataclass(frozen=True)
 class ChannelResult:
     name: str
@@ -191,11 +286,23 @@ class ChannelResult:
 class CheckResult:
     channels: list[ChannelResult]
     excitation_max_deviation: float  # m
+    excitation_tolerance: float  # m
     plot: Path | None
+    #: Where the reference's scenario, track or vehicle file differs from the run's, if
+    #: anywhere (the check then fails whatever the forces).
+    description_difference: str | None = None
+
+    @property
+    def excitation_passed(self) -> bool:
+        return self.excitation_max_deviation <= self.excitation_tolerance
 
     @property
     def passed(self) -> bool:
-        return all(c.passed for c in self.channels)
+        return (
+            self.description_difference is None
+            and self.excitation_passed
+            and all(c.passed for c in self.channels)
+        )
 
     def table(self) -> str:
         lines = [f"{'channel':<18} {'max |dev| (N)':>14} {'at t (s)':>10} {'band (N)':>10}  result"]
@@ -246,9 +353,7 @@ def check(
             f"reference files {sc.name}_in.csv ({ref_in.shape[0]} rows) and {sc.name}_ref.csv "
             f"({ref.shape[0]} rows) in {ref_dir} do not share their time column"
         )
-    for extra in ("track.toml", "vehicle.json"):
-        if not (ref_dir / extra).exists():
-            raise ValueError(f"reference file {ref_dir / extra} is missing")
+    difference = _description_difference(sc, ref_dir)
     cache = DEFAULT_CACHE if cache is None else Path(cache)
     res = _simulate(sc, cache, runtime)
     d = _decimation(sc)
@@ -269,13 +374,15 @@ def check(
                 name, float(dev[k]), float(t[k]), float(band[k]), bool(np.all(dev <= band))
             )
         )
-    exc_dev = float(np.max(np.abs(excitation(sc, t) - ref_in[:, 1:])))
+    run_in = excitation(sc, t)
+    exc_dev = float(np.max(np.abs(run_in - ref_in[:, 1:])))
+    exc_tol = EXCITATION_TOL * float(np.max(np.abs(run_in))) + 1e-15
     plot = None
     if plot_dir is not None:
         plot = _overlay(
             t, ref[:, 1:], new, forces, Path(plot_dir) / f"{sc.name}_check.png", sc.name
         )
-    return CheckResult(chans, exc_dev, plot)
+    return CheckResult(chans, exc_dev, exc_tol, plot, difference)
 
 
 def _overlay(t, ref, new, names: list[str], path: Path, name: str) -> Path:
