@@ -23,13 +23,18 @@ def track_lines(track: Track) -> list[str]:
     return ["track: " + line for line in track.to_toml().splitlines()[1:]]
 
 
-def write_atomic(path: str | Path, text: str) -> Path:
-    """Write ``text`` (UTF-8) to ``path`` through a temporary file and a rename."""
+def write_atomic(path: str | Path, text: str | bytes) -> Path:
+    """Write ``text`` (str as UTF-8, or bytes) to ``path`` through a temporary file and a
+    rename: a reader, or a full disk, never leaves half a file under ``path``. An OSError
+    names ``path`` (not the temporary file)."""
     path = Path(path)
     tmp = path.with_name(f".{path.name}.{os.getpid()}.part")
+    data = text.encode("utf-8") if isinstance(text, str) else text
     try:
-        tmp.write_text(text, encoding="utf-8")
+        tmp.write_bytes(data)
         os.replace(tmp, path)
+    except OSError as exc:
+        raise OSError(exc.errno, f"cannot write {path}: {exc.strerror}", str(path)) from None
     finally:
         tmp.unlink(missing_ok=True)
     return path

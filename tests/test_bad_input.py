@@ -179,6 +179,11 @@ SCENARIO_CASES = [
         dict(contact="rolling", speed=450.0, roughness={"type": "none"}),
         "speed = 450 m/s is above 0.8 x the lowest free-wave phase speed",
     ),
+    (
+        "fixed: speed above 0.8 x the critical speed",
+        dict(contact="fixed", speed=1e5, roughness={"type": "none"}),
+        "speed = 100000 m/s is above 0.8 x the lowest free-wave phase speed",
+    ),
 ]
 
 
@@ -384,9 +389,15 @@ def test_demo_leaves_nothing_in_the_temp_folder(tmp_path, rolling_track_fmu):
     assert list(tmp.iterdir()) == []
 
 
-def test_ctrl_c_keeps_the_results_so_far(tmp_path, rolling_track_fmu):
-    """SIGINT during a long demo: exit status 130, a one-line message (no traceback), and
-    forces.csv holding the communication points computed before the interrupt."""
+@pytest.mark.parametrize("interrupts", [1, 2], ids=["one Ctrl-C", "two Ctrl-C 0.3 s apart"])
+def test_ctrl_c_keeps_the_results_so_far(interrupts, tmp_path, rolling_track_fmu):
+    """SIGINT during a long demo, once or twice 0.3 s apart (the second used to arrive while
+    the outputs were being written and leave no file at all): exit status 130, a one-line
+    message (no traceback), forces.csv holding the communication points computed before
+    the interrupt under a "# PARTIAL" header line, and summary.json saying the run is
+    incomplete, where it stopped (the last time in forces.csv) and why; it used to give
+    the scenario's duration with nothing marking the run as partial."""
+    import json
     import signal
     import time
 
@@ -406,13 +417,89 @@ def test_ctrl_c_keeps_the_results_so_far(tmp_path, rolling_track_fmu):
     while proc.poll() is None and "%" not in seen:
         seen += proc.stderr.read(1)
     time.sleep(1.0)
-    proc.send_signal(signal.SIGINT)
+    for k in range(interrupts):
+        if k:
+            time.sleep(0.3)
+        proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 130, err
     assert "interrupted at t =" in seen + err and "Traceback" not in err
-    rows = (out / "forces.csv").read_text().splitlines()
-    header = [r for r in rows if not r[:1].isdigit()]
-    assert 100 < len(rows) - len(header) < 5.0 / 2e-5
+    lines = (out / "forces.csv").read_text().splitlines()
+    rows = [r for r in lines if r[:1].isdigit()]
+    assert 100 < len(rows) < 5.0 / 2e-5
+    assert any(r.startswith("# PARTIAL: the run stopped at t =") for r in lines)
+    info = json.loads((out / "summary.json").read_text())
+    assert info["complete"] is False and "interrupted" in info["incomplete_reason"]
+    assert info["time_reached_s"] == pytest.approx(float(rows[-1].split(",")[0]), abs=1e-9)
+    assert info["duration_s"] == 5.0
+
+
+def test_complete_run_and_failed_run_are_marked(tmp_path):
+    """`write_results` marks a complete run ``"complete": true`` and a run stopped by a
+    failure (here the contact loop) ``false`` with the reason and the time reached, with a
+    PARTIAL line in forces.csv; every file is written through a temporary name (none left
+    behind)."""
+    import json
+
+    from vehicle_demo.results import write_results
+    from vehicle_demo.scenario import builtin, load
+
+    sc = load(builtin("smooth_rail"))
+    n = 50
+    res = {
+        "time_s": np.arange(n) * sc.step,
+        "force": np.tile([6.4e4, 1e4, 6.4e4, 1e4], (n, 1)),
+        "rail_disp": np.zeros((n, 4)),
+        "wheel_disp": np.zeros((n, 2)),
+        "iterations": np.ones(n, dtype=int),
+    }
+    write_results(sc, res, tmp_path / "done")
+    assert json.loads((tmp_path / "done" / "summary.json").read_text())["complete"] is True
+    assert "PARTIAL" not in (tmp_path / "done" / "forces.csv").read_text()
+    why = "contact loop did not converge at t = 0.00098 s"
+    write_results(sc, res, tmp_path / "failed", incomplete=why)
+    info = json.loads((tmp_path / "failed" / "summary.json").read_text())
+    assert info["complete"] is False and info["incomplete_reason"] == why
+    assert info["time_reached_s"] == pytest.approx((n - 1) * sc.step)
+    assert why in (tmp_path / "failed" / "forces.csv").read_text()
+    for folder in ("done", "failed"):
+        assert sorted(p.name for p in (tmp_path / folder).iterdir()) == [
+            "force_spectrum.png",
+            "forces.csv",
+            "forces.png",
+            "summary.json",
+        ]
+
+
+def test_full_disk_leaves_no_truncated_output_and_names_the_file(tmp_path):
+    """A write that fails half-way (a full disk: here a file-size limit in a subprocess,
+    RLIMIT_FSIZE, which makes writes past 64 kB fail with EFBIG) leaves no truncated
+    forces.csv under its final name (it used to: the one output not written through a
+    temporary file) and the error names the file."""
+    script = f"""
+import resource, signal, sys
+signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+resource.setrlimit(resource.RLIMIT_FSIZE, (65536, 65536))
+import numpy as np
+from pathlib import Path
+from vehicle_demo.results import write_results
+from vehicle_demo.scenario import builtin, load
+sc = load(builtin("smooth_rail"))
+n = 20000
+res = {{"time_s": np.arange(n) * sc.step, "force": np.ones((n, 4)), "rail_disp": np.zeros((n, 4)),
+       "wheel_disp": np.zeros((n, 2)), "iterations": np.ones(n, dtype=int)}}
+try:
+    write_results(sc, res, Path({str(tmp_path / "out")!r}))
+except OSError as exc:
+    print("ERROR", exc.filename, exc.strerror)
+"""
+    proc = subprocess.run(
+        [sys.executable, "-c", script], capture_output=True, text=True, timeout=120
+    )
+    assert "ERROR" in proc.stdout, proc.stdout + proc.stderr
+    assert "forces.csv" in proc.stdout and "cannot write" in proc.stdout
+    assert not (tmp_path / "out" / "forces.csv").exists()
+    assert [p.name for p in (tmp_path / "out").iterdir() if p.name.endswith(".part")] == []
 
 
 # FMU refusals: (case, call on an initialised instance at t = 0, native status, pythonfmu

@@ -14,7 +14,7 @@ from curvetrack_core.params import Track
 from fmu_src.build import model_track, read_fmu_model
 
 from .fmu_cache import DEFAULT_CACHE, track_fmus_for, vehicle_fmu_for
-from .master import CosimError, run
+from .master import CosimError, deferred_interrupt, run
 from .participants import FmuTrack, FmuVehicle, TrackGroup
 from .results import summary, write_results
 from .scenario import Scenario
@@ -105,19 +105,25 @@ def run_scenario(
     cache = DEFAULT_CACHE if cache is None else Path(cache)
     t_fmus = track_fmus_for(sc, cache, runtime)
     v_fmu = vehicle_fmu_for(sc, cache, runtime)
-    if interface == "me":
-        from .exchange import run as run_exchange
-
-        for path, (_, track) in zip(t_fmus, sc.rail_tracks(), strict=True):
-            check_track_fmu(sc, track, Path(path))
-        res = run_exchange(sc, t_fmus[0], v_fmu)
-        write_results(sc, res, out_dir)
-        return summary(sc, res)
     try:
-        res = run_fmus(sc, t_fmus, v_fmu, progress=progress)
+        if interface == "me":
+            from .exchange import run as run_exchange
+
+            for path, (_, track) in zip(t_fmus, sc.rail_tracks(), strict=True):
+                check_track_fmu(sc, track, Path(path))
+            res = run_exchange(sc, t_fmus[0], v_fmu, progress=progress)
+        else:
+            res = run_fmus(sc, t_fmus, v_fmu, progress=progress)
     except CosimError as exc:
         if exc.has_results:
-            write_results(sc, exc.partial, out_dir)
+            _write(sc, exc.partial, out_dir, incomplete=str(exc))
         raise
-    write_results(sc, res, out_dir)
+    _write(sc, res, out_dir)
     return summary(sc, res)
+
+
+def _write(sc: Scenario, res: dict, out_dir: Path, incomplete: str | None = None) -> None:
+    """`write_results` with Ctrl-C deferred until the files are written: a second Ctrl-C
+    after the one that stopped the run would otherwise leave no file at all."""
+    with deferred_interrupt():
+        write_results(sc, res, out_dir, incomplete=incomplete)

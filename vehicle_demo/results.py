@@ -8,12 +8,14 @@ marked for rolling contacts). Vertical positive downward, lateral positive outwa
 
 from __future__ import annotations
 
+import io
 import json
 from pathlib import Path
 
 import numpy as np
 
 from curvetrack_core.channels import rail_channel_names, wheel_names
+from curvetrack_core.csvfile import write_atomic, write_csv
 
 from .scenario import Scenario
 
@@ -83,14 +85,27 @@ def _plot_spectrum(sc: Scenario, res: dict, path: Path, plt) -> Path:
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    return _save_figure(fig, path, plt)
+
+
+def _save_figure(fig, path: Path, plt) -> Path:
+    """Save a figure atomically (rendered in memory, then `write_atomic`)."""
+    buf = io.BytesIO()
+    fig.savefig(buf, dpi=110, format="png")
     plt.close(fig)
-    return path
+    return write_atomic(path, buf.getvalue())
 
 
-def write_results(sc: Scenario, res: dict, out_dir: Path) -> list[Path]:
+def write_results(
+    sc: Scenario, res: dict, out_dir: Path, *, incomplete: str | None = None
+) -> list[Path]:
     """forces.csv, summary.json, forces.png and force_spectrum.png (with the lines at
-    n·v/L marked for rolling contacts) in ``out_dir``."""
+    n·v/L marked for rolling contacts) in ``out_dir``, each written atomically.
+
+    ``incomplete``: why the run stopped before the scenario's duration (an interrupt, a
+    failure); the outputs then hold the results so far and say so: ``summary.json`` has
+    ``"complete": false``, the time reached and the reason, and ``forces.csv`` a ``#
+    PARTIAL`` header line. A complete run has ``"complete": true``."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -109,16 +124,22 @@ def write_results(sc: Scenario, res: dict, out_dir: Path) -> list[Path]:
             res["rail_disp"][:, 2 * w],
             res["wheel_disp"][:, w],
         ]
-    csv = out_dir / "forces.csv"
-    with csv.open("w", encoding="utf-8") as fh:
-        fh.write(
-            f"# curvetrack co-simulation, scenario {sc.name}: wheel-rail contact forces on "
-            "the rail (vertical positive downward, lateral positive outward)\n"
+    reached = float(res["time_s"][-1]) if res["time_s"].size else 0.0
+    comments = [
+        f"curvetrack co-simulation, scenario {sc.name}: wheel-rail contact forces on the rail "
+        "(vertical positive downward, lateral positive outward)"
+    ]
+    if incomplete is not None:
+        comments.append(
+            f"PARTIAL: the run stopped at t = {reached:.6g} s of {sc.duration:g} s: {incomplete}"
         )
-        fh.write(",".join(cols) + "\n")
-        np.savetxt(fh, np.column_stack(data), delimiter=",", fmt="%.9e")
-    js = out_dir / "summary.json"
-    js.write_text(json.dumps(summary(sc, res), indent=2) + "\n", encoding="utf-8")
+    csv = write_csv(out_dir / "forces.csv", comments, cols, np.column_stack(data), fmt="%.9e")
+    info = summary(sc, res)
+    info["complete"] = incomplete is None
+    info["time_reached_s"] = reached
+    if incomplete is not None:
+        info["incomplete_reason"] = incomplete
+    js = write_atomic(out_dir / "summary.json", json.dumps(info, indent=2) + "\n")
     fig, axes = plt.subplots(2, 1, figsize=(10, 6), sharex=True)
     for w, key in enumerate(wheel_names(sc.rails)):
         axes[0].plot(res["time_s"], res["force"][:, 2 * w] / 1e3, lw=0.7, label=f"wheel {key}")
@@ -131,8 +152,6 @@ def write_results(sc: Scenario, res: dict, out_dir: Path) -> list[Path]:
         a.legend(fontsize=8)
     axes[0].set_title(f"Wheel-rail forces, scenario {sc.name}", fontsize=10)
     fig.tight_layout()
-    png = out_dir / "forces.png"
-    fig.savefig(png, dpi=110)
-    plt.close(fig)
+    png = _save_figure(fig, out_dir / "forces.png", plt)
     spectrum = _plot_spectrum(sc, res, out_dir / "force_spectrum.png", plt)
     return [csv, js, png, spectrum]

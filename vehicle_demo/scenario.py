@@ -310,7 +310,26 @@ def from_mapping(data: dict, *, source: str = "<mapping>") -> Scenario:
             )
     if contact == "rolling":
         _check_rolling(sc, source)
+    else:
+        _check_speed(sc, source)
     return sc
+
+
+def _check_speed(sc: Scenario, source: str) -> None:
+    """Fixed contacts: the speed at most 0.8 × the lowest free-wave phase speed of each
+    rail's track, as for rolling contacts. Above it a moving load excites free waves and
+    the vehicle's quasi-static lateral load and roughness rates are absurd (1e5 m/s ran to
+    a 4.4e11 N lateral load before the contact loop failed)."""
+    from curvetrack_core.moving import lowest_phase_speed
+
+    for _, track in sc.rail_tracks():
+        limit = 0.8 * lowest_phase_speed(track)
+        if sc.speed > limit:
+            raise ValueError(
+                f"{source}: speed = {sc.speed:g} m/s is above 0.8 x the lowest free-wave "
+                f"phase speed of the track ({limit:.4g} m/s); allowed: 0 < speed <= "
+                f"{limit:.4g} m/s"
+            )
 
 
 def _check_rolling(sc: Scenario, source: str) -> None:
