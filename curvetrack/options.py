@@ -66,6 +66,26 @@ def track_from_args(args: argparse.Namespace) -> Track:
     return preset(args.preset, **(section | overrides))
 
 
+def count(option: str, low: int, high: int):
+    """An argparse type: an integer from ``low`` to ``high`` (a size, bounded before anything
+    is allocated), refused naming ``option`` and the range."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(
+                f"{option} must be an integer from {low} to {high}, got {text!r}"
+            ) from None
+        if not low <= value <= high:
+            raise argparse.ArgumentTypeError(
+                f"{option} must be an integer from {low} to {high}, got {value}"
+            )
+        return value
+
+    return parse
+
+
 def add_contacts_option(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--contacts",

@@ -18,6 +18,7 @@ from .options import (
     add_out_option,
     add_plot_option,
     add_track_options,
+    count,
     freq_grid,
     output_dir,
     parse_speed,
@@ -181,7 +182,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     r.add_argument("--z", default=None, help="response position (default: the load position)")
     r.add_argument("--fmin", type=float, default=10.0, help="lowest frequency, Hz (default 10)")
     r.add_argument("--fmax", type=float, default=5000.0, help="highest frequency, Hz")
-    r.add_argument("--n", type=int, default=1000, help="number of log-spaced frequencies")
+    r.add_argument(
+        "--n",
+        type=count("--n", 2, 200_000),
+        default=1000,
+        help="number of log-spaced frequencies (2 to 200000)",
+    )
     _add_method_option(r)
     add_out_option(r, "results/receptance.csv", "CSV file to write")
     add_plot_option(r)
@@ -207,8 +213,18 @@ def register(sub: argparse._SubParsersAction) -> None:
         default="mid-span",
         help="observation point: metres from a fastener, 'mid-span' or 'fastener'",
     )
-    mv.add_argument("--n-freq", type=int, default=4096, help="frequency points of the spectrum")
-    mv.add_argument("--n-time", type=int, default=2001, help="time points of the history")
+    mv.add_argument(
+        "--n-freq",
+        type=count("--n-freq", 8, 2**20),
+        default=4096,
+        help="frequency points of the spectrum (8 to 1048576)",
+    )
+    mv.add_argument(
+        "--n-time",
+        type=count("--n-time", 2, 1_000_000),
+        default=2001,
+        help="time points of the history (2 to 1000000)",
+    )
     mv.add_argument(
         "--t-span",
         type=float,

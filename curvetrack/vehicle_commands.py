@@ -42,9 +42,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
         f"curvetrack demo: scenario {sc.name} ({path}), {sc.duration:g} s at "
         f"{3.6 * sc.speed:.0f} km/h, step {sc.step:g} s, R = {sc.track.R:g} m"
     )
-    coupling = (
-        "model exchange, one ODE (scipy BDF)" if args.interface == "me" else "co-simulation"
-    )
+    coupling = "model exchange, one ODE (scipy BDF)" if args.interface == "me" else "co-simulation"
     print(
         f"  building/loading the CurvedTrack and TwoAxleVehicle FMUs ({args.runtime} runtime) "
         f"(cached in {args.cache}); coupling: {coupling} ..."

@@ -289,6 +289,13 @@ def parse_override(text: str) -> tuple[str, float | str]:
     if key == "support":
         return key, raw
     try:
-        return key, float(raw)
+        value = float(raw)
     except ValueError:
         raise ValueError(f"value of {key} must be a number, got {raw!r}") from None
+    if math.isinf(value) and raw.lower().lstrip("+-") not in ("inf", "infinity"):
+        # 1e400 would silently become inf (for R: a straight track).
+        raise ValueError(
+            f"value of {key} = {raw} overflows a float (at most 1.8e308); "
+            "write inf for an infinite value (R = inf: a straight track)"
+        )
+    return key, value

@@ -163,6 +163,7 @@ SCENARIO_CASES = [
     ("cant a string", dict(curve={"cant": "high"}), "curve.cant"),
     ("negative speed", dict(speed=-3.0), "speed"),
     ("rails = 3", dict(rails=3), "rails"),
+    ("rails = 2.0 (a float)", dict(rails=2.0), "rails must be 1 or 2"),
     ("unknown field", dict(colour="red"), "colour"),
     (
         "rolling: step too coarse",

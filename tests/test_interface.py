@@ -112,11 +112,13 @@ def test_cli_decay_and_track_file(tmp_path, gb60):
         (["receptance", "--fmin", "-5"], "frequency range"),
         (["receptance", "--fmin", "500", "--fmax", "100"], "frequency range"),
         (["receptance", "--set", "R=-3"], "Track.R"),
+        (["receptance", "--set", "R=1e400"], "overflows a float"),
         (["decay", "--fmin", "0", "--fmax", "7000"], "band range"),
     ],
 )
 def test_cli_bad_input_one_line_message(argv, message, tmp_path):
-    """Bad input exits with status 2 and one line on stderr naming the problem."""
+    """Bad input exits with status 2 and one line on stderr naming the problem (R = 1e400
+    used to become a straight track)."""
     proc = subprocess.run(
         [sys.executable, "-m", "curvetrack", *argv, "-o", str(tmp_path / "x.csv")],
         capture_output=True,
@@ -125,6 +127,30 @@ def test_cli_bad_input_one_line_message(argv, message, tmp_path):
     assert proc.returncode == 2
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and message in lines[0]
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["receptance", "--n", "20000000"], "--n must be an integer from 2 to 200000"),
+        (["moving", "--n-freq", "300000000"], "--n-freq must be an integer from 8 to 1048576"),
+        (["moving", "--n-time", "-3"], "--n-time must be an integer from 2 to 1000000"),
+        (["moving", "--n-time", "2.5"], "--n-time must be an integer"),
+    ],
+)
+def test_cli_sizes_are_bounded_before_allocation(argv, message, tmp_path):
+    """Sizes are refused by the argument parser, before anything is allocated (2e7
+    frequencies and 3e8 spectrum points used to end in MemoryError tracebacks, a negative
+    history length in numpy's message without the option): exit status 2, the usage, and
+    a last line naming the option and its range."""
+    proc = subprocess.run(
+        [sys.executable, "-m", "curvetrack", *argv, "-o", str(tmp_path / "x.csv")],
+        capture_output=True,
+        text=True,
+    )
+    assert proc.returncode == 2
+    assert message in proc.stderr.strip().splitlines()[-1]
+    assert "Traceback" not in proc.stderr
 
 
 def test_cli_moving_writes_spectrum_and_history(tmp_path):

@@ -265,7 +265,7 @@ def from_mapping(data: dict, *, source: str = "<mapping>") -> Scenario:
             f"{source}: solver.max_iterations must be an integer from 1 to 1000, got {max_iter!r}"
         )
     rails = data.get("rails", 1)
-    if rails not in (1, 2) or isinstance(rails, bool):
+    if not isinstance(rails, int) or isinstance(rails, bool) or rails not in (1, 2):
         raise ValueError(f"{source}: rails must be 1 or 2, got {rails!r}")
     contact = data.get("contact", FIELDS["contact"][1])
     if contact not in CONTACTS:
