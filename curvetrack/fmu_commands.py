@@ -92,11 +92,10 @@ def cmd_build_fmu(args: argparse.Namespace) -> int:
 def cmd_check_fmu(args: argparse.Namespace) -> int:
     from fmu_src.accuracy import check_fmu, check_step
     from fmu_src.build import table_from_fmu
+    from fmu_src.fmi import check_fmu_file
 
     check_step(args.step)  # before the table is recomputed (seconds of work)
-    fmu = Path(args.fmu)
-    if not fmu.exists():
-        raise CliError(f"FMU {fmu} does not exist")
+    fmu = check_fmu_file(args.fmu)
     table = ReceptanceTable.load(args.table) if args.table is not None else table_from_fmu(fmu)
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)

@@ -221,7 +221,9 @@ def read_fmu_model(fmu: str | Path) -> dict:
     """The verified model file of a CurvedTrack FMU (`model_file.read_model`)."""
     import zipfile
 
-    with zipfile.ZipFile(fmu) as zf:
+    from .fmi import check_fmu_file
+
+    with zipfile.ZipFile(check_fmu_file(fmu)) as zf:
         try:
             text = zf.read(f"resources/{MODEL_FILE}").decode("ascii")
         except KeyError:

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import shutil
 import tempfile
+import zipfile
 from pathlib import Path
 
 #: Messages logged by FMU instances, by instance name (the last 100 of each).
@@ -66,6 +67,27 @@ def messages_of(name: str) -> list[str]:
     return _MESSAGES.get(name, [])
 
 
+def check_fmu_file(fmu: str | Path) -> Path:
+    """``fmu`` if it is an FMU file that can be opened: an existing, complete zip archive
+    (every member's CRC checked) holding ``modelDescription.xml``; ValueError naming the
+    file and what is wrong otherwise (a truncated download or an interrupted copy used to
+    give zipfile's BadZipFile traceback)."""
+    fmu = Path(fmu)
+    if not fmu.is_file():
+        raise ValueError(f"FMU {fmu} does not exist" + (" (a folder)" if fmu.is_dir() else ""))
+    try:
+        with zipfile.ZipFile(fmu) as zf:
+            bad = zf.testzip()
+            names = set(zf.namelist())
+    except (zipfile.BadZipFile, OSError, EOFError) as exc:
+        raise ValueError(f"FMU {fmu} is not a complete zip archive ({exc})") from None
+    if bad is not None:
+        raise ValueError(f"FMU {fmu} is corrupt: member {bad} fails its CRC check")
+    if "modelDescription.xml" not in names:
+        raise ValueError(f"FMU {fmu} holds no modelDescription.xml")
+    return fmu
+
+
 class FmuInstance:
     """An FMI 2.0 instance of the FMU at ``fmu``: co-simulation (``interface="cs"``) or
     model exchange (``"me"``).
@@ -91,9 +113,7 @@ class FmuInstance:
 
         if interface not in ("cs", "me"):
             raise ValueError(f"interface must be 'cs' or 'me', got {interface!r}")
-        fmu = Path(fmu)
-        if not fmu.is_file():
-            raise ValueError(f"FMU {fmu} does not exist")
+        fmu = check_fmu_file(fmu)
         self.name = name
         self.md = read_model_description(str(fmu))
         kind = self.md.coSimulation if interface == "cs" else self.md.modelExchange

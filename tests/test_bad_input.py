@@ -741,3 +741,29 @@ def test_cycling_step_sizes_are_not_recomputed(gb60_table):
         if cycle == 0:
             first = len(computed)
     assert first > 0 and len(computed) == first  # nothing recomputed after the first cycle
+
+
+def test_corrupt_fmus_are_named_and_cached_ones_rebuilt(tmp_path, capsys):
+    """`check-fmu` of a file that is not a zip, and any FMU opened for a run that is
+    truncated, are refused naming the file (they used to give BadZipFile tracebacks); a
+    truncated FMU in the cache is said to be corrupt on stderr and rebuilt, and the run
+    goes on with the rebuilt one."""
+    from fmu_src.fmi import FmuInstance, check_fmu_file
+    from vehicle_demo import fmu_cache
+    from vehicle_demo.scenario import builtin, from_mapping, load
+
+    junk = tmp_path / "notzip.fmu"
+    junk.write_text("not a zip")
+    assert main(["check-fmu", str(junk), "-o", str(tmp_path / "a.png")]) == 2
+    assert "notzip.fmu is not a complete zip archive" in capsys.readouterr().err
+    sc = from_mapping(dict(load(builtin("smooth_rail")).source, contact="fixed"))
+    cache = tmp_path / "cache"
+    cache.mkdir()
+    good = fmu_cache.vehicle_fmu_for(sc, cache)
+    data = good.read_bytes()
+    good.write_bytes(data[: len(data) // 2])
+    with pytest.raises(ValueError, match="TwoAxleVehicle.*not a complete zip archive"):
+        FmuInstance(good, "truncated")
+    again = fmu_cache.vehicle_fmu_for(sc, cache)
+    assert again == good and check_fmu_file(again) == again
+    assert "rebuilding it" in capsys.readouterr().err

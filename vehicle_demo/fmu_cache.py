@@ -13,12 +13,14 @@ from __future__ import annotations
 import functools
 import hashlib
 import json
+import sys
 from pathlib import Path
 
 import curvetrack_core
 import fmu_src
 from curvetrack_core.params import Track
 from fmu_src.build import RUNTIMES, build_fmu, build_rolling_fmu
+from fmu_src.fmi import check_fmu_file
 
 from .fmu import build_vehicle_fmu, vehicle_config
 from .native_vehicle import build_native_vehicle_fmu
@@ -76,8 +78,16 @@ def _build_track(track: Track, path: Path, sc: Scenario, runtime: str) -> Path:
 
 
 def _cached(path: Path, build) -> Path:
-    if not path.exists():
-        build(path)
+    """``path``, built unless the cache holds a sound FMU there; a corrupt one (truncated,
+    failing its CRCs) is said so on stderr and rebuilt."""
+    if path.exists():
+        try:
+            check_fmu_file(path)
+            return path
+        except ValueError as exc:
+            print(f"curvetrack: {exc}; rebuilding it", file=sys.stderr)
+            path.unlink()
+    build(path)
     return path
 
 
