@@ -164,6 +164,11 @@ SCENARIO_CASES = [
     ("negative speed", dict(speed=-3.0), "speed"),
     ("rails = 3", dict(rails=3), "rails"),
     ("rails = 2.0 (a float)", dict(rails=2.0), "rails must be 1 or 2"),
+    (
+        "random roughness, lambda_min = 1e-7 m (refused before 8.5 GiB are synthesised)",
+        dict(roughness={"type": "random", "seed": 1, "lambda_min": 1e-7}),
+        "tenth of the period of the shortest roughness wavelength",
+    ),
     ("unknown field", dict(colour="red"), "colour"),
     (
         "rolling: step too coarse",
@@ -767,3 +772,17 @@ def test_corrupt_fmus_are_named_and_cached_ones_rebuilt(tmp_path, capsys):
     again = fmu_cache.vehicle_fmu_for(sc, cache)
     assert again == good and check_fmu_file(again) == again
     assert "rebuilding it" in capsys.readouterr().err
+
+
+def test_random_profile_size_is_bounded_before_synthesis():
+    """A random roughness profile that would need more than MAX_SAMPLES samples (16 per
+    lambda_min over the track length) is refused with the count and the limit before any
+    array is allocated."""
+    import time
+
+    from vehicle_demo.vehicle_runtime.roughness import MAX_SAMPLES, RandomProfile
+
+    t0 = time.perf_counter()
+    with pytest.raises(ValueError, match=r"profile samples.*at most 5e\+07"):
+        RandomProfile(seed=1, length=1e6, lambda_min=1e-3)
+    assert time.perf_counter() - t0 < 0.1 and MAX_SAMPLES == 5e7

@@ -13,7 +13,7 @@ from pathlib import Path
 from curvetrack_core.params import Track, read_toml
 from curvetrack_core.presets import preset
 
-from .vehicle_runtime.roughness import profile_from_dict
+from .vehicle_runtime.roughness import profile_from_dict, shortest_wavelength
 from .vehicle_runtime.vehicle import VehicleParams, quasi_static_lateral
 
 SCENARIO_DIR = Path(__file__).resolve().parent / "scenarios"
@@ -286,10 +286,6 @@ def from_mapping(data: dict, *, source: str = "<mapping>") -> Scenario:
         contact=contact,
         source=data,
     )
-    try:
-        profile = sc.profile()
-    except (KeyError, TypeError, ValueError) as exc:
-        raise ValueError(f"{source}: roughness: {exc}") from None
     contact_limit = max_contact_step(vehicle)
     if step > contact_limit:
         # Measured on the dipped joint (README, Step size): 1.3 % rms of the dynamic force
@@ -300,14 +296,24 @@ def from_mapping(data: dict, *, source: str = "<mapping>") -> Scenario:
             f"wheel on its Hertz spring oscillates at {1 / (20 * contact_limit):.3g} Hz; use "
             f"step <= 1/(20 f_H) = {contact_limit:.3g} s"
         )
-    if profile is not None:
-        period = profile.shortest_wavelength() / speed
-        if step > period / 10:
+    try:
+        # The step rule first, from the table alone: a random profile is synthesised at
+        # 16 samples per shortest wavelength, and a tiny one would ask for gigabytes.
+        shortest = shortest_wavelength(rough)
+    except (KeyError, TypeError, ValueError) as exc:
+        raise ValueError(f"{source}: roughness: {exc}") from None
+    if shortest is not None:
+        period = shortest / speed
+        if not step <= period / 10:
             raise ValueError(
                 f"{source}: step = {step:g} s is larger than a tenth of the period of the "
                 f"shortest roughness wavelength ({period:g} s at {speed:g} m/s); use "
                 f"step <= {period / 10:.3g} s"
             )
+    try:
+        sc.profile()
+    except (KeyError, TypeError, ValueError) as exc:
+        raise ValueError(f"{source}: roughness: {exc}") from None
     if contact == "rolling":
         _check_rolling(sc, source)
     else:

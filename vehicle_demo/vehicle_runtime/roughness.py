@@ -76,6 +76,10 @@ class DippedJoint:
         return self.length
 
 
+#: Samples of a synthesised random profile at most (8 bytes each: 400 MB).
+MAX_SAMPLES = 5e7
+
+
 @dataclass(frozen=True)
 class RandomProfile:
     seed: int
@@ -87,6 +91,13 @@ class RandomProfile:
     margin: float = 5.0  # m before x = 0 (the rear wheel starts one wheelbase behind)
 
     def __post_init__(self) -> None:
+        n = (self.length + self.margin) / (self.lambda_min / 16)
+        if not n <= MAX_SAMPLES:
+            raise ValueError(
+                f"lambda_min = {self.lambda_min:g} m over {self.length:g} m of track needs "
+                f"{n:.3g} profile samples (16 per lambda_min); at most {MAX_SAMPLES:g}: "
+                "raise lambda_min or shorten the run"
+            )
         x, r = synthesise(self)
         object.__setattr__(self, "_x0", float(x[0]))
         object.__setattr__(self, "_dx", float(x[1] - x[0]))
@@ -148,6 +159,20 @@ def third_octave_spectrum(x: np.ndarray, r: np.ndarray, bands: list[float]) -> n
         ms = psd[(k >= lo) & (k < hi)].sum()
         out.append(10 * np.log10(ms / 1e-12))
     return np.array(out)
+
+
+def shortest_wavelength(d: dict) -> float | None:
+    """The shortest wavelength (m) of a scenario's ``[roughness]`` table, read from the table
+    alone (nothing synthesised), or None for a smooth rail; as the profile's
+    ``shortest_wavelength`` once built."""
+    kind = d.get("type")
+    if kind == "sinusoid":
+        return float(d["wavelength"])
+    if kind == "dipped_joint":
+        return float(d["length"])
+    if kind == "random":
+        return float(d.get("lambda_min", RandomProfile.lambda_min))
+    return None
 
 
 def profile_from_dict(d: dict, track_length: float):
