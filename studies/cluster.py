@@ -7,21 +7,66 @@ threads would share it) and the solver holds the GIL in numpy's small-array call
 
 from __future__ import annotations
 
+import json
 import os
+import socket
 from pathlib import Path
+from urllib.parse import urlparse
+
+#: Seconds to reach an existing scheduler before the study is refused.
+SCHEDULER_TIMEOUT = 10.0
+
+
+def scheduler_address(scheduler: str, timeout: float = SCHEDULER_TIMEOUT) -> str:
+    """The address of ``scheduler`` (an address such as ``tcp://host:8786``, or a Dask
+    scheduler file), checked to be reachable within ``timeout`` s; ValueError naming the
+    file or address otherwise. Called before the results folder is touched: a missing
+    scheduler file used to make distributed wait for it for ever, and a malformed one
+    ended in an AssertionError traceback."""
+    path = Path(scheduler)
+    if path.suffix == ".json" or path.exists():
+        if not path.is_file():
+            raise ValueError(f"scheduler file {path} does not exist")
+        try:
+            info = json.loads(path.read_text(encoding="utf-8"))
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+            raise ValueError(f"scheduler file {path} is not a Dask scheduler file: {exc}") from None
+        address = info.get("address") if isinstance(info, dict) else None
+        if not isinstance(address, str):
+            raise ValueError(
+                f"scheduler file {path} holds no scheduler address (a JSON object with an "
+                "'address' such as tcp://host:8786)"
+            )
+    else:
+        address = scheduler
+    url = urlparse(address)
+    try:
+        host, port = url.hostname, url.port
+    except ValueError:
+        host = port = None
+    if url.scheme not in ("tcp", "tls") or host is None or port is None:
+        raise ValueError(
+            f"scheduler {address!r} is not an address such as tcp://host:8786 (or a scheduler "
+            "file ending in .json)"
+        )
+    try:
+        socket.create_connection((host, port), timeout=timeout).close()
+    except OSError as exc:
+        raise ValueError(
+            f"scheduler {address} cannot be reached within {timeout:g} s: {exc.strerror or exc}"
+        ) from None
+    return address
 
 
 def connect(workers: int | None = None, scheduler: str | None = None):
     """``(client, cluster)``: a client of the scheduler ``scheduler`` (an address, or a
-    scheduler file) with ``cluster`` None, or of a `LocalCluster` of ``workers`` worker
-    processes (default: one per core) started here, which the caller closes."""
+    scheduler file; see `scheduler_address`) with ``cluster`` None, or of a `LocalCluster`
+    of ``workers`` worker processes (default: one per core) started here, which the
+    caller closes."""
     from distributed import Client, LocalCluster
 
     if scheduler:
-        path = Path(scheduler)
-        if path.suffix == ".json" or path.exists():
-            return Client(scheduler_file=str(path)), None
-        return Client(scheduler), None
+        return Client(scheduler_address(scheduler), timeout=SCHEDULER_TIMEOUT), None
     import logging
 
     import dask

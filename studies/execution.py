@@ -21,7 +21,7 @@ import uuid
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .cluster import connect, dashboard
+from .cluster import connect, dashboard, scheduler_address
 from .plots import write_plots
 from .progress import Progress
 from .store import ResultsFolder, write_table
@@ -78,6 +78,8 @@ def run_sweep(
     if workers is not None and (isinstance(workers, bool) or workers < 0):
         raise ValueError(f"workers must be an integer >= 0, got {workers!r}")
     runtime = runtime or study.runtime
+    if scheduler:
+        scheduler_address(scheduler)  # before the results folder is touched
     folder = ResultsFolder(study, Path(out))
     folder.prepare()
     points = study.points()

@@ -68,7 +68,18 @@ class ResultsFolder:
         marker = self.out / "study.json"
         fp = self.study.fingerprint()
         if marker.exists():
-            old = json.loads(marker.read_text(encoding="utf-8"))
+            try:
+                old = json.loads(marker.read_text(encoding="utf-8"))
+            except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+                raise ValueError(
+                    f"{marker} cannot be read as a study's record ({exc}); give another "
+                    "--out or remove it"
+                ) from None
+            if not isinstance(old, dict) or not isinstance(old.get("fingerprint"), str):
+                raise ValueError(
+                    f"{marker} is not a study's record (a JSON object with its fingerprint); "
+                    "give another --out or remove it"
+                )
             if old.get("fingerprint") != fp:
                 raise ValueError(
                     f"{self.out} holds the results of another study ({old.get('name')!r}, "

@@ -196,20 +196,69 @@ def apply(base: dict, values: dict) -> dict:
     return data
 
 
+#: Values one axis may have, and points a study may have: a study of more is refused
+#: before anything is allocated (each point is a co-simulation or a frequency sweep).
+MAX_AXIS_VALUES = 10_000
+MAX_POINTS = 100_000
+#: The keys of an axis's range table (anything else in a table under [axes] is a TOML
+#: dotted key: ``track.R = [...]`` is the table ``track = {R = [...]}``).
+_RANGE_KEYS = {"range", "start", "stop", "num", "spacing"}
+
+
+def _flatten_axes(axes_in: dict) -> dict:
+    """[axes] with TOML dotted keys (``track.R = [...]``, parsed as ``{"track": {"R": ...}}``)
+    turned into the field names they spell (``"track.R"``); quoted keys pass as they are."""
+    out = {}
+    for key, spec in axes_in.items():
+        if isinstance(spec, dict) and spec and not set(spec) & _RANGE_KEYS:
+            for sub, value in _flatten_axes(spec).items():
+                out[f"{key}.{sub}"] = value
+        else:
+            out[key] = spec
+    return out
+
+
+def _check_size(axes: dict, groups, where: str) -> None:
+    """The number of points (zipped axes counted once) at most `MAX_POINTS`."""
+    zipped = {a for g in groups if isinstance(g, list) for a in g if a in axes}
+    n = 1
+    for name, values in axes.items():
+        if name not in zipped:
+            n *= len(values)
+    for g in groups if isinstance(groups, list) else []:
+        if isinstance(g, list) and g and g[0] in axes:
+            n *= len(axes[g[0]])
+    if n > MAX_POINTS:
+        raise ValueError(
+            f"{where}: the study has {n:,} points; at most {MAX_POINTS:,} (split it into "
+            "several studies)"
+        )
+
+
 def _values(name: str, spec, where: str) -> list:
     if isinstance(spec, list):
+        if len(spec) > MAX_AXIS_VALUES:
+            raise ValueError(
+                f"{where}: axis {name} has {len(spec)} values; at most {MAX_AXIS_VALUES}"
+            )
         values = spec
     elif isinstance(spec, dict):
         keys = set(spec)
         if keys == {"range"}:
             r = spec["range"]
-            if isinstance(r, bool) or not isinstance(r, int) or r < 1:
-                raise ValueError(f"{where}: axis {name}: range must be an integer >= 1, got {r!r}")
+            if isinstance(r, bool) or not isinstance(r, int) or not 1 <= r <= MAX_AXIS_VALUES:
+                raise ValueError(
+                    f"{where}: axis {name}: range must be an integer from 1 to "
+                    f"{MAX_AXIS_VALUES}, got {r!r}"
+                )
             values = list(range(r))
         elif keys in ({"start", "stop", "num"}, {"start", "stop", "num", "spacing"}):
             start, stop, num = spec["start"], spec["stop"], spec["num"]
-            if isinstance(num, bool) or not isinstance(num, int) or num < 1:
-                raise ValueError(f"{where}: axis {name}: num must be an integer >= 1, got {num!r}")
+            if isinstance(num, bool) or not isinstance(num, int) or not 1 <= num <= MAX_AXIS_VALUES:
+                raise ValueError(
+                    f"{where}: axis {name}: num must be an integer from 1 to "
+                    f"{MAX_AXIS_VALUES}, got {num!r}"
+                )
             for k in ("start", "stop"):
                 v = spec[k]
                 if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
@@ -278,8 +327,13 @@ def load_study(path: str | Path) -> Study:
     if kind not in KINDS:
         raise ValueError(f"{where}: study.kind must be one of {KINDS}, got {kind!r}")
     name = head.get("name", path.stem)
-    if not isinstance(name, str) or not re.fullmatch(r"[A-Za-z0-9_.-]+", name):
-        raise ValueError(f"{where}: study.name must be letters, digits, '_', '-' or '.'")
+    # A plain folder name under results/: no separators, and not "." or ".." (which wrote
+    # the results into the working folder or results/ itself) or a hidden name.
+    if not isinstance(name, str) or not re.fullmatch(r"[A-Za-z0-9_-][A-Za-z0-9_.-]*", name):
+        raise ValueError(
+            f"{where}: study.name must be a plain folder name: letters, digits, '_', '-' or "
+            f"'.', not starting with '.', got {name!r}"
+        )
     # Native by default: a pythonfmu FMU re-enters Python at every FMI call, and in a Dask
     # worker (a thread beside the worker's own) that GIL traffic made the points about a
     # third slower than in a plain process (measured); the native FMUs do not notice.
@@ -300,7 +354,7 @@ def load_study(path: str | Path) -> Study:
         raise ValueError(f"{where}: [axes] must hold at least one axis")
     allowed = axis_fields(kind)
     axes = {}
-    for field, spec in axes_in.items():
+    for field, spec in _flatten_axes(axes_in).items():
         if field not in allowed:
             hint = (
                 " (a frequency study varies the track only: track.<field>)"
@@ -310,6 +364,7 @@ def load_study(path: str | Path) -> Study:
             raise ValueError(f"{where}: axis {field!r} is not a field of a {kind} study{hint}")
         typ = allowed[field][0]
         axes[field] = [_check_type(field, typ, v, where) for v in _values(field, spec, where)]
+    _check_size(axes, head.get("zip", []), where)
     groups = head.get("zip", [])
     if not isinstance(groups, list) or not all(
         isinstance(g, list) and g and all(isinstance(a, str) for a in g) for g in groups

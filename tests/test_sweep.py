@@ -235,6 +235,24 @@ def test_ctrl_c_leaves_a_resumable_folder(tmp_path):
         ('[study]\nbase = "nonesuch"\n[axes]\nspeed = [10.0]\n', "no built-in scenario"),
         ("[sweep]\n[axes]\nspeed = [10.0]\n", "unknown section"),
         ("[study]\n", "at least one axis"),
+        ('[study]\nname = ".."\n[axes]\nspeed = [10.0]\n', "plain folder name"),
+        ('[study]\nname = "."\n[axes]\nspeed = [10.0]\n', "plain folder name"),
+        ('[study]\nname = "a/b"\n[axes]\nspeed = [10.0]\n', "plain folder name"),
+        (
+            '[axes]\n"roughness.seed" = {range = 1000000000}\n',
+            "range must be an integer from 1 to 10000",
+        ),
+        (
+            "[axes]\nspeed = {start = 1.0, stop = 2.0, num = 1000000000}\n",
+            "num must be an integer from 1 to 10000",
+        ),
+        (
+            "[axes]\nspeed = {start = 1.0, stop = 2.0, num = 300}\n"
+            '"track.R" = {start = 100.0, stop = 900.0, num = 300}\n'
+            '"roughness.seed" = {range = 300}\n'
+            '"vehicle.kz" = {start = 1e6, stop = 2e6, num = 300}\n',
+            "8,100,000,000 points; at most 100,000",
+        ),
     ],
 )
 def test_bad_study_files_are_refused_before_anything_runs(tmp_path, text, message):
@@ -251,6 +269,36 @@ def test_bad_study_files_are_refused_before_anything_runs(tmp_path, text, messag
     )
     assert proc.returncode == 2 and "error" in proc.stderr
     assert not out.exists()
+
+
+def test_dotted_and_quoted_axis_keys_are_the_same_axes(tmp_path):
+    """TOML dotted keys (``track.R = [...]``, what a TOML user writes and how scenario files
+    spell tables) name the same axes as quoted ones (``"track.R" = [...]``); the dotted
+    form used to be refused as "axis 'track' is not a field"."""
+    (tmp_path / "a").mkdir()
+    (tmp_path / "b").mkdir()
+    dotted = load_study(
+        _write(tmp_path / "a", "[axes]\ntrack.R = [150.0, 300.0]\nvehicle.kz = [1e6]\n")
+    )
+    quoted = load_study(
+        _write(tmp_path / "b", '[axes]\n"track.R" = [150.0, 300.0]\n"vehicle.kz" = [1e6]\n')
+    )
+    assert dotted.axes == quoted.axes == {"track.R": [150.0, 300.0], "vehicle.kz": [1e6]}
+
+
+def test_corrupt_study_record_is_refused_naming_it(tmp_path):
+    """A results folder whose study.json is not JSON, or JSON that is not a study's record
+    ([1, 2, 3], null), is refused naming the file (a JSON error without the file, or an
+    AttributeError traceback, before)."""
+    from studies.store import ResultsFolder
+
+    study = load_study(_write(tmp_path, "[axes]\nspeed = [10.0]\n"))
+    for k, text in enumerate(["not json", "[1, 2, 3]", "null"]):
+        out = tmp_path / f"out{k}"
+        out.mkdir()
+        (out / "study.json").write_text(text)
+        with pytest.raises(ValueError, match="study.json"):
+            ResultsFolder(study, out).prepare()
 
 
 def test_product_and_zip_expansion(tmp_path):
@@ -271,3 +319,37 @@ speed = [10.0, 20.0]
     assert {p["track.R"] for p in pts} == {100.0, 1000.0}
     assert {p["roughness.seed"] for p in pts} == {0, 1}
     assert len({p_.key for p_ in study.points()}) == 8
+
+
+@pytest.mark.parametrize(
+    "make, message",
+    [
+        (lambda d: str(d / "no_such_file.json"), "does not exist"),
+        (lambda d: _write(d, "not json", "s.json"), "not a Dask scheduler file"),
+        (lambda d: _write(d, '{"id": "x"}', "s.json"), "holds no scheduler address"),
+        (lambda d: "tcp://127.0.0.1:1", "cannot be reached"),
+        (lambda d: "somewhere", "not an address"),
+    ],
+    ids=["missing file", "not json", "no address", "nobody listening", "not an address"],
+)
+def test_bad_scheduler_is_refused_before_the_results_folder(tmp_path, make, message):
+    """``sweep --scheduler`` with a missing or malformed scheduler file, or an address
+    nobody answers at, exits 2 within seconds naming it (a missing file used to hang for
+    ever after the results folder was prepared; a malformed one ended in an AssertionError
+    traceback from distributed), and the results folder is not created."""
+    import time
+
+    path = _write(tmp_path, "[axes]\nspeed = [10.0]\n")
+    out = tmp_path / "out"
+    t0 = time.perf_counter()
+    proc = subprocess.run(
+        [sys.executable, "-m", "curvetrack", "sweep", str(path), "--out", str(out)]
+        + ["--scheduler", str(make(tmp_path))],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert proc.returncode == 2, proc.stderr
+    assert message in proc.stderr and "Traceback" not in proc.stderr
+    assert not out.exists()
+    assert time.perf_counter() - t0 < 60
