@@ -22,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .arguments import count
 from .csvfile import track_lines, write_csv
 from .params import Track
 from .periodic import DEFAULT_RTOL
@@ -160,13 +161,7 @@ def decay_rate(
     """
     check_direction(direction, "direction")
     centres = third_octave_centres() if bands is None else check_freqs(bands, name="bands")
-    if (
-        isinstance(points_per_band, bool)
-        or int(points_per_band) != points_per_band
-        or (points_per_band < 1)
-    ):
-        raise ValueError(f"points_per_band must be an integer >= 1, got {points_per_band!r}")
-    n = int(points_per_band)
+    n = count(points_per_band, "points_per_band", 1, 10_000)
     # Midpoints of n equal log-intervals across each band [f_c 10^-1/20, f_c 10^1/20].
     u = (np.arange(n) + 0.5) / n - 0.5
     freqs = (centres[:, None] * 10.0 ** (u[None, :] / 10.0)).ravel()

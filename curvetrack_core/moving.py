@@ -23,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .arguments import count, real
 from .beam import PLANES, free_waves, plane_operator
 from .channels import channel_names
 from .csvfile import track_lines, write_csv
@@ -40,6 +41,13 @@ from .receptance import (
 
 #: Default number of frequency points of a time history.
 DEFAULT_N_FREQ = 4096
+#: Upper bounds of the size arguments, checked before anything is allocated: spectrum
+#: points of a history (`history_grid`), load harmonics n of `moving_transfer_harmonics`
+#: (each a κ quadrature per frequency) and the wavenumber range κ_max (rad/m; a rail-head
+#: bending wave at 1 MHz is below 1e4 rad/m).
+MAX_N_FREQ = 2**22
+MAX_MOVING_HARMONICS = 200
+MAX_KAPPA = 1e6
 
 
 def lowest_phase_speed(track: Track) -> float:
@@ -137,6 +145,8 @@ def check_rolling_speed(track: Track, speed: object, top_frequency: float) -> fl
 
 def check_speed(speed: object) -> float:
     """Return the load speed (m/s) as a float, or raise ValueError with the allowed range."""
+    if isinstance(speed, (bool, np.bool_)):
+        raise ValueError(f"speed must be a number in m/s, got {speed!r}")
     try:
         v = float(speed)  # type: ignore[arg-type]
     except (TypeError, ValueError):
@@ -374,13 +384,12 @@ def history_grid(
     four sleeper-passing harmonics ``8π/L`` and three times the largest wavenumber of the
     (smeared) track at the load frequency.
     """
-    if isinstance(n_freq, bool) or int(n_freq) != n_freq or n_freq < 16:
-        raise ValueError(f"n_freq must be an integer >= 16, got {n_freq!r}")
+    count(n_freq, "n_freq", 16, MAX_N_FREQ)
     if kappa_max is None:
         q = _smeared_waves(track, 2 * np.pi * f_load)
         kappa_max = max(8 * np.pi / track.L, 3 * float(np.max(np.abs(q.real))))
-    elif not (math.isfinite(kappa_max) and kappa_max > 0):
-        raise ValueError(f"kappa_max must be finite and > 0 rad/m, got {kappa_max!r}")
+    else:
+        kappa_max = real(kappa_max, "kappa_max", 0.0, MAX_KAPPA, "rad/m", low_open=True)
     n = int(n_freq)
     dk = 2 * kappa_max / n
     kappa = (np.arange(n) - n / 2 + 0.5) * dk
@@ -556,14 +565,13 @@ def moving_transfer_harmonics(
         raise ValueError(f"freqs must be <= {F_MAX_HZ:g} Hz, got {f.max():g} Hz")
     v = check_speed(speed)
     z = check_positions(contacts, name="contacts")
-    if isinstance(n_harmonics, bool) or int(n_harmonics) != n_harmonics or n_harmonics < 0:
-        raise ValueError(f"n_harmonics must be an integer >= 0, got {n_harmonics!r}")
-    if not 1e-10 <= rtol <= 1e-1:
-        raise ValueError(f"rtol must be between 1e-10 and 0.1, got {rtol!r}")
-    N = int(n_harmonics)
-    kmax = max(2 * np.pi * (N + 8) / track.L, 300.0) if kappa_max is None else float(kappa_max)
-    if not (math.isfinite(kmax) and kmax > 0):
-        raise ValueError(f"kappa_max must be finite and > 0 rad/m, got {kappa_max!r}")
+    N = count(n_harmonics, "n_harmonics", 0, MAX_MOVING_HARMONICS)
+    real(rtol, "rtol", 1e-10, 0.1)
+    kmax = (
+        max(2 * np.pi * (N + 8) / track.L, 300.0)
+        if kappa_max is None
+        else real(kappa_max, "kappa_max", 0.0, MAX_KAPPA, "rad/m", low_open=True)
+    )
     harmonics = np.arange(-N, N + 1)
     vec = {d: railhead_vectors(track, d) for d in DIRECTIONS}
     planes = []

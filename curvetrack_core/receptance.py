@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .arguments import count, real
 from .beam import PLANE_DOFS, PLANES, plane_operator
 from .csvfile import track_lines, write_csv
 from .params import Track
@@ -28,11 +29,20 @@ F_MAX_HZ = 1e6
 
 
 def as_float_array(value: object, name: str, what: str) -> np.ndarray:
-    """``value`` as a float array; ValueError naming ``name`` (``what`` it must be)."""
+    """``value`` as a float array; ValueError naming ``name`` (``what`` it must be). Complex
+    and boolean values are refused (numpy would drop the imaginary part with a warning, or
+    take True as 1)."""
     try:
+        raw = np.asarray(value)
+        if raw.dtype.kind in "cbOUS" and raw.dtype.kind != "O":
+            raise TypeError
+        if raw.dtype.kind == "O" and any(
+            isinstance(v, (complex, bool, np.bool_)) for v in np.ravel(raw)
+        ):
+            raise TypeError
         return np.atleast_1d(np.asarray(value, dtype=float))
     except (TypeError, ValueError):
-        raise ValueError(f"{name} must be {what}, got {value!r}") from None
+        raise ValueError(f"{name} must be {what} (real numbers), got {value!r}") from None
 
 
 def check_freqs(freqs: object, *, name: str = "freqs") -> np.ndarray:
@@ -85,13 +95,15 @@ def finite_result(values: np.ndarray, track: Track, what: str) -> np.ndarray:
     return values
 
 
+#: The most lattice harmonics a truncated sum may use (the paper's method): each costs a
+#: beam solve per frequency, and 10**7 asked for 43 GiB.
+MAX_HARMONICS = 5000
+
+
 def _check_controls(n_harmonics: int | None, rtol: float, method: str | None = None) -> None:
-    if n_harmonics is not None and (
-        isinstance(n_harmonics, bool) or int(n_harmonics) != n_harmonics or n_harmonics < 1
-    ):
-        raise ValueError(f"n_harmonics must be None or an integer >= 1, got {n_harmonics!r}")
-    if not (isinstance(rtol, (int, float)) and 1e-12 <= rtol <= 1e-1):
-        raise ValueError(f"rtol must be between 1e-12 and 0.1, got {rtol!r}")
+    if n_harmonics is not None:
+        count(n_harmonics, "n_harmonics (None: the exact lattice sum)", 1, MAX_HARMONICS)
+    real(rtol, "rtol", 1e-12, 0.1)
     check_method(method, n_harmonics)
 
 

@@ -786,3 +786,69 @@ def test_random_profile_size_is_bounded_before_synthesis():
     with pytest.raises(ValueError, match=r"profile samples.*at most 5e\+07"):
         RandomProfile(seed=1, length=1e6, lambda_min=1e-3)
     assert time.perf_counter() - t0 < 0.1 and MAX_SAMPLES == 5e7
+
+
+BAD_VALUES = [math.inf, math.nan, None, [3], "3", True, 2.5, 10**7]
+
+
+def _api_calls():
+    """(argument, call taking the bad value) for the public functions' size and tolerance
+    arguments."""
+    from curvetrack_core.decay import decay_rate
+    from curvetrack_core.moving import history_grid, moving_transfer_harmonics
+    from curvetrack_core.receptance import receptance
+
+    t = metro_gb60()
+    rec = dict(load="vertical", load_z=0.3, z=0.3, response="vertical")
+    mth = dict(speed=20.0, contacts=[0.3])
+    return [
+        ("n_harmonics", lambda v: receptance(t, [100.0], n_harmonics=v, **rec)),
+        ("rtol", lambda v: receptance(t, [100.0], rtol=v, **rec)),
+        ("points_per_band", lambda v: decay_rate(t, direction="vertical", points_per_band=v)),
+        ("n_freq", lambda v: history_grid(t, 100.0, 20.0, n_freq=v)),
+        ("kappa_max", lambda v: history_grid(t, 100.0, 20.0, kappa_max=v)),
+        ("n_harmonics", lambda v: moving_transfer_harmonics(t, [100.0], n_harmonics=v, **mth)),
+        ("rtol", lambda v: moving_transfer_harmonics(t, [100.0], n_harmonics=1, rtol=v, **mth)),
+        (
+            "kappa_max",
+            lambda v: moving_transfer_harmonics(t, [100.0], n_harmonics=1, kappa_max=v, **mth),
+        ),
+    ]
+
+
+@pytest.mark.parametrize("index", range(8))
+@pytest.mark.parametrize("value", BAD_VALUES, ids=[repr(v) for v in BAD_VALUES])
+def test_api_arguments_are_checked_naming_them(index, value):
+    """Size and tolerance arguments given inf, NaN, None, a list, a string, a bool, a
+    non-integral number or a size that would exhaust memory raise ValueError naming the
+    argument and its range, at once (they raised OverflowError, TypeError, a ValueError
+    naming nothing, or MemoryError after trying to allocate 43 GiB). For rtol, 2.5 and
+    10**7 are out of range too (at most 0.1); for kappa_max, 10**7 rad/m (at most 1e6)."""
+    import time
+
+    name, call = _api_calls()[index]
+    if value is None and name == "n_harmonics" and index == 0:
+        return  # receptance: n_harmonics=None is the exact lattice sum, its default
+    if name == "kappa_max" and (value is None or value == 2.5):
+        return  # None: the default wavenumber range; 2.5 rad/m is a valid one
+    t0 = time.perf_counter()
+    with pytest.raises(ValueError, match=name):
+        call(value)
+    assert time.perf_counter() - t0 < 5.0
+
+
+@pytest.mark.parametrize(
+    "value",
+    [np.array([100.0 + 1j]), 100j, [True, False]],
+    ids=["complex array", "complex", "bools"],
+)
+def test_complex_and_boolean_frequencies_and_speeds_are_refused(value):
+    """Complex frequencies used to be cast to real with numpy's ComplexWarning only, and
+    speed=True was taken as 1 m/s; both are refused naming the argument."""
+    from curvetrack_core.moving import check_speed
+    from curvetrack_core.receptance import receptance
+
+    with pytest.raises(ValueError, match="freqs"):
+        receptance(metro_gb60(), value, load="vertical", load_z=0.3, z=0.3, response="vertical")
+    with pytest.raises(ValueError, match="speed"):
+        check_speed(True)
