@@ -96,3 +96,111 @@ def test_scenario_mapping(changes):
         return
     assert sc.duration / sc.step >= 10
     assert math.isfinite(sc.speed) and sc.speed > 0
+
+
+# ------------------------------------------------------------------ studies, API, references
+AXIS_NAMES = ["speed", "track.R", "track.kv", "roughness.seed", "vehicle.kz", "colour", "track"]
+axis_spec = st.one_of(
+    st.lists(any_value, max_size=3),
+    st.fixed_dictionaries({"range": any_value}),
+    st.fixed_dictionaries({"start": any_value, "stop": any_value, "num": any_value}),
+    any_value,
+)
+
+
+def _toml_value(v) -> str:
+    """A TOML rendering of a generated value (None, which TOML lacks, as a string)."""
+    import json
+
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, float):
+        return (
+            "nan"
+            if math.isnan(v)
+            else ("inf" if v == math.inf else ("-inf" if v == -math.inf else repr(v)))
+        )
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, list):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    if isinstance(v, dict):
+        return "{" + ", ".join(f"{k} = {_toml_value(x)}" for k, x in v.items()) + "}"
+    return json.dumps("" if v is None else str(v))
+
+
+@SETTINGS
+@given(
+    axes=st.dictionaries(st.sampled_from(AXIS_NAMES), axis_spec, max_size=3),
+    name=st.one_of(st.none(), st.text(max_size=6)),
+)
+def test_study_files(tmp_path_factory, axes, name):
+    """Any [axes] table and study name: a Study, or a ValueError (naming the file); never
+    another exception, and never more than the stated number of points."""
+    from studies.study_file import MAX_POINTS, load_study
+
+    folder = tmp_path_factory.mktemp("study")
+    lines = ["[study]"] + ([f"name = {_toml_value(name)}"] if name is not None else [])
+    lines += ["[axes]"] + [f'"{k}" = {_toml_value(v)}' for k, v in axes.items()]
+    path = folder / "s.toml"
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    try:
+        study = load_study(path)
+    except ValueError as exc:
+        assert str(path) in str(exc) or "study file" in str(exc)
+        return
+    assert 1 <= len(study.points()) <= MAX_POINTS
+
+
+@SETTINGS
+@given(n=any_value, rtol=any_value, kappa=any_value)
+def test_moving_size_arguments(n, rtol, kappa):
+    """Any n_harmonics, rtol and kappa_max of `moving_transfer_harmonics`: a result with
+    finite coefficients or a ValueError naming one of them; never another exception or an
+    attempt to allocate without bound (sizes are checked first)."""
+    from curvetrack_core.moving import moving_transfer_harmonics
+
+    try:
+        res = moving_transfer_harmonics(
+            BASE, [50.0], speed=20.0, contacts=[0.3], n_harmonics=n, rtol=rtol, kappa_max=kappa
+        )
+    except ValueError as exc:
+        assert any(a in str(exc) for a in ("n_harmonics", "rtol", "kappa_max"))
+        return
+    assert np.all(np.isfinite(res.A))
+
+
+@SETTINGS
+@given(
+    name=st.sampled_from(["sinusoid_ref.opt", "sinusoid_in.csv", "track.toml", "vehicle.json"]),
+    data=st.binary(max_size=200),
+)
+def test_reference_files(tmp_path_factory, name, data):
+    """Any bytes in a reference's option, input, track or vehicle file: `regress.check`
+    refuses with a ValueError naming the file before anything is simulated (or, for a file
+    that still parses, reaches the simulation, stubbed here); never another exception."""
+    import shutil
+    from pathlib import Path
+
+    from vehicle_demo import regress
+
+    ref = tmp_path_factory.mktemp("ref") / "ref"
+    shutil.copytree(Path(regress.__file__).resolve().parent / "references" / "sinusoid", ref)
+    (ref / name).write_bytes(data)
+
+    class Reached(Exception):
+        pass
+
+    def stub(*args, **kwargs):
+        raise Reached
+
+    saved = regress._simulate
+    regress._simulate = stub
+    try:
+        regress.check(builtin("sinusoid"), ref)
+    except ValueError as exc:
+        assert name in str(exc) or "reference" in str(exc)
+    except Reached:
+        pass
+    finally:
+        regress._simulate = saved

@@ -102,6 +102,9 @@ def _read_text(path: Path) -> str:
 def _read_csv(path: Path) -> tuple[list[str], np.ndarray]:
     lines = _read_text(path).splitlines()
     header = [h.strip().strip('"') for h in (lines[0] if lines else "").strip().split(",")]
+    rows = sum(1 for line in lines[1:] if line.strip())
+    if rows < 2:
+        raise ValueError(f"reference file {path} has {rows} data row(s); at least 2")
     try:
         data = np.loadtxt(lines[1:], delimiter=",", ndmin=2)
     except ValueError as exc:
