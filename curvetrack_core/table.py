@@ -107,7 +107,8 @@ class ReceptanceTable:
         return replace(self, fit=fit)
 
     def save(self, path: str | Path) -> Path:
-        """Write the table (``.npz``, format in the module docstring); returns the path."""
+        """Write the table (``.npz``, format in the module docstring) atomically (a
+        temporary file, then a rename); returns the path."""
         path = Path(path)
         meta = {
             "schema": self.schema,
@@ -126,8 +127,7 @@ class ReceptanceTable:
             contacts_m=self.contacts,
             metadata=np.array(json.dumps(meta)),
         )
-        path.write_bytes(buf.getvalue())
-        return path
+        return write_atomic(path, buf.getvalue())
 
     @classmethod
     def load(cls, path: str | Path) -> ReceptanceTable:

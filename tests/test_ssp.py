@@ -214,3 +214,28 @@ def test_ecos_drives_each_native_fmu_as_fmpy_does(native_system, which):
                     ref.append(s.getReal([f.vr[o] for o in outs]))
             got, ref = np.array(got), np.array(ref)
             assert np.max(np.abs(got - ref)) <= 1e-12 * np.max(np.abs(ref)), h
+
+
+def test_failed_export_leaves_no_package(system, tmp_path, monkeypatch):
+    """An export that fails while writing (here: adding the second FMU raises ENOSPC, a
+    full disk) leaves neither a package under the target name nor its staging file, and
+    the error names the target; a package that existed before is kept as it was."""
+    import errno
+
+    sc, path = system
+    target = tmp_path / "out.ssp"
+    target.write_bytes(b"old package")
+    calls = {"n": 0}
+    original = zipfile.ZipFile.write
+
+    def failing(self, *args, **kwargs):
+        calls["n"] += 1
+        if calls["n"] == 2:
+            raise OSError(errno.ENOSPC, "No space left on device")
+        return original(self, *args, **kwargs)
+
+    monkeypatch.setattr(zipfile.ZipFile, "write", failing)
+    with pytest.raises(OSError, match="cannot write .*out.ssp"):
+        ssp.export_ssp(sc, target, cache=path.parent / "cache")
+    assert target.read_bytes() == b"old package"
+    assert [p.name for p in tmp_path.iterdir()] == ["out.ssp"]

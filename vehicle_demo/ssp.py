@@ -19,6 +19,7 @@ point: the explicit scheme lags by one step, a first-order error (on the dipped 
 
 from __future__ import annotations
 
+import os
 import tempfile
 import xml.etree.ElementTree as ET
 import zipfile
@@ -135,10 +136,18 @@ def export_ssp(
     }
     sources = {"track": "resources/CurvedTrack.fmu", "vehicle": "resources/TwoAxleVehicle.fmu"}
     out.parent.mkdir(parents=True, exist_ok=True)
-    with zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as zf:
-        zf.writestr("SystemStructure.ssd", _ssd(sc, sources))
-        for name, path in fmus.items():
-            zf.write(path, sources[name])
+    # Staged and renamed: an interrupted or failed export leaves no half-written package.
+    staged = out.with_name(f".{out.name}.{os.getpid()}.part")
+    try:
+        with zipfile.ZipFile(staged, "w", zipfile.ZIP_DEFLATED) as zf:
+            zf.writestr("SystemStructure.ssd", _ssd(sc, sources))
+            for name, path in fmus.items():
+                zf.write(path, sources[name])
+        os.replace(staged, out)
+    except OSError as exc:
+        raise OSError(exc.errno, f"cannot write {out}: {exc.strerror}", str(out)) from None
+    finally:
+        staged.unlink(missing_ok=True)
     return out
 
 
