@@ -9,7 +9,9 @@ from __future__ import annotations
 
 import json
 import os
+import signal
 import socket
+import threading
 from pathlib import Path
 from urllib.parse import urlparse
 
@@ -92,14 +94,23 @@ def connect(workers: int | None = None, scheduler: str | None = None):
         "distributed.worker.profile.enabled": False,
         "distributed.nanny.pre-spawn-environ": environ,
     }
-    with dask.config.set(settings):
-        cluster = LocalCluster(
-            n_workers=n,
-            threads_per_worker=1,
-            processes=True,  # pythonfmu: one logger per process (module docstring)
-            dashboard_address=":0",
-            silence_logs=logging.ERROR,
-        )
+    # Ctrl-C in a terminal signals the whole process group: the worker processes (started
+    # with SIGINT ignored, which they inherit) leave it to this process, which stops the
+    # study and closes the cluster, instead of each printing a KeyboardInterrupt traceback.
+    ignore = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if ignore else None
+    try:
+        with dask.config.set(settings):
+            cluster = LocalCluster(
+                n_workers=n,
+                threads_per_worker=1,
+                processes=True,  # pythonfmu: one logger per process (module docstring)
+                dashboard_address=":0",
+                silence_logs=logging.ERROR,
+            )
+    finally:
+        if ignore:
+            signal.signal(signal.SIGINT, previous)
     return Client(cluster), cluster
 
 

@@ -353,3 +353,29 @@ def test_bad_scheduler_is_refused_before_the_results_folder(tmp_path, make, mess
     assert message in proc.stderr and "Traceback" not in proc.stderr
     assert not out.exists()
     assert time.perf_counter() - t0 < 60
+
+
+def test_ctrl_c_with_dask_workers_prints_one_line(tmp_path):
+    """Ctrl-C in a terminal signals the whole process group, the Dask worker processes
+    included: the study stops with exit status 130 and its one-line message, and no worker
+    prints a KeyboardInterrupt traceback (each used to)."""
+    import os
+
+    study = _write(tmp_path, FREQUENCY.format(decay="true", num=2))
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "curvetrack", "sweep", str(study), "--out", str(out)]
+    proc = subprocess.Popen(
+        [*cmd, "--workers", "2"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,  # its own process group, as a terminal's foreground job
+    )
+    deadline = time.time() + 300
+    while time.time() < deadline and not list(out.glob("points/*/row.json")):
+        time.sleep(0.2)
+    os.killpg(proc.pid, signal.SIGINT)
+    _, err = proc.communicate(timeout=300)
+    assert proc.returncode == 130, err
+    assert "run the same command again" in err
+    assert "Traceback" not in err and "KeyboardInterrupt" not in err
