@@ -204,3 +204,40 @@ def test_reference_files(tmp_path_factory, name, data):
         pass
     finally:
         regress._simulate = saved
+
+
+cli_value = st.one_of(
+    st.floats(allow_nan=True, allow_infinity=True).map(repr),
+    st.integers(min_value=-(10**9), max_value=10**9).map(str),
+    st.text(alphabet="0123456789.e-+xinfa,", max_size=8),
+)
+
+
+@SETTINGS
+@given(
+    options=st.lists(
+        st.tuples(st.sampled_from(["--fmin", "--fmax", "--n", "--set", "--method"]), cli_value),
+        max_size=3,
+    )
+)
+def test_cli_exit_statuses(tmp_path_factory, options):
+    """Any values of `curvetrack receptance`'s options: exit status 0 (a result), or 2 with
+    a message (argparse's or ours); never an exception out of `main` and never another
+    status. The run is kept small (at most 50 frequencies)."""
+    from curvetrack.cli import main
+
+    argv = ["receptance", "-o", str(tmp_path_factory.mktemp("cli") / "r.csv")]
+    for opt, value in options:
+        if opt == "--set":
+            value = f"kv={value}"
+        argv += [opt, value]
+    if "--n" not in argv:
+        argv += ["--n", "5"]
+    n = argv[argv.index("--n") + 1]
+    if n.lstrip("-").isdigit() and int(n) > 50:
+        return  # a legal but long run; the sizes the parser refuses are tested elsewhere
+    try:
+        status = main(argv)
+    except SystemExit as exc:  # argparse refusing an option value
+        status = exc.code
+    assert status in (0, 2)
