@@ -251,6 +251,97 @@ def test_instance_name_is_required(native_fmu, tmp_path, name):
     assert "instanceName must be a non-empty string" in " ".join(messages_of("")[before:])
 
 
+#: The co-simulation functions that reach a pythonfmu slave, in the standard's table.
+PYTHONFMU_CS = {
+    **{f: ALLOWED[f] for f in ALLOWED if f not in ME_ONLY},
+    "fmi2GetInteger": ALLOWED["fmi2GetReal"],
+    "fmi2SetInteger": ALLOWED["fmi2SetReal"],
+}
+CS_STATES = ("instantiated", "initialization", "step", "terminated")
+
+
+def _pythonfmu_call(inst, fn: str) -> None:
+    """Call ``fn`` on the pythonfmu instance with valid arguments (so that only the state
+    can make it a refusal)."""
+    from fmpy.fmi1 import FMICallException
+
+    s, vr = inst.slave, inst.vr
+    force, eq, order = vr["force_vertical_1"], vr["start_in_equilibrium"], vr["fit_order"]
+    calls = {
+        "fmi2SetupExperiment": lambda: s.setupExperiment(startTime=0.0),
+        "fmi2EnterInitializationMode": s.enterInitializationMode,
+        "fmi2ExitInitializationMode": s.exitInitializationMode,
+        "fmi2Terminate": s.terminate,
+        "fmi2GetReal": lambda: s.getReal([force]),
+        "fmi2SetReal": lambda: s.setReal([force], [5e4]),
+        "fmi2GetBoolean": lambda: s.getBoolean([eq]),
+        "fmi2SetBoolean": lambda: s.setBoolean([eq], [True]),
+        "fmi2GetInteger": lambda: s.getInteger([order]),
+        "fmi2SetInteger": lambda: s.setInteger([order], s.getInteger([order])),
+        "fmi2DoStep": lambda: s.doStep(0.0, 2e-5),
+    }
+    try:
+        calls[fn]()
+    except FMICallException:
+        pass  # doStep answers fmi2Discard when refused
+
+
+def _pythonfmu_in_state(track_fmu, state: str, name: str):
+    from fmu_src.fmi import FmuInstance
+
+    inst = FmuInstance(track_fmu, name)
+    s = inst.slave
+    if state != "instantiated":
+        s.setupExperiment(startTime=0.0)
+        s.enterInitializationMode()
+    if state in ("step", "terminated"):
+        s.exitInitializationMode()
+    if state == "terminated":
+        s.terminate()
+    return inst
+
+
+@pytest.mark.parametrize("state", CS_STATES)
+def test_pythonfmu_every_function_in_every_state(track_fmu, state):
+    """The pythonfmu runtime against the same FMI 2.0 table: every co-simulation function
+    that reaches the slave, in every state. A call the standard does not allow there is
+    refused with an error-level message naming the call and the state, and changes
+    nothing: the instance is still in that state (a call allowed there goes through
+    without a message). pythonfmu cannot return fmi2Error without crashing the host, so
+    the refusal is the message and, as for every refusal of this runtime, a Discarded next
+    doStep; doStep itself answers fmi2Discard. (fmi2SetInteger is refused in every state:
+    fit_order is a calculated parameter.)"""
+    probe = {
+        "instantiated": "fmi2SetupExperiment",
+        "initialization": "fmi2ExitInitializationMode",
+        "step": "fmi2Terminate",
+        "terminated": "fmi2GetReal",
+    }[state]
+    for fn, allowed in PYTHONFMU_CS.items():
+        inst = _pythonfmu_in_state(track_fmu, state, f"py_{state}_{fn}")
+        try:
+            n = len(inst.messages)
+            _pythonfmu_call(inst, fn)
+            new = " ".join(inst.messages[n:])
+            if fn == "fmi2SetInteger":
+                assert "fixed by the build" in new or "not allowed" in new, new
+            elif fn == "fmi2SetBoolean" and state == "step":
+                # Allowed by the state machine; start_in_equilibrium itself is fixed.
+                assert "can only be set before initialisation" in new, new
+            elif state in allowed:
+                assert new == "", (fn, state, new)
+            elif fn == "fmi2DoStep":
+                assert "doStep refused" in new, (state, new)
+            else:
+                assert f"{fn} is not allowed in the {state} state" in new, (fn, state, new)
+            if state not in allowed and fn != probe:
+                n = len(inst.messages)
+                _pythonfmu_call(inst, probe)
+                assert " ".join(inst.messages[n:]) == "", (fn, state)
+        finally:
+            inst.close()
+
+
 def test_pythonfmu_terminate_and_set_after_terminate_refused(track_fmu):
     """The pythonfmu runtime refuses (logs, changes nothing) fmi2Terminate before
     initialisation and a second fmi2Terminate, and fmi2SetReal after fmi2Terminate: pythonfmu
@@ -261,7 +352,7 @@ def test_pythonfmu_terminate_and_set_after_terminate_refused(track_fmu):
     with FmuInstance(track_fmu, "pyterm") as inst:
         s = inst.slave
         s.terminate()
-        assert "fmi2Terminate is only allowed once" in inst.last_message()
+        assert "fmi2Terminate is not allowed in the instantiated state" in inst.last_message()
         s.setupExperiment(startTime=0.0)
         s.enterInitializationMode()
         s.exitInitializationMode()
@@ -269,6 +360,6 @@ def test_pythonfmu_terminate_and_set_after_terminate_refused(track_fmu):
         s.terminate()
         assert len(inst.messages) == n  # the first terminate after initialisation is fine
         s.setReal([inst.vr["force_vertical_1"]], [1.0])
-        assert "not allowed after fmi2Terminate" in inst.last_message()
+        assert "fmi2SetReal is not allowed in the terminated state" in inst.last_message()
         s.terminate()
-        assert "fmi2Terminate is only allowed once" in inst.last_message()
+        assert "fmi2Terminate is not allowed in the terminated state" in inst.last_message()

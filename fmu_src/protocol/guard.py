@@ -29,6 +29,21 @@ PHASES = ("instantiated", "initialization", "step", "terminated")
 #: Refusal messages one instance logs at most (each one stays in pythonfmu's memory).
 MAX_REFUSAL_MESSAGES = 1000
 
+#: The FMI 2.0 co-simulation state machine (sections 2.1 and 4.2.4): the phases in which
+#: each function that reaches the slave is allowed. As the native runtime's table
+#: (``ALLOW`` in ``native/fmi2_plumbing.c``), written here for the pythonfmu runtime.
+_READ = frozenset({"initialization", "step", "terminated"})
+_WRITE = frozenset({"instantiated", "initialization", "step"})
+ALLOWED = {
+    "fmi2SetupExperiment": frozenset({"instantiated"}),
+    "fmi2EnterInitializationMode": frozenset({"instantiated"}),
+    "fmi2ExitInitializationMode": frozenset({"initialization"}),
+    "fmi2Terminate": frozenset({"step"}),
+    "fmi2DoStep": frozenset({"step"}),
+    **{f"fmi2Get{t}": _READ for t in ("Real", "Integer", "Boolean", "String")},
+    **{f"fmi2Set{t}": _WRITE for t in ("Real", "Integer", "Boolean", "String")},
+}
+
 
 class Guard:
     """Call sequence, time and input checks of one slave instance.
@@ -74,10 +89,21 @@ class Guard:
         """A call setting inputs was accepted: a refused earlier call no longer blocks."""
         self.pending = None
 
+    def allow(self, call: str) -> bool:
+        """Whether FMI 2.0 allows ``call`` in the current phase (`ALLOWED`); refuses it,
+        naming the call and the phase, if not. A refused call changes nothing."""
+        if self.phase in ALLOWED[call]:
+            return True
+        allowed = ", ".join(p for p in PHASES if p in ALLOWED[call])
+        self.refuse(
+            f"{call} is not allowed in the {self.phase} state (FMI 2.0 state machine; "
+            f"allowed in: {allowed})"
+        )
+        return False
+
     # -------------------------------------------------------------- call sequence
     def setup_experiment(self, start_time: float) -> bool:
-        if self.phase != "instantiated":
-            self.refuse("fmi2SetupExperiment is only allowed before initialisation")
+        if not self.allow("fmi2SetupExperiment"):
             return False
         if not _finite(start_time):
             self.refuse(f"start time {start_time!r} s is not a finite number")
@@ -86,25 +112,19 @@ class Guard:
         return True
 
     def enter_initialization(self) -> bool:
-        if self.phase != "instantiated":
-            self.refuse("fmi2EnterInitializationMode called twice")
+        if not self.allow("fmi2EnterInitializationMode"):
             return False
         self.phase = "initialization"
         return True
 
     def exit_initialization(self) -> bool:
-        if self.phase not in ("instantiated", "initialization"):
-            self.refuse("fmi2ExitInitializationMode outside initialisation")
+        if not self.allow("fmi2ExitInitializationMode"):
             return False
         self.phase = "step"
         return True
 
     def terminate(self) -> bool:
-        if self.phase != "step":
-            self.refuse(
-                "fmi2Terminate is only allowed once, after fmi2ExitInitializationMode "
-                f"(FMI 2.0 state machine; the instance is {self.phase})"
-            )
+        if not self.allow("fmi2Terminate"):
             return False
         self.phase = "terminated"
         return True
@@ -167,8 +187,7 @@ class Guard:
         values), the others outputs. Returns ``[(position, value), ...]`` to apply, or None
         after refusing the whole call (nothing is to be applied then).
         """
-        if self.phase == "terminated":
-            self.refuse("fmi2SetReal is not allowed after fmi2Terminate (FMI 2.0 state machine)")
+        if not self.allow("fmi2SetReal"):
             return None
         if len(vrs) != len(values):
             self.refuse(f"setReal got {len(vrs)} valueReferences and {len(values)} values")

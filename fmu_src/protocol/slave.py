@@ -193,7 +193,7 @@ class TableSlave(Fmi2Slave):
             self._dirty = False
 
     def get_real(self, vrs):
-        if not self._guard.known(vrs, self._index, "Real"):
+        if not self._guard.allow("fmi2GetReal") or not self._guard.known(vrs, self._index, "Real"):
             return [0.0] * len(vrs)
         self._refresh()
         return self._values[list(vrs)].tolist()
@@ -218,12 +218,16 @@ class TableSlave(Fmi2Slave):
         self.inputs_set(self._u.copy())
 
     def get_boolean(self, vrs):
-        if not self._guard.known(vrs, self._booleans, "Boolean"):
+        if not self._guard.allow("fmi2GetBoolean") or not self._guard.known(
+            vrs, self._booleans, "Boolean"
+        ):
             return [False] * len(vrs)
         return [bool(getattr(self, self._booleans[vr])) for vr in vrs]
 
     def set_boolean(self, vrs, values):
-        if not self._guard.known(vrs, self._booleans, "Boolean"):
+        if not self._guard.allow("fmi2SetBoolean") or not self._guard.known(
+            vrs, self._booleans, "Boolean"
+        ):
             return
         if len(vrs) != len(values):
             self._guard.refuse("setBoolean got as many valueReferences as values")
@@ -237,21 +241,27 @@ class TableSlave(Fmi2Slave):
         self._dirty = True
 
     def get_integer(self, vrs):
-        if not self._guard.known(vrs, self._integers, "Integer"):
+        if not self._guard.allow("fmi2GetInteger") or not self._guard.known(
+            vrs, self._integers, "Integer"
+        ):
             return [0] * len(vrs)
         return [int(getattr(self, self._integers[vr])) for vr in vrs]
 
     def set_integer(self, vrs, values):
+        if not self._guard.allow("fmi2SetInteger"):
+            return
         if self._guard.known(vrs, self._integers, "Integer") and len(vrs) > 0:
             names = ", ".join(self._integers[vr] for vr in vrs)
             self._guard.refuse(f"{names} is fixed by the build (calculatedParameter); rebuild")
 
     def get_string(self, vrs):
-        self._guard.known(vrs, {}, "String")
+        if self._guard.allow("fmi2GetString"):
+            self._guard.known(vrs, {}, "String")
         return [""] * len(vrs)
 
     def set_string(self, vrs, values):
-        self._guard.known(vrs, {}, "String")
+        if self._guard.allow("fmi2SetString"):
+            self._guard.known(vrs, {}, "String")
 
     # ---------------------------------------------------------------- protocol
     def setup_experiment(self, start_time, stop_time, tolerance):
