@@ -37,7 +37,7 @@ def vehicle_config(sc: Scenario) -> dict:
         "vehicle": sc.vehicle.as_dict(),
         "speed": sc.speed,
         "lateral_load": sc.lateral_load,
-        "roughness": sc.roughness,
+        "roughness": sc.fmu_roughness(),
         "track_length": sc.track_length,
         "rails": sc.rails,
         "rail_distance": sc.rail_distance,

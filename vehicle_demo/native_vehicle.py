@@ -39,7 +39,12 @@ from fmu_src.variables import add_model_variables
 
 from .fmu import substep_rate
 from .scenario import H_CG, Scenario
-from .vehicle_runtime.roughness import DippedJoint, RandomProfile, Sinusoid, profile_from_dict
+from .vehicle_runtime.roughness import (
+    DippedJoint,
+    RandomProfile,
+    SampledProfile,
+    Sinusoid,
+)
 from .vehicle_runtime.vehicle import VehicleParams
 from .vehicle_variables import vehicle_rows
 
@@ -66,7 +71,7 @@ def config_text(sc: Scenario) -> str:
         f"h_cg_m {float(H_CG)!r}",
         "vehicle " + " ".join(repr(float(getattr(p, f.name))) for f in fields(VehicleParams)),
     ]
-    profile = profile_from_dict(sc.roughness, sc.track_length)
+    profile = sc.profile()
     if profile is None:
         lines.append("roughness none")
     elif isinstance(profile, Sinusoid):
@@ -75,7 +80,7 @@ def config_text(sc: Scenario) -> str:
         lines.append(
             f"roughness dipped_joint {profile.depth!r} {profile.length!r} {profile.position!r}"
         )
-    elif isinstance(profile, RandomProfile):
+    elif isinstance(profile, (RandomProfile, SampledProfile)):
         x0, dx, heights = profile.samples()
         lines.append(f"roughness table {x0!r} {dx!r} {heights.size}")
         lines += [repr(float(v)) for v in heights]

@@ -161,6 +161,7 @@ def record(
     sc = load(scenario_path)
     cache = DEFAULT_CACHE if cache is None else Path(cache)
     into = _usable_target(Path(into), force)
+    measured = _measured_file(sc, scenario_path)
     res = _simulate(sc, cache, runtime)
     # Written into a staging folder beside `into` and swapped in at the end, so an
     # interrupted or failed record never leaves a half-written reference.
@@ -180,6 +181,12 @@ def record(
     (into / f"{sc.name}.toml").write_text(
         scenario_path.read_text(encoding="utf-8"), encoding="utf-8"
     )
+    if measured is not None:
+        # Beside the scenario copy at the same relative path, so the reference's scenario
+        # reads it (its SHA-256 is part of the scenario the check compares).
+        source, relative = measured
+        (into / relative).parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy2(source, into / relative)
     sc.track.save(into / "track.toml")
     (into / "vehicle.json").write_text(
         json.dumps(sc.vehicle.as_dict(), indent=2) + "\n", encoding="utf-8"
@@ -192,6 +199,24 @@ def record(
     else:
         os.replace(into, final)
     return final
+
+
+def _measured_file(sc: Scenario, scenario_path: Path) -> tuple[Path, Path] | None:
+    """(the file, its path relative to the scenario) of a measured roughness, which a
+    reference carries; ValueError, before anything is simulated, if the path is absolute
+    or leaves the scenario's folder (the reference could not carry it)."""
+    if sc.roughness.get("type") != "measured":
+        return None
+    from .scenario import measured_path
+
+    relative = Path(sc.roughness["file"])
+    if relative.is_absolute() or ".." in relative.parts:
+        raise ValueError(
+            f"roughness.file = {sc.roughness['file']!r}: a reference carries its measured "
+            "roughness beside the scenario, so the path must be relative and inside the "
+            "scenario's folder"
+        )
+    return measured_path(str(relative), str(scenario_path)), relative
 
 
 def _usable_target(into: Path, force: bool) -> Path:

@@ -48,6 +48,7 @@ ROUGHNESS_FIELDS = {
     "sinusoid": {"amplitude", "wavelength"},
     "dipped_joint": {"depth", "length", "position"},
     "random": {"seed", "offset_db", "lambda_min", "lambda_max"},
+    "measured": {"file"},
 }
 
 
@@ -67,6 +68,10 @@ class Scenario:
     rails: int = 1
     contact: str = "rolling"
     source: dict = field(default_factory=dict)
+    #: A measured roughness (``roughness.type = "measured"``): its samples as the vehicle
+    #: FMU carries them (`measured_roughness.measured_samples`); the file's SHA-256 is in
+    #: ``roughness``.
+    measured: dict | None = field(default=None, compare=False, repr=False)
 
     def rail_tracks(self) -> list[tuple[str, Track]]:
         """(rail name, track) per simulated rail: the outer rail of radius R + s/2 and, with
@@ -109,7 +114,12 @@ class Scenario:
         return self.speed * self.duration + 1.0
 
     def profile(self):
-        return profile_from_dict(self.roughness, self.track_length)
+        return profile_from_dict(self.fmu_roughness(), self.track_length)
+
+    def fmu_roughness(self) -> dict:
+        """The ``[roughness]`` table as the vehicle FMU's configuration holds it: the
+        scenario's own, or for a measured file its samples."""
+        return self.measured if self.measured is not None else self.roughness
 
 
 #: Centre-of-gravity height above the rails used for the quasi-static load transfer (m).
@@ -255,6 +265,9 @@ def from_mapping(data: dict, *, source: str = "<mapping>") -> Scenario:
         raise ValueError(f"{source}: roughness.lambda_min must be below roughness.lambda_max")
     if "seed" in rough and (isinstance(rough["seed"], bool) or not isinstance(rough["seed"], int)):
         raise ValueError(f"{source}: roughness.seed must be an integer, got {rough['seed']!r}")
+    measured = None
+    if kind == "measured":
+        measured, rough = _measured(rough, source, vehicle, speed, duration)
     solver = _table(data, "solver", source)
     bad = sorted(set(solver) - {"tolerance", "max_iterations"})
     if bad:
@@ -285,6 +298,7 @@ def from_mapping(data: dict, *, source: str = "<mapping>") -> Scenario:
         rails=rails,
         contact=contact,
         source=data,
+        measured=measured,
     )
     contact_limit = max_contact_step(vehicle)
     if step > contact_limit:
@@ -299,15 +313,16 @@ def from_mapping(data: dict, *, source: str = "<mapping>") -> Scenario:
     try:
         # The step rule first, from the table alone: a random profile is synthesised at
         # 16 samples per shortest wavelength, and a tiny one would ask for gigabytes.
-        shortest = shortest_wavelength(rough)
+        shortest = shortest_wavelength(measured if measured is not None else rough)
     except (KeyError, TypeError, ValueError) as exc:
         raise ValueError(f"{source}: roughness: {exc}") from None
     if shortest is not None:
         period = shortest / speed
         if not step <= period / 10:
+            of = f" of the measured file {rough['file']}" if measured is not None else ""
             raise ValueError(
                 f"{source}: step = {step:g} s is larger than a tenth of the period of the "
-                f"shortest roughness wavelength ({period:g} s at {speed:g} m/s); use "
+                f"shortest roughness wavelength{of} ({period:g} s at {speed:g} m/s); use "
                 f"step <= {period / 10:.3g} s"
             )
     try:
@@ -319,6 +334,33 @@ def from_mapping(data: dict, *, source: str = "<mapping>") -> Scenario:
     else:
         _check_speed(sc, source)
     return sc
+
+
+def measured_path(file: str, source: str) -> Path:
+    """Where a measured roughness ``file`` of the scenario read from ``source`` is: a
+    relative path is relative to the scenario file's folder (to the working folder for a
+    scenario not read from a file)."""
+    path = Path(file)
+    if path.is_absolute():
+        return path
+    src = Path(source)
+    return (src.parent if src.is_file() else Path.cwd()) / path
+
+
+def _measured(rough: dict, source: str, vehicle, speed: float, duration: float):
+    """(samples, roughness table with the file's SHA-256) of a measured roughness."""
+    from .measured_roughness import measured_samples
+
+    file = rough["file"]
+    if not isinstance(file, str) or not file:
+        raise ValueError(f"{source}: roughness.file must be a file name, got {file!r}")
+    try:
+        samples = measured_samples(
+            measured_path(file, source), -vehicle.wheelbase, speed * duration
+        )
+    except ValueError as exc:
+        raise ValueError(f"{source}: roughness: {exc}") from None
+    return samples, {"type": "measured", "file": file, "sha256": samples["sha256"]}
 
 
 def _check_speed(sc: Scenario, source: str) -> None:

@@ -80,8 +80,49 @@ class DippedJoint:
 MAX_SAMPLES = 5e7
 
 
+class _Uniform:
+    """A profile given by uniformly spaced samples ``_r`` from ``_x0`` every ``_dx``,
+    interpolated linearly (the same arithmetic as the native runtime's table profile)."""
+
+    def height(self, x: float) -> float:
+        u = (x - self._x0) / self._dx
+        i = int(u)
+        if i < 0 or i >= self._r.size - 1:
+            raise ValueError(f"position {x:g} m is outside the synthesised roughness profile")
+        w = u - i
+        return float(self._r[i] * (1 - w) + self._r[i + 1] * w)
+
+    def samples(self) -> tuple[float, float, np.ndarray]:
+        """The sampled profile `height` interpolates: first position (m), spacing (m) and
+        heights (m)."""
+        return self._x0, self._dx, self._r
+
+
+@dataclass(frozen=True, eq=False)
+class SampledProfile(_Uniform):
+    """A profile from samples (a measured one, resampled uniformly by the scenario):
+    first position ``x0`` (m), spacing ``dx`` (m), ``heights`` (m, positive downward),
+    and the shortest wavelength its content holds (m), which the step must resolve."""
+
+    x0: float
+    dx: float
+    heights: tuple
+    shortest: float
+
+    def __post_init__(self) -> None:
+        r = np.asarray(self.heights, dtype=float)
+        if not (self.dx > 0 and r.size >= 2 and np.all(np.isfinite(r))):
+            raise ValueError("a sampled profile needs dx > 0 and at least 2 finite heights")
+        object.__setattr__(self, "_x0", float(self.x0))
+        object.__setattr__(self, "_dx", float(self.dx))
+        object.__setattr__(self, "_r", r)
+
+    def shortest_wavelength(self) -> float:
+        return self.shortest
+
+
 @dataclass(frozen=True)
-class RandomProfile:
+class RandomProfile(_Uniform):
     seed: int
     length: float  # m of track to synthesise (from x = −margin to length)
     offset_db: float = 0.0
@@ -103,21 +144,8 @@ class RandomProfile:
         object.__setattr__(self, "_dx", float(x[1] - x[0]))
         object.__setattr__(self, "_r", r)
 
-    def height(self, x: float) -> float:
-        u = (x - self._x0) / self._dx
-        i = int(u)
-        if i < 0 or i >= self._r.size - 1:
-            raise ValueError(f"position {x:g} m is outside the synthesised roughness profile")
-        w = u - i
-        return float(self._r[i] * (1 - w) + self._r[i + 1] * w)
-
     def shortest_wavelength(self) -> float:
         return self.lambda_min
-
-    def samples(self) -> tuple[float, float, np.ndarray]:
-        """The sampled profile `height` interpolates: first position (m), spacing (m) and
-        heights (m)."""
-        return self._x0, self._dx, self._r
 
 
 def band_levels(bands: list[float], offset_db: float) -> np.ndarray:
@@ -172,6 +200,8 @@ def shortest_wavelength(d: dict) -> float | None:
         return float(d["length"])
     if kind == "random":
         return float(d.get("lambda_min", RandomProfile.lambda_min))
+    if kind == "samples":
+        return float(d["shortest_wavelength"])
     return None
 
 
@@ -184,6 +214,10 @@ def profile_from_dict(d: dict, track_length: float):
         return Sinusoid(float(d["amplitude"]), float(d["wavelength"]))
     if kind == "dipped_joint":
         return DippedJoint(float(d["depth"]), float(d["length"]), float(d["position"]))
+    if kind == "samples":
+        return SampledProfile(
+            float(d["x0"]), float(d["dx"]), tuple(d["heights"]), float(d["shortest_wavelength"])
+        )
     if kind == "random":
         return RandomProfile(
             seed=int(d["seed"]),
