@@ -106,12 +106,23 @@ def connect(workers: int | None = None, scheduler: str | None = None):
                 threads_per_worker=1,
                 processes=True,  # pythonfmu: one logger per process (module docstring)
                 dashboard_address=":0",
-                silence_logs=logging.ERROR,
+                # Workers' own logs up to ERROR are noise here: a failing point is recorded
+            # in its row, and a worker lost on Ctrl-C logs its broken heartbeat.
+            silence_logs=logging.CRITICAL,
             )
     finally:
         if ignore:
             signal.signal(signal.SIGINT, previous)
     return Client(cluster), cluster
+
+
+def quiet_cluster_logs() -> None:
+    """Silence the distributed logs of this process (below CRITICAL) for the rest of the
+    run: what a cluster closed under running tasks logs is noise to the user."""
+    import logging
+
+    for name in ("distributed", "tornado", "asyncio"):
+        logging.getLogger(name).setLevel(logging.CRITICAL)
 
 
 def dashboard(client) -> str | None:

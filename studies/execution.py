@@ -21,7 +21,7 @@ import uuid
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .cluster import connect, dashboard, scheduler_address
+from .cluster import connect, dashboard, quiet_cluster_logs, scheduler_address
 from .plots import write_plots
 from .progress import Progress
 from .store import ResultsFolder, write_table
@@ -127,6 +127,12 @@ def run_sweep(
                 if progress and report.dashboard:
                     log(f"  Dask dashboard: {report.dashboard}")
                 _run_dask(client, study, folder, jobs, runtime, finish, fmu_cache)
+            except KeyboardInterrupt:
+                # Closing the cluster under the running points makes the scheduler, the
+                # workers and the client log broken connections with tracebacks; the
+                # interrupt is reported in one line instead.
+                quiet_cluster_logs()
+                raise
             finally:
                 client.close()
                 if cluster is not None:
