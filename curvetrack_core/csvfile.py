@@ -40,6 +40,22 @@ def write_atomic(path: str | Path, text: str | bytes) -> Path:
     return path
 
 
+def read_text(path: str | Path, what: str, *, missing: str = "does not exist") -> str:
+    """The UTF-8 text of the file at ``path``; ValueError naming ``what`` and the file if it
+    is missing (``missing`` says so), unreadable or not UTF-8 (the byte named)."""
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"{what} {path} {missing}")
+    try:
+        return path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as exc:
+        raise ValueError(
+            f"{what} {path} is not UTF-8 text (byte {exc.start}: {exc.reason})"
+        ) from None
+    except OSError as exc:
+        raise ValueError(f"{what} {path} cannot be read: {exc.strerror}") from None
+
+
 def csv_text(
     comments: Sequence[str], columns: Sequence[str], data: np.ndarray, fmt: str = "%.10e"
 ) -> str:

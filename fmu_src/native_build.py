@@ -110,6 +110,30 @@ def source_files_element(parent: ET.Element, runtime: NativeRuntime) -> None:
         ET.SubElement(files, "File", name=s.name)
 
 
+def add_interfaces(
+    root: ET.Element, runtime: NativeRuntime, *, directional_derivatives: bool
+) -> None:
+    """The ``<ModelExchange>`` and ``<CoSimulation>`` elements of a native runtime (the
+    shared plumbing's capabilities: FMU states, variable steps, no memory callbacks),
+    each listing the C sources."""
+    extra = {"providesDirectionalDerivative": "true"} if directional_derivatives else {}
+    for kind, attrs in (
+        ("ModelExchange", {"completedIntegratorStepNotNeeded": "true"}),
+        ("CoSimulation", {"canHandleVariableCommunicationStepSize": "true"}),
+    ):
+        el = ET.SubElement(
+            root,
+            kind,
+            modelIdentifier=runtime.model_identifier,
+            canGetAndSetFMUstate="true",
+            canSerializeFMUstate="true",
+            canNotUseMemoryManagementFunctions="true",
+            **extra,
+            **attrs,
+        )
+        source_files_element(el, runtime)
+
+
 def write_native_fmu(
     out: str | Path, runtime: NativeRuntime, xml: bytes, resources: dict[str, str]
 ) -> Path:
@@ -169,21 +193,7 @@ def model_description(text: str) -> bytes:
         variableNamingConvention="flat",
         numberOfEventIndicators="0",
     )
-    for kind, attrs in (
-        ("ModelExchange", {"completedIntegratorStepNotNeeded": "true"}),
-        ("CoSimulation", {"canHandleVariableCommunicationStepSize": "true"}),
-    ):
-        el = ET.SubElement(
-            root,
-            kind,
-            modelIdentifier=MODEL_IDENTIFIER,
-            canGetAndSetFMUstate="true",
-            canSerializeFMUstate="true",
-            canNotUseMemoryManagementFunctions="true",
-            providesDirectionalDerivative="true",
-            **attrs,
-        )
-        source_files_element(el, TRACK_RUNTIME)
+    add_interfaces(root, TRACK_RUNTIME, directional_derivatives=True)
     set_default_experiment(root, step_size=TRACK_STEP, stop_time=1.0)
     variables = track_rows(md, "native")
     index = add_model_variables(root, variables)

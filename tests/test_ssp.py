@@ -98,6 +98,15 @@ def test_explicit_coupling_converges_to_the_implicit_master(system, track_fmu, t
     by < 0.01 % between these steps). Asserted: < 25 % at 2e-5 s and a ratio of 1.6–2.6
     between 2e-5 s and 1e-5 s."""
     sc, path = system
+    rel = _explicit_lag(sc, path, track_fmu, tmp_path, ssp.run_ssp)
+    assert rel[0] < 0.25
+    assert 1.6 < rel[0] / rel[1] < 2.6
+
+
+def _explicit_lag(sc, path, track_fmu, tmp_path, master) -> list[float]:
+    """rms difference of wheel 1's vertical force between the explicit ``master`` running
+    the package and the implicit `master.run` on ``track_fmu`` and the package's vehicle,
+    relative to the rms dynamic force, at 2e-5 s and 1e-5 s."""
     with zipfile.ZipFile(path) as zf:
         zf.extract("resources/TwoAxleVehicle.fmu", tmp_path)
     vfmu = tmp_path / "resources" / "TwoAxleVehicle.fmu"
@@ -105,13 +114,12 @@ def test_explicit_coupling_converges_to_the_implicit_master(system, track_fmu, t
     rel = []
     for h in (2e-5, 1e-5):
         sch = from_mapping(dict(sc.source, step=h))
-        ours = ssp.run_ssp(path, stop_time=sch.duration, step=h, record=REC[:1])
+        explicit = master(path, stop_time=sch.duration, step=h, record=REC[:1])
         imp = cosim.run_fmus(sch, track_fmu, vfmu)
-        f_imp = imp["force"][1 : ours["time_s"].size + 1, 0]
+        f_imp = imp["force"][1 : explicit["time_s"].size + 1, 0]
         dyn = np.sqrt(np.mean((f_imp - W) ** 2))
-        rel.append(np.sqrt(np.mean((ours[REC[0]] - f_imp) ** 2)) / dyn)
-    assert rel[0] < 0.25
-    assert 1.6 < rel[0] / rel[1] < 2.6
+        rel.append(np.sqrt(np.mean((explicit[REC[0]] - f_imp) ** 2)) / dyn)
+    return rel
 
 
 def test_missing_fmu_is_named(system, tmp_path):
@@ -151,18 +159,7 @@ def test_ecos_runs_the_native_pair_and_converges_to_the_implicit_master(
     halves with the step (libcosim: 19 %; the schemes order their exchanges differently).
     Asserted as for libcosim: < 25 % at 2e-5 s and a ratio of 1.6-2.6 to 1e-5 s."""
     sc, path = native_system
-    with zipfile.ZipFile(path) as zf:
-        zf.extract("resources/TwoAxleVehicle.fmu", tmp_path)
-    vfmu = tmp_path / "resources" / "TwoAxleVehicle.fmu"
-    W = sc.vehicle.static_wheel_load
-    rel = []
-    for h in (2e-5, 1e-5):
-        sch = from_mapping(dict(sc.source, step=h))
-        eco = ssp.run_ecos(path, stop_time=sch.duration, step=h, record=REC[:1])
-        imp = cosim.run_fmus(sch, native_fmu, vfmu)
-        f_imp = imp["force"][1 : eco["time_s"].size + 1, 0]
-        dyn = np.sqrt(np.mean((f_imp - W) ** 2))
-        rel.append(np.sqrt(np.mean((eco[REC[0]] - f_imp) ** 2)) / dyn)
+    rel = _explicit_lag(sc, path, native_fmu, tmp_path, ssp.run_ecos)
     assert rel[0] < 0.25
     assert 1.6 < rel[0] / rel[1] < 2.6
 

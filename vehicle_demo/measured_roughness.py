@@ -22,6 +22,8 @@ from pathlib import Path
 
 import numpy as np
 
+from curvetrack_core.csvfile import read_text
+
 from .vehicle_runtime.roughness import MAX_SAMPLES
 
 HEADER = ["x_m", "roughness_m"]
@@ -32,16 +34,7 @@ CONTENT = 0.999
 def read_profile(path: Path) -> tuple[np.ndarray, np.ndarray]:
     """Positions (m) and roughness (m) of a measured-roughness file; ValueError naming the
     file and the line for anything that is not such a file."""
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ValueError(f"measured roughness file {path} does not exist") from None
-    except UnicodeDecodeError as exc:
-        raise ValueError(
-            f"measured roughness file {path} is not UTF-8 text: {exc.reason}"
-        ) from None
-    except OSError as exc:
-        raise ValueError(f"measured roughness file {path} cannot be read: {exc.strerror}") from None
+    text = read_text(path, "measured roughness file")
     rows, header = [], None
     for n, line in enumerate(text.splitlines(), start=1):
         line = line.strip()

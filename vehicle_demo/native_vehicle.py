@@ -33,7 +33,7 @@ from dataclasses import fields
 from pathlib import Path
 
 from fmu_src.description import add_initial_unknowns, add_units, set_default_experiment
-from fmu_src.native_build import NativeRuntime, source_files_element, write_native_fmu
+from fmu_src.native_build import NativeRuntime, add_interfaces, write_native_fmu
 from fmu_src.track_runtime.model_file import sealed
 from fmu_src.variables import add_model_variables
 
@@ -113,20 +113,7 @@ def model_description(sc: Scenario, text: str) -> bytes:
         variableNamingConvention="flat",
         numberOfEventIndicators="0",
     )
-    for kind, attrs in (
-        ("ModelExchange", {"completedIntegratorStepNotNeeded": "true"}),
-        ("CoSimulation", {"canHandleVariableCommunicationStepSize": "true"}),
-    ):
-        el = ET.SubElement(
-            root,
-            kind,
-            modelIdentifier=VEHICLE_RUNTIME.model_identifier,
-            canGetAndSetFMUstate="true",
-            canSerializeFMUstate="true",
-            canNotUseMemoryManagementFunctions="true",
-            **attrs,
-        )
-        source_files_element(el, VEHICLE_RUNTIME)
+    add_interfaces(root, VEHICLE_RUNTIME, directional_derivatives=False)
     set_default_experiment(root, step_size=sc.step, stop_time=sc.duration)
     variables = vehicle_rows(sc, "native")
     index = add_model_variables(root, variables)

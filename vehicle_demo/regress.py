@@ -36,6 +36,7 @@ from pathlib import Path
 import numpy as np
 
 from curvetrack_core.channels import rail_channel_names, wheel_names
+from curvetrack_core.csvfile import read_text
 from curvetrack_core.params import read_toml
 
 from .cosim import run_fmus
@@ -87,16 +88,7 @@ def _write_csv(path: Path, names: list[str], t: np.ndarray, data: np.ndarray) ->
 def _read_text(path: Path) -> str:
     """A reference file's text; ValueError naming the file if it is missing, unreadable or
     not UTF-8."""
-    if not path.is_file():
-        raise ValueError(f"reference file {path} is missing")
-    try:
-        return path.read_text(encoding="utf-8")
-    except UnicodeDecodeError as exc:
-        raise ValueError(
-            f"reference file {path} is not UTF-8 text (byte {exc.start}: {exc.reason})"
-        ) from None
-    except OSError as exc:
-        raise ValueError(f"reference file {path} cannot be read: {exc.strerror}") from None
+    return read_text(path, "reference file", missing="is missing")
 
 
 def _read_csv(path: Path) -> tuple[list[str], np.ndarray]:

@@ -219,18 +219,26 @@ fmi2Status fm_set_real(fm_model *c, fm_phase ph, const fmi2ValueReference vr[], 
     return fmi2OK;
 }
 
-static fmi2Status booleans_exist(const fm_model *c, const fmi2ValueReference vr[], size_t nvr,
-                                 char *err, size_t errlen)
+/* Each of vr[] is the one variable of its type at `want` (start_in_equilibrium, the Boolean;
+   fit_order, the Integer). */
+static fmi2Status only(fmi2ValueReference want, const char *kind, const char *name,
+                       const fmi2ValueReference vr[], size_t nvr, char *err, size_t errlen)
 {
     size_t i;
     for (i = 0; i < nvr; i++) {
-        if (vr[i] != vr_bool(c)) {
-            SAY("Boolean valueReference %u does not exist (valid: %u, start_in_equilibrium)",
-                (unsigned)vr[i], (unsigned)vr_bool(c));
+        if (vr[i] != want) {
+            SAY("%s valueReference %u does not exist (valid: %u, %s)", kind, (unsigned)vr[i],
+                (unsigned)want, name);
             return fmi2Error;
         }
     }
     return fmi2OK;
+}
+
+static fmi2Status booleans_exist(const fm_model *c, const fmi2ValueReference vr[], size_t nvr,
+                                 char *err, size_t errlen)
+{
+    return only(vr_bool(c), "Boolean", "start_in_equilibrium", vr, nvr, err, errlen);
 }
 
 fmi2Status fm_get_boolean(fm_model *c, const fmi2ValueReference vr[], size_t nvr,
@@ -266,15 +274,7 @@ fmi2Status fm_set_boolean(fm_model *c, fm_phase ph, const fmi2ValueReference vr[
 static fmi2Status integers_exist(const fm_model *c, const fmi2ValueReference vr[], size_t nvr,
                                  char *err, size_t errlen)
 {
-    size_t i;
-    for (i = 0; i < nvr; i++) {
-        if (vr[i] != vr_int(c)) {
-            SAY("Integer valueReference %u does not exist (valid: %u, fit_order)",
-                (unsigned)vr[i], (unsigned)vr_int(c));
-            return fmi2Error;
-        }
-    }
-    return fmi2OK;
+    return only(vr_int(c), "Integer", "fit_order", vr, nvr, err, errlen);
 }
 
 fmi2Status fm_get_integer(fm_model *c, const fmi2ValueReference vr[], size_t nvr,

@@ -178,12 +178,13 @@ fmi2Status fm_set_real(fm_model *c, fm_phase ph, const fmi2ValueReference vr[], 
     return fmi2OK;
 }
 
-static fmi2Status no_booleans(size_t nvr, char *err, size_t errlen)
+/* The vehicle has Real variables only: any Boolean or Integer access is refused. */
+static fmi2Status none_of(const char *kind, size_t nvr, char *err, size_t errlen)
 {
     if (nvr == 0) {
         return fmi2OK;
     }
-    SAY("the model has no Boolean variables");
+    SAY("the model has no %s variables", kind);
     return fmi2Error;
 }
 
@@ -193,7 +194,7 @@ fmi2Status fm_get_boolean(fm_model *c, const fmi2ValueReference vr[], size_t nvr
     (void)c;
     (void)vr;
     (void)value;
-    return no_booleans(nvr, err, errlen);
+    return none_of("Boolean", nvr, err, errlen);
 }
 
 fmi2Status fm_set_boolean(fm_model *c, fm_phase ph, const fmi2ValueReference vr[], size_t nvr,
@@ -203,16 +204,7 @@ fmi2Status fm_set_boolean(fm_model *c, fm_phase ph, const fmi2ValueReference vr[
     (void)ph;
     (void)vr;
     (void)value;
-    return no_booleans(nvr, err, errlen);
-}
-
-static fmi2Status no_integers(size_t nvr, char *err, size_t errlen)
-{
-    if (nvr == 0) {
-        return fmi2OK;
-    }
-    SAY("the model has no Integer variables");
-    return fmi2Error;
+    return none_of("Boolean", nvr, err, errlen);
 }
 
 fmi2Status fm_get_integer(fm_model *c, const fmi2ValueReference vr[], size_t nvr,
@@ -221,7 +213,7 @@ fmi2Status fm_get_integer(fm_model *c, const fmi2ValueReference vr[], size_t nvr
     (void)c;
     (void)vr;
     (void)value;
-    return no_integers(nvr, err, errlen);
+    return none_of("Integer", nvr, err, errlen);
 }
 
 fmi2Status fm_set_integer(fm_model *c, const fmi2ValueReference vr[], size_t nvr,
@@ -230,7 +222,7 @@ fmi2Status fm_set_integer(fm_model *c, const fmi2ValueReference vr[], size_t nvr
     (void)c;
     (void)vr;
     (void)value;
-    return no_integers(nvr, err, errlen);
+    return none_of("Integer", nvr, err, errlen);
 }
 
 const int FM_DIRECTIONAL = 0;
