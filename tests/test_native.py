@@ -188,7 +188,8 @@ def test_fmpy_cosimulation_and_bad_input(native_fmu):
 def test_model_exchange_matches_cosimulation(native_fmu):
     """Model exchange integrated by CVode through fmpy with an input table reproduces the
     co-simulation displacement within 0.5 % of its dynamic range (a 60 Hz force; CVode at
-    rtol 1e-8 against the exact FOH recursion at 1e-6 s). fmpy's loops shift the input by
+    rtol 1e-6, with the states' nominals 1e4 N/|p| as absolute scales, against the exact
+    FOH recursion at 1e-5 s). fmpy's loops shift the input by
     up to half an output interval (ME holds it over each 1e-5 s interval): 2π·60·5e-6 =
     0.2 % of the amplitude."""
     from fmpy import simulate_fmu
@@ -207,7 +208,7 @@ def test_model_exchange_matches_cosimulation(native_fmu):
         str(native_fmu),
         fmi_type="ModelExchange",
         solver="CVode",
-        relative_tolerance=1e-8,
+        relative_tolerance=1e-6,
         output_interval=1e-5,
         **kw,
     )
