@@ -74,7 +74,7 @@ class CoupledJacobian:
         J[nT:, nT:] = self.fx
         return J
 
-    def __rmul__(self, c) -> tuple[float, CoupledJacobian]:
+    def __rmul__(self, c) -> _Scaled:
         return _Scaled(float(c), self)
 
 
