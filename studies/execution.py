@@ -3,8 +3,9 @@ lost.
 
 Re-running the same command skips every point with a row in the results folder
 (`studies.store`; failed points too, unless ``retry_failed``); a folder holding another
-study is refused. The table and plots are rewritten (atomically) at the end and after an
-interrupt.
+study is refused. The table (every point: ``ok``, ``failed`` or ``not run``) and
+``summary.json`` (``"complete"`` and why not) are written atomically before the first
+point runs, at the end and after an interrupt or an error; the plots at the end.
 
 Execution: a `distributed.LocalCluster` started for the run (the default: one worker
 process per core, one thread each) or an existing scheduler (``scheduler`` address or a
@@ -24,7 +25,7 @@ from pathlib import Path
 from .cluster import connect, dashboard, quiet_cluster_logs, scheduler_address
 from .plots import write_plots
 from .progress import Progress
-from .store import ResultsFolder, write_table
+from .store import ResultsFolder, not_run_row, write_summary, write_table
 from .study_file import Point, Study, apply
 from .tasks import build_track, build_vehicle, point_task, run_point
 
@@ -117,6 +118,15 @@ def run_sweep(
         jobs.append((p, data, sc))
     if progress and jobs:
         log(f"  {len(points)} points: {report.skipped} done before, {len(jobs)} to compute")
+
+    def tables(reason: str | None) -> None:
+        every = [rows.get(p.index) or not_run_row(p) for p in points]
+        report.table, report.parquet = write_table(study, every, folder.out)
+        write_summary(folder.out, every, reason=reason)
+
+    # Until the run ends, the folder says it is not complete: a run killed outright
+    # (SIGKILL, power loss) leaves a table of the points before it and this reason.
+    tables("the run was still going or was killed before it finished")
     try:
         if jobs and workers == 0:
             _run_here(study, folder, jobs, runtime, finish)
@@ -138,12 +148,16 @@ def run_sweep(
                 if cluster is not None:
                     cluster.close()
     except KeyboardInterrupt:
-        report.table, report.parquet = write_table(study, list(rows.values()), folder.out)
+        tables("interrupted (Ctrl-C); run the same command again to compute the rest")
         raise SweepInterrupted(
             f"interrupted: {len(rows)} of {len(points)} points have their rows in "
-            f"{folder.out}; run the same command again to compute the rest"
+            f"{folder.out} (the table marks the rest 'not run'); run the same command "
+            "again to compute the rest"
         ) from None
-    report.table, report.parquet = write_table(study, list(rows.values()), folder.out)
+    except Exception as exc:
+        tables(f"stopped by an error: {error_message(exc)}")
+        raise
+    tables(None)
     report.plots = write_plots(study, list(rows.values()), folder.out)
     for i, r in rows.items():
         if r["status"] == "failed":

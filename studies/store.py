@@ -6,13 +6,21 @@ Layout of the results folder ``out``::
     study.toml, study.json     the study file as given, and the fingerprint of its points
     fmu_cache/                 FMUs, one per distinct track (and vehicle), shared by points
     points/p0003-<key>/        one folder per point: its outputs and ``row.json``
-    results.csv                one row per point (units in the headers); results.parquet
-                               as well when pyarrow is installed
+    results.csv                one row per point of the study (units in the headers), status
+                               ``ok``, ``failed`` or ``not run``; results.parquet as well
+                               when pyarrow is installed
+    summary.json               whether the table is complete: ``"complete"``, the counts per
+                               status and, when not complete, the reason
     plots/                     the plots the study file asks for (`studies.plots`)
 
 Each point's outputs are written to a temporary folder and renamed into place (`staged`),
 and its ``row.json`` is written atomically after them, so a point either has its complete
 row or none.
+
+``summary.json`` says ``"complete": false`` from the moment a run starts until its table
+is final, so a folder whose run was killed outright (SIGKILL, power loss) is never taken
+for a finished study; an interrupt writes the table of the rows so far (the rest ``not
+run``) and the reason.
 """
 
 from __future__ import annotations
@@ -129,9 +137,46 @@ class ResultsFolder:
         return row
 
 
+NOT_RUN = "not run"
+
+
+def not_run_row(p: Point) -> dict:
+    """The table row of a point without a result: its axis values and no metrics."""
+    return {
+        "point": p.index,
+        "key": p.key,
+        "folder": "",
+        "values": p.values,
+        "status": NOT_RUN,
+        "metrics": {},
+        "error": None,
+        "elapsed_s": float("nan"),
+    }
+
+
+def write_summary(out: Path, rows: list[dict], *, reason: str | None) -> Path:
+    """``summary.json``: ``"complete"`` (every point has a row of its own and ``reason`` is
+    None), the number of points per status, and ``incomplete_reason`` when not complete.
+    Failed points count as done: their row holds the error."""
+    counts = {s: 0 for s in ("ok", "failed", NOT_RUN)}
+    for r in rows:
+        counts[r["status"]] = counts.get(r["status"], 0) + 1
+    complete = reason is None and counts[NOT_RUN] == 0
+    info: dict = {"complete": complete, "points": len(rows), **counts}
+    if not complete:
+        info["incomplete_reason"] = reason or f"{counts[NOT_RUN]} points not run"
+    return write_atomic(out / "summary.json", json.dumps(info, indent=2) + "\n")
+
+
+def read_summary(out: str | Path) -> dict:
+    """The ``summary.json`` of a results folder (`write_summary`)."""
+    return json.loads((Path(out) / "summary.json").read_text(encoding="utf-8"))
+
+
 def write_table(study: Study, rows: list[dict], out: Path) -> tuple[Path, Path | None]:
     """``results.csv`` (and ``results.parquet`` with pyarrow): one row per point in
-    study order, the axes and metrics with their units in the headers."""
+    study order, the axes and metrics with their units in the headers. ``rows`` holds
+    every point of the study (`not_run_row` for those without a result)."""
     rows = sorted(rows, key=lambda r: r["point"])
     metrics = []
     for r in rows:

@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 
 from studies.execution import run_sweep
-from studies.store import read_table
+from studies.store import read_summary, read_table
 from studies.study_file import load_study
 
 FREQUENCY = """[study]
@@ -124,6 +124,8 @@ def test_bad_point_is_recorded_and_the_others_complete(tmp_path):
     assert len(failed) == 2 and all("kv" in r["error"] and "allowed" in r["error"] for r in failed)
     assert set(rep.failed) == {r["point"] for r in failed}
     assert all(r["status"] == "ok" for r in rows if r["track.kv [N/m]"] > 0)
+    # Failed points have their rows (the error): the study is complete.
+    assert read_summary(rep.table.parent)["complete"] is True
     import pyarrow.parquet as pq  # a test dependency: the optional Parquet table
 
     table = pq.read_table(rep.parquet).to_pydict()
@@ -188,8 +190,10 @@ def test_resume_computes_only_the_missing_points(tmp_path):
 
 def test_ctrl_c_leaves_a_resumable_folder(tmp_path):
     """SIGINT during ``curvetrack sweep``: exit status 130 with a message saying how to
-    resume, the rows so far and a table in the folder; the same command then computes
-    only the rest and the table has every point once."""
+    resume, the rows so far and a table in the folder that lists every point, the ones
+    without a result as ``not run``, and a ``summary.json`` saying the table is not
+    complete and why; the same command then computes only the rest, and the table has
+    every point once and is marked complete."""
     study = _write(tmp_path, FREQUENCY.format(decay="true", num=2))
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "curvetrack", "sweep", str(study), "--out", str(out)]
@@ -204,11 +208,40 @@ def test_ctrl_c_leaves_a_resumable_folder(tmp_path):
     assert proc.returncode == 130, err
     assert "run the same command again" in err
     done = len(list(out.glob("points/*/row.json")))
-    assert 1 <= done < 4 and len(read_table(out / "results.csv")) == done
+    table = read_table(out / "results.csv")
+    assert 1 <= done < 4 and [r["point"] for r in table] == [0, 1, 2, 3]
+    assert sorted(r["status"] for r in table) == ["not run"] * (4 - done) + ["ok"] * done
+    summary = read_summary(out)
+    assert summary["complete"] is False and "interrupted" in summary["incomplete_reason"]
+    assert (summary["ok"], summary["not run"]) == (done, 4 - done)
     proc = subprocess.run([*cmd, "--workers", "0"], capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr
     assert f"{4 - done} computed, {done} done before" in proc.stdout
-    assert sorted(r["point"] for r in read_table(out / "results.csv")) == [0, 1, 2, 3]
+    table = read_table(out / "results.csv")
+    assert [(r["point"], r["status"]) for r in table] == [(i, "ok") for i in range(4)]
+    assert read_summary(out) == {"complete": True, "points": 4, "ok": 4, "failed": 0, "not run": 0}
+
+
+def test_killed_sweep_is_never_taken_for_complete(tmp_path):
+    """A sweep killed outright (SIGKILL: no handler runs) must not leave a folder that
+    reads as a finished study: ``summary.json`` says not complete from the start of the
+    run, and the table lists the points not run."""
+    study = _write(tmp_path, FREQUENCY.format(decay="true", num=2))
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "curvetrack", "sweep", str(study), "--out", str(out)]
+    proc = subprocess.Popen(
+        [*cmd, "--workers", "0"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
+    )
+    deadline = time.time() + 300
+    while time.time() < deadline and not list(out.glob("points/*/row.json")):
+        time.sleep(0.2)
+    proc.kill()
+    proc.wait(timeout=60)
+    summary = read_summary(out)
+    assert summary["complete"] is False and "killed" in summary["incomplete_reason"]
+    table = read_table(out / "results.csv")
+    assert [r["point"] for r in table] == [0, 1, 2, 3]
+    assert {r["status"] for r in table} <= {"ok", "not run"}
 
 
 @pytest.mark.parametrize(
