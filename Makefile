@@ -30,6 +30,7 @@ lint: $(STAMP)
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_receptance.py
+	$(BIN)/python benchmarks/bench_support_changes.py
 	$(BIN)/python benchmarks/bench_moving.py
 	$(BIN)/python benchmarks/bench_fmu.py
 	$(BIN)/python benchmarks/bench_cosim.py

@@ -28,6 +28,7 @@ rotations, N·m/rad for moments on rotations); k in rad/m; ω in rad/s.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -133,6 +134,26 @@ class PlaneOperator:
         return D0 + d * (kk * self.D1 + kk**2 * self.D2)
 
 
+#: The support fields acting on each plane's supported DOFs `SUPPORT_DOFS`, in order:
+#: fastener stiffness, fastener damping, and on a second layer the sleeper's mass (or
+#: inertia), the ballast's stiffness and damping.
+SUPPORT_FIELDS = {
+    "inplane": (("kh", "kz"), ("ch", "cz"), ("ms", "ms"), ("kbh", "kbz"), ("cbh", "cbz")),
+    "outofplane": (("kv", "kr"), ("cv", "cr"), ("ms", "Is"), ("kbv", "kbr"), ("cbv", "cbr")),
+}
+
+
+def support_parts(values: Mapping[str, float], plane: str, layered: bool) -> dict:
+    """The support arguments of `PlaneOperator` (``k_support``, ``c_support`` and, when
+    ``layered``, ``m_sleeper``, ``k_base``, ``c_base``) from support field values by name
+    (`SUPPORT_FIELDS`; a Track's, or one changed support's)."""
+    names = ("k_support", "c_support", "m_sleeper", "k_base", "c_base")[: 5 if layered else 2]
+    rows = SUPPORT_FIELDS[plane][: len(names)]
+    return {
+        n: np.array([float(values[f]) for f in row]) for n, row in zip(names, rows, strict=True)
+    }
+
+
 def plane_operator(track: Track, plane: str) -> PlaneOperator:
     """Build the dynamic-stiffness pieces of ``plane`` for ``track``."""
     c = track.curvature
@@ -141,16 +162,10 @@ def plane_operator(track: Track, plane: str) -> PlaneOperator:
         C = np.diag([track.kappa_lateral * G * track.A, E * track.Iy, E * track.A])
         B0 = np.array([[0.0, -1.0, c], [0.0, 0.0, 0.0], [-c, 0.0, 0.0]])
         M = track.rho * np.array([track.A, track.Iy, track.A])
-        k_s = np.array([track.kh, track.kz])
-        c_s = np.array([track.ch, track.cz])
-        layer = ([track.ms, track.ms], [track.kbh, track.kbz], [track.cbh, track.cbz])
     elif plane == "outofplane":
         C = np.diag([track.kappa_vertical * G * track.A, E * track.Ix, G * track.Id])
         B0 = np.array([[0.0, -1.0, 0.0], [0.0, 0.0, -c], [0.0, c, 0.0]])
         M = track.rho * np.array([track.A, track.Ix, track.I0])
-        k_s = np.array([track.kv, track.kr])
-        c_s = np.array([track.cv, track.cr])
-        layer = ([track.ms, track.Is], [track.kbv, track.kbr], [track.cbv, track.cbr])
     else:
         raise ValueError(f"plane must be one of {PLANES}, got {plane!r}")
     return PlaneOperator(
@@ -160,15 +175,9 @@ def plane_operator(track: Track, plane: str) -> PlaneOperator:
         K0=(B0.T @ C @ B0).astype(complex),
         eta=track.eta,
         M=M,
-        k_support=k_s,
-        c_support=c_s,
         continuous=track.support == "continuous",
         L=track.L,
-        **(
-            dict(zip(("m_sleeper", "k_base", "c_base"), map(np.array, layer), strict=True))
-            if track.has_second_layer
-            else {}
-        ),
+        **support_parts(track.as_dict(), plane, track.has_second_layer),
     )
 
 

@@ -28,6 +28,7 @@ from .params import Track
 from .periodic import DEFAULT_RTOL
 from .railhead import check_direction
 from .receptance import check_freqs, finite_result, mobility
+from .supports import refuse_support_changes
 
 #: Measurement positions of EN 15461, in fastener spacings from the excitation point.
 EN15461_OFFSETS = np.array(
@@ -147,6 +148,7 @@ def decay_rate(
     points_per_band: int = 32,
     method: str | None = None,
     rtol: float = DEFAULT_RTOL,
+    support_changes: object = None,
 ) -> DecayRates:
     """EN 15461 decay rate of ``track`` (dB/m) for vertical or lateral excitation.
 
@@ -159,6 +161,7 @@ def decay_rate(
         band (default 32, within 0.05 dB of a 3× finer average; tests/test_decay.py).
     method, rtol : solution method and κ-quadrature tolerance, passed to `receptance`.
     """
+    refuse_support_changes(support_changes, "Decay rates")
     check_direction(direction, "direction")
     centres = third_octave_centres() if bands is None else check_freqs(bands, name="bands")
     n = count(points_per_band, "points_per_band", 1, 10_000)

@@ -19,12 +19,15 @@ Units and signs as in `receptance`: m/N, Hz, metres from a fastener, ``e^{+iωt}
 
 from __future__ import annotations
 
+from types import SimpleNamespace
+
 import numpy as np
 import scipy.linalg
 from scipy.linalg import solve_banded
 
 from .params import Track
 from .railhead import DIRECTIONS, railhead_vectors
+from .supports import check_support_changes
 
 _GAUSS_X = np.array([0.5 - np.sqrt(0.15), 0.5, 0.5 + np.sqrt(0.15)])
 _GAUSS_W = np.array([5.0, 8.0, 5.0]) / 18.0
@@ -56,9 +59,10 @@ def _plane_model(track: Track, plane: str) -> tuple[np.ndarray, np.ndarray, np.n
     return B0, C, M
 
 
-def _fastener(track: Track, plane: str) -> tuple[tuple[float, float], tuple[float, float]]:
+def _fastener(track, plane: str) -> tuple[tuple[float, float], tuple[float, float]]:
     """Fastener stiffness and damping on the plane's DOFs 0 and 2: in plane (k_h, k_z),
-    (c_h, c_z); out of plane (k_v, k_r), (c_v, c_r)."""
+    (c_h, c_z); out of plane (k_v, k_r), (c_v, c_r). ``track``: a Track, or any object
+    with its support fields as attributes (a changed support's)."""
     if plane == "inplane":
         return (track.kh, track.kz), (track.ch, track.cz)
     return (track.kv, track.kr), (track.cv, track.cr)
@@ -80,10 +84,10 @@ def _element(B0: np.ndarray, C: np.ndarray, M: np.ndarray, le: float):
     return Ke, Me
 
 
-def _layer(track: Track, plane: str) -> tuple[tuple[float, float], ...] | None:
+def _layer(track, plane: str, layered: bool) -> tuple[tuple[float, float], ...] | None:
     """Sleeper mass (or inertia), ballast stiffness and damping on the plane's DOFs 0 and 2,
-    or None without a second layer."""
-    if not track.has_second_layer:
+    or None without a second layer (``layered`` false); ``track`` as in `_fastener`."""
+    if not layered:
         return None
     if plane == "inplane":
         return (track.ms, track.ms), (track.kbh, track.kbz), (track.cbh, track.cbz)
@@ -143,6 +147,10 @@ class DirectRail:
     elements_per_span : quadratic elements per span (nodes every ``L / (2·n)``).
     absorbing_spans : spans at each end with rising damping; 0 disables.
     absorbing_eta : loss factor added at the very ends.
+    support_changes : ``{j: {field: value}}`` as in `receptance.receptance`: the support at
+        ``z = j·L`` is assembled with these fields (a zero fastener stiffness leaves the
+        rail free there, a zero ballast stiffness leaves the sleeper hanging on its pad);
+        it must lie in the interior, outside the absorbing zones.
 
     DOFs: the rail's three per node of each plane (`beam.PLANE_DOFS` order), and after a
     supported node's, on a second layer, the two of its sleeper (or slab), under the rail's
@@ -158,12 +166,22 @@ class DirectRail:
         elements_per_span: int = 24,
         absorbing_spans: int = 40,
         absorbing_eta: float = 0.5,
+        support_changes: object = None,
     ) -> None:
         if spans < 1 or elements_per_span < 1 or not 0 <= absorbing_spans < spans:
             raise ValueError(
                 "need spans >= 1, elements_per_span >= 1, 0 <= absorbing_spans < spans"
             )
         self.track = track
+        self.changes = check_support_changes(track, support_changes)
+        if self.changes is not None:
+            inner = spans - absorbing_spans
+            far = [int(j) for j in self.changes.indices if abs(j) >= inner]
+            if far:
+                raise ValueError(
+                    f"support_changes: supports {far} are outside the interior of this "
+                    f"finite model (|j| < {inner}); give more spans"
+                )
         self.ne = elements_per_span
         self.h = track.L / (2 * elements_per_span)
         n_el = (2 * spans + 1) * elements_per_span
@@ -208,18 +226,30 @@ class DirectRail:
         elem = self.rail_dofs(2 * np.arange(n_el)[:, None] + np.arange(3)).reshape(n_el, 9)
         stiff = (1.0 + 1j * self.eta_el)[:, None, None]
         parts.add(elem[:, :, None], elem[:, None, :], k=Ke[None] * stiff, m=Me[None])
+        layered = t.has_second_layer
         k_s, c_s = _fastener(t, plane)
-        layer = _layer(t, plane)
+        layer = _layer(t, plane, layered)
         if t.support == "discrete":
             rail = self.dof0[self.supported]
+            # Per support: the track's values, and a changed support's own.
+            values = [(k_s, c_s, layer)] * rail.size
+            if self.changes is not None:
+                at = np.rint(self.nodes[self.supported] / t.L).astype(int)
+                for j, fields in zip(self.changes.indices, self.changes.values(t), strict=True):
+                    own = SimpleNamespace(**fields)
+                    values[int(np.flatnonzero(at == j)[0])] = (
+                        *_fastener(own, plane), _layer(own, plane, layered)
+                    )  # fmt: skip
             for col, dof in enumerate((0, 2)):
                 r = rail + dof
+                k_c = np.array([v[0][col] for v in values])
+                c_c = np.array([v[1][col] for v in values])
                 if layer is None:
-                    parts.add(r, r, k=k_s[col], c=c_s[col])
+                    parts.add(r, r, k=k_c, c=c_c)
                     continue
                 s_ = self.sleeper_dof0[self.supported] + col
-                parts.coupling(r[:, None], s_[:, None], k=k_s[col], c=c_s[col])
-                ms, kb, cb = (v[col] for v in layer)
+                parts.coupling(r[:, None], s_[:, None], k=k_c[:, None, None], c=c_c[:, None, None])
+                ms, kb, cb = (np.array([v[2][i][col] for v in values]) for i in range(3))
                 parts.add(s_, s_, k=kb, m=ms, c=cb)
         else:
             # Continuous support: consistent (mass-like) matrices of the per-metre values
@@ -312,7 +342,7 @@ def cell_floquet_multipliers(
     """
     if track.support != "discrete":
         raise ValueError("Floquet multipliers need discrete supports")
-    layer = _layer(track, plane)
+    layer = _layer(track, plane, track.has_second_layer)
     freqs = np.atleast_1d(np.asarray(freqs, dtype=float))
     ne = int(elements_per_span)
     B0, C, M = _plane_model(track, plane)

@@ -38,6 +38,7 @@ from .receptance import (
     check_positions,
     finite_result,
 )
+from .supports import refuse_support_changes
 
 #: Default number of frequency points of a time history.
 DEFAULT_N_FREQ = 4096
@@ -253,6 +254,7 @@ def moving_response(
     freqs: object,
     z0: float = 0.0,
     check_grid: bool = True,
+    support_changes: object = None,
 ) -> np.ndarray:
     """Spectrum of the displacement at ``z_obs`` while a unit harmonic load passes.
 
@@ -272,6 +274,7 @@ def moving_response(
     -------
     complex ndarray (len(freqs),): ``û(z_obs, ω)`` in m·s/N, ``û(ω) = ∫ u(t) e^{−iωt} dt``.
     """
+    refuse_support_changes(support_changes, "Moving-load spectra")
     ml = MovingLoad(f_load, speed, load, response, z0)
     v, fF = ml.speed, ml.f_load
     zo = np.array([check_position(z_obs, name="z_obs")])
@@ -411,6 +414,7 @@ def moving_history(
     z0: float = 0.0,
     n_freq: int = DEFAULT_N_FREQ,
     kappa_max: float | None = None,
+    support_changes: object = None,
 ) -> MovingHistory:
     """Displacement and velocity at ``z_obs`` over the times ``t`` (s) by inverse transform.
 
@@ -418,6 +422,7 @@ def moving_history(
     The sum is periodic in t with period ``2π/Δω``; times farther than 40 % of that period
     from the passage of ``z_obs`` raise ValueError naming the remedy (raise ``n_freq``).
     """
+    refuse_support_changes(support_changes, "Moving-load histories")
     ml = MovingLoad(f_load, speed, load, response, z0)
     v, fF, z0 = ml.speed, ml.f_load, ml.z0
     zo = check_position(z_obs, name="z_obs")
@@ -487,10 +492,12 @@ def load_point_harmonics(
     z0: float = 0.0,
     rtol: float = 1e-4,
     kappa_max: float | None = None,
+    support_changes: object = None,
 ) -> LoadPointHarmonics:
     """Sleeper-passing harmonics of the response at the moving load point (m/N): the
     one-contact, one-frequency case of `moving_transfer_harmonics` (see there for the
     quadrature), for the ``load`` and ``response`` directions."""
+    refuse_support_changes(support_changes, "Moving-load harmonics")
     check_direction(load, "load")
     check_direction(response, "response")
     res = moving_transfer_harmonics(
@@ -545,6 +552,7 @@ def moving_transfer_harmonics(
     n_harmonics: int,
     rtol: float = 1e-4,
     kappa_max: float | None = None,
+    support_changes: object = None,
 ) -> MovingHarmonics:
     """Harmonic transfer coefficients ``A[f, n, a, b]`` between moving contacts (m/N).
 
@@ -558,6 +566,7 @@ def moving_transfer_harmonics(
     ``κ_max`` defaults to the larger of ``2π(N + 8)/L`` and 300 rad/m. Vertical and lateral
     channels, contacts and planes are all coupled (cross terms included).
     """
+    refuse_support_changes(support_changes, "Moving-load harmonics")
     f = as_float_array(freqs, "freqs", "a frequency or 1-D array of frequencies in Hz")
     if f.ndim != 1 or f.size == 0 or not np.all(np.isfinite(f)) or f.min() < 0:
         raise ValueError("freqs must be a non-empty 1-D array of finite frequencies >= 0 Hz")

@@ -290,6 +290,33 @@ def _multipliers(terms: _SupportTerms, omega: np.ndarray) -> np.ndarray:
     return lam
 
 
+@dataclass(frozen=True)
+class FloquetSetup:
+    """What `floquet_transfer` needs at a set of frequencies whatever the load and response
+    positions: the free waves, the support stiffness (F, 2), and for each side of the load
+    (ahead, behind) the multipliers (F, 3), the sign of the residues and ``det'A``, ``adj A``
+    at them. One setup serves any number of load positions (`floquet_setup`)."""
+
+    omega: np.ndarray
+    waves: FreeWaves
+    ks: np.ndarray
+    sides: tuple
+
+
+def floquet_setup(op: PlaneOperator, omega: np.ndarray) -> FloquetSetup:
+    """The `FloquetSetup` of plane ``op`` at circular frequencies ``omega`` (rad/s)."""
+    omega = np.asarray(omega)
+    waves = free_waves(op, omega)
+    ks = op.support_stiffness(omega)
+    terms = _support_terms(waves, op.L, ks)
+    lam_in = _multipliers(terms, omega)
+    sides = []
+    for lam, sign in ((lam_in, 1.0), (1.0 / lam_in, -1.0)):
+        _, ddet, adj = _support_determinant(terms, lam)
+        sides.append((lam, sign, ddet, adj))
+    return FloquetSetup(omega, waves, ks, tuple(sides))
+
+
 def floquet_transfer(
     op: PlaneOperator,
     omega: np.ndarray,
@@ -297,9 +324,11 @@ def floquet_transfer(
     z: np.ndarray,
     left: np.ndarray,
     right: np.ndarray,
+    setup: FloquetSetup | None = None,
 ) -> np.ndarray:
     """``leftᵀ U(z, load_z) right`` of the discretely supported plane from the residues at its
     Floquet multipliers, with no κ quadrature (module docstring). Shape (F, Z, r, c).
+    ``setup``: `floquet_setup` of the same ``op`` and ``omega``, to reuse across loads.
 
     With ``A(λ) = I + G_0(λ) K`` the only λ-dependence of the κ integrand that has a pole at
     ``Λ_w`` is ``A⁻¹ ≈ adj A(Λ_w) / (det'A(Λ_w) (λ − Λ_w))``. So, for ``z ≥ z'``,
@@ -310,18 +339,15 @@ def floquet_transfer(
     ``1/Λ_w`` and the opposite sign (those residues lie outside the circle).
     """
     omega = np.asarray(omega)
-    waves = free_waves(op, omega)
-    ks = op.support_stiffness(omega)
-    terms = _support_terms(waves, op.L, ks)
-    lam_in = _multipliers(terms, omega)
+    setup = floquet_setup(op, omega) if setup is None else setup
+    waves, ks = setup.waves, setup.ks
     n_src, a_src = _split(np.array([-load_z]), op.L)
     n_z, a_z = _split(z, op.L)
     ahead = z - load_z >= 0.0
     U = np.zeros((omega.size, z.size, left.shape[1], right.shape[1]), dtype=complex)
-    for side, lam, sign in ((ahead, lam_in, 1.0), (~ahead, 1.0 / lam_in, -1.0)):
+    for side, (lam, sign, ddet, adj) in zip((ahead, ~ahead), setup.sides, strict=True):
         if not np.any(side):
             continue
-        _, ddet, adj = _support_determinant(terms, lam)
         G_z = lattice_green(waves, op.L, a_z[side], lam, left, _P)  # (F, 3, Z, r, 2)
         G_s = lattice_green(waves, op.L, a_src, lam, _P, right)[:, :, 0]  # (F, 3, 2, c)
         src = (ks[:, None, :, None] * adj) @ G_s / (lam * ddet)[:, :, None, None]
@@ -375,6 +401,7 @@ def transfer(
     m0: int = DEFAULT_M0,
     m_max: int = DEFAULT_M_MAX,
     chunk_bytes: float = 32e6,
+    setup: FloquetSetup | None = None,
 ) -> PlaneTransfer:
     """Transfer matrices of one plane of the infinite track, ``leftᵀ U(z, load_z) right``.
 
@@ -402,6 +429,8 @@ def transfer(
         the cost.
     m0, m_max : quadrature only: first and largest number of κ points per Brillouin zone.
     chunk_bytes : quadrature only: working-memory budget per vectorised block (bytes).
+    setup : Floquet residues only: `floquet_setup` of the same ``op`` and ``omega``, shared
+        by several calls with other load positions.
 
     Continuous support needs no κ integral: the response is the free Green's function of
     the beam on its foundation.
@@ -418,7 +447,7 @@ def transfer(
         U = np.einsum("ir,fzij,jc->fzrc", left, g, right)
         return PlaneTransfer(U, np.zeros(F, dtype=int))
     if method == "floquet":
-        U = floquet_transfer(op, omega, load_z, z, left, right)
+        U = floquet_transfer(op, omega, load_z, z, left, right, setup)
         return PlaneTransfer(U, np.zeros(F, dtype=int))
 
     ks_all = op.support_stiffness(omega)

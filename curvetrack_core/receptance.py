@@ -8,6 +8,7 @@ point receptance has ``Im H < 0``. Vertical is positive downward and lateral pos
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -17,8 +18,9 @@ from .arguments import count, real
 from .beam import PLANE_DOFS, PLANES, plane_operator
 from .csvfile import track_lines, write_csv
 from .params import Track
-from .periodic import DEFAULT_RTOL, check_method, transfer
+from .periodic import DEFAULT_RTOL, check_method, floquet_setup, transfer
 from .railhead import DIRECTIONS, check_direction, railhead_vectors
+from .supports import SupportChanges, changed_transfer, check_support_changes, stiffness_changes
 
 #: Frequency range of the solver (Hz). Below F_MIN_HZ the free-wave expansion degenerates
 #: towards its singularity at 0 Hz (use `static_receptance_matrix`; at F_MIN_HZ the
@@ -118,6 +120,39 @@ def _load_case(freqs, z, load_z, load, n_harmonics, rtol, method):
     return f, zz, lz, load
 
 
+def _plane_transfer(
+    track: Track,
+    plane: str,
+    omega: np.ndarray,
+    loads: np.ndarray,
+    z: np.ndarray,
+    left: np.ndarray | None,
+    right: np.ndarray | None,
+    changes: SupportChanges | None,
+    **solver: object,
+) -> np.ndarray:
+    """``leftᵀ U(z, x_s) right`` of one plane for loads at ``loads`` (S,), shape
+    (F, Z, S, r, c), on the periodic track or with ``changes`` (`supports`). ``solver``:
+    the `periodic.transfer` controls (method, n_harmonics, rtol)."""
+    op = plane_operator(track, plane)
+    eye = np.eye(3)
+    left = eye if left is None else np.asarray(left, dtype=complex).reshape(3, -1)
+    right = eye if right is None else np.asarray(right, dtype=complex).reshape(3, -1)
+    setup = None
+    if not op.continuous and check_method(solver.get("method"), solver.get("n_harmonics")) == (
+        "floquet"
+    ):
+        setup = floquet_setup(op, omega)  # shared by every load position below
+
+    def periodic(x: float, zs: np.ndarray, lt: np.ndarray, rt: np.ndarray) -> np.ndarray:
+        return transfer(op, omega, x, zs, left=lt, right=rt, setup=setup, **solver).U
+
+    if changes is None:
+        return np.stack([periodic(float(x), z, left, right) for x in loads], axis=2)
+    dK = stiffness_changes(op, track, changes, omega)
+    return changed_transfer(periodic, op.L, changes.indices, dK, loads, z, left, right)
+
+
 def plane_transfers(
     track: Track,
     freqs: np.ndarray,
@@ -130,25 +165,28 @@ def plane_transfers(
     n_harmonics: int | None = None,
     method: str | None = None,
     rtol: float = DEFAULT_RTOL,
+    changes: SupportChanges | None = None,
 ) -> dict[str, np.ndarray]:
     """Transfer matrices per plane, ``leftᵀ U right`` of shape (F, Z, r, c), for a load at
-    ``load_z`` (full 3×3 centroid matrices when ``left``/``right`` are omitted)."""
+    ``load_z`` (full 3×3 centroid matrices when ``left``/``right`` are omitted), with the
+    validated support ``changes`` (`supports.check_support_changes`) if any."""
     omega = 2.0 * np.pi * freqs
-    out = {}
-    for plane in planes:
-        op = plane_operator(track, plane)
-        out[plane] = transfer(
-            op,
+    return {
+        plane: _plane_transfer(
+            track,
+            plane,
             omega,
-            load_z,
+            np.array([load_z]),
             z,
-            left=left,
-            right=right,
+            left,
+            right,
+            changes,
             n_harmonics=n_harmonics,
             method=method,
             rtol=rtol,
-        ).U
-    return out
+        )[:, :, 0]  # fmt: skip
+        for plane in planes
+    }
 
 
 def receptance(
@@ -162,6 +200,7 @@ def receptance(
     n_harmonics: int | None = None,
     method: str | None = None,
     rtol: float = DEFAULT_RTOL,
+    support_changes: Mapping | None = None,
 ) -> np.ndarray:
     """Rail-head receptance of the infinite curved track, m/N.
 
@@ -182,6 +221,11 @@ def receptance(
         independent check (`periodic.transfer`).
     rtol : tolerance of the κ quadrature when it is used (default 1e-5, giving well under
         0.1 % in |H|).
+    support_changes : ``{j: {field: value, ...}}``: the support at ``z = j·L`` gets these
+        fastener (and, on a second layer, sleeper and ballast) fields instead of the
+        track's, e.g. ``{0: {"kv": 0.0, "cv": 0.0}}`` for a failed vertical fastener at
+        z = 0; up to `supports.MAX_SUPPORT_CHANGES` supports, solved exactly
+        (`supports`). None (default): the periodic track.
 
     Returns
     -------
@@ -189,6 +233,7 @@ def receptance(
     """
     f, zz, lz, load = _load_case(freqs, z, load_z, load, n_harmonics, rtol, method)
     check_direction(response, "response")
+    changes = check_support_changes(track, support_changes)
     fl = railhead_vectors(track, load)
     fr = railhead_vectors(track, response)
     planes = tuple(p for p in PLANES if np.any(fl[p]) and np.any(fr[p]))
@@ -206,6 +251,7 @@ def receptance(
                 n_harmonics=n_harmonics,
                 method=method,
                 rtol=rtol,
+                changes=changes,
             )[p]
         H += U[..., 0, 0]
     return finite_result(H, track, "the receptance")
@@ -256,21 +302,25 @@ def mobility(track: Track, freqs: object, **kwargs: object) -> np.ndarray:
 
 
 def _matrix(
-    track: Track, omega: np.ndarray, positions: np.ndarray, method: str | None, rtol: float
+    track: Track,
+    omega: np.ndarray,
+    positions: np.ndarray,
+    method: str | None,
+    rtol: float,
+    changes: SupportChanges | None = None,
 ) -> np.ndarray:
     """Rail-head receptance matrix (F, 2n, 2n) at (possibly complex) circular frequencies."""
     n = positions.size
     vec = {d: railhead_vectors(track, d) for d in DIRECTIONS}
     H = np.zeros((omega.size, 2 * n, 2 * n), dtype=complex)
     for plane in PLANES:
-        op = plane_operator(track, plane)
         vecs = np.column_stack([vec[d][plane] for d in DIRECTIONS])  # (3, 2)
-        for j, zj in enumerate(positions):
-            U = transfer(
-                op, omega, float(zj), positions, left=vecs, right=vecs, method=method, rtol=rtol
-            ).U
-            for i in range(n):
-                H[:, 2 * i : 2 * i + 2, 2 * j : 2 * j + 2] += U[:, i]
+        U = _plane_transfer(
+            track, plane, omega, positions, positions, vecs, vecs, changes,
+            method=method, rtol=rtol,
+        )  # fmt: skip
+        # (F, i, j, a, b) → rows (i, a), columns (j, b)
+        H += np.swapaxes(U, 2, 3).reshape(omega.size, 2 * n, 2 * n)
     return H
 
 
@@ -281,19 +331,21 @@ def receptance_matrix(
     positions: object,
     method: str | None = None,
     rtol: float = DEFAULT_RTOL,
+    support_changes: Mapping | None = None,
 ) -> np.ndarray:
     """Full rail-head receptance matrix between rail-head points at ``positions`` (m/N).
 
     Returns (len(freqs), 2n, 2n), rows (responses) and columns (unit forces) ordered
     ``[vertical_1, lateral_1, vertical_2, lateral_2, ...]``: vertical at A (downward),
     lateral at B (outward). Point, transfer and vertical/lateral cross terms included.
-    ``method`` and ``rtol`` as in `receptance`.
+    ``method``, ``rtol`` and ``support_changes`` as in `receptance`.
     """
     f = check_freqs(freqs)
     z = check_positions(positions, name="positions")
     _check_controls(None, rtol, method)
+    changes = check_support_changes(track, support_changes)
     with np.errstate(all="ignore"):
-        H = _matrix(track, 2 * np.pi * f, z, method, rtol)
+        H = _matrix(track, 2 * np.pi * f, z, method, rtol, changes)
     return finite_result(H, track, "the receptance matrix")
 
 
@@ -304,7 +356,12 @@ def static_sigma(track: Track) -> float:
 
 
 def static_receptance_matrix(
-    track: Track, *, positions: object, method: str | None = None, rtol: float = 1e-7
+    track: Track,
+    *,
+    positions: object,
+    method: str | None = None,
+    rtol: float = 1e-7,
+    support_changes: Mapping | None = None,
 ) -> np.ndarray:
     """Static compliance matrix (m/N) between rail-head points, ordered as
     `receptance_matrix`.
@@ -315,14 +372,16 @@ def static_receptance_matrix(
     is (σ/ω₀)² of the result, ω₀ the lowest resonance. σ = 2π·1 rad/s (1e-6 for ω₀ ≥ 2π·100
     Hz), lowered on a second layer to a hundredth of the sleeper's (or slab's) lowest
     frequency on the ballast alone, √(k_b/m_s), which bounds its resonances from below
-    (`static_sigma`): 1e-4 for a 12 Hz floating slab. ``method`` as in `receptance`;
-    ``rtol`` applies to the quadrature only.
+    (`static_sigma`): 1e-4 for a 12 Hz floating slab. ``method`` and ``support_changes``
+    as in `receptance`; ``rtol`` applies to the quadrature only. A change that removes a
+    support's stiffness altogether is fine: the rail still rests on its neighbours.
     """
     z = check_positions(positions, name="positions")
     _check_controls(None, rtol, method)
+    changes = check_support_changes(track, support_changes)
     sigma = static_sigma(track)
     with np.errstate(all="ignore"):
-        H = _matrix(track, np.array([-1j * sigma, -2j * sigma]), z, method, rtol)
+        H = _matrix(track, np.array([-1j * sigma, -2j * sigma]), z, method, rtol, changes)
     return finite_result((2 * H[0] - H[1]).real, track, "the static compliance")
 
 

@@ -17,8 +17,11 @@ A NumPy ``.npz`` archive with the arrays
 
 and ``metadata``, a UTF-8 JSON string with ``schema`` (``"curvetrack-table/1"``),
 ``units``, ``channels`` (channel names in order), ``track`` (the Track fields),
-``fit`` (the fitted model or null) and ``sha256``: the SHA-256 of the four arrays' bytes
-(in the order above, C order, little-endian) followed by the canonical JSON of ``fit``.
+``fit`` (the fitted model or null), ``support_changes`` (``{"j": {field: value}}``, the
+supports that differ from the track's, `supports`; absent for the periodic track) and
+``sha256``: the SHA-256 of the four arrays' bytes (in the order above, C order,
+little-endian) followed by the canonical JSON of ``fit`` and, when there are any, of
+``support_changes``.
 `load` checks the schema, the shapes and the checksum and raises ValueError on any
 mismatch, so a truncated or edited file is never used silently.
 """
@@ -38,6 +41,7 @@ from .channels import channel_names
 from .csvfile import csv_text, track_lines, write_atomic
 from .params import Track
 from .receptance import check_freqs, check_positions, receptance_matrix, static_receptance_matrix
+from .supports import check_support_changes, refuse_support_changes
 
 SCHEMA = "curvetrack-table/1"
 UNITS = {"freqs": "Hz", "H": "m/N", "static": "m/N", "contacts": "m"}
@@ -82,6 +86,7 @@ class ReceptanceTable:
     track: Track
     contacts: np.ndarray
     fit: dict | None = None
+    support_changes: dict | None = None
     schema: str = SCHEMA
     units: dict = field(default_factory=lambda: dict(UNITS))
 
@@ -100,6 +105,8 @@ class ReceptanceTable:
         ):
             h.update(np.ascontiguousarray(arr, dtype=dtype).tobytes())
         h.update(json.dumps(self.fit, sort_keys=True).encode())
+        if self.support_changes:
+            h.update(json.dumps(self.support_changes, sort_keys=True).encode())
         return h.hexdigest()
 
     def with_fit(self, fit: dict) -> ReceptanceTable:
@@ -116,6 +123,7 @@ class ReceptanceTable:
             "channels": self.channels,
             "track": self.track.as_dict(),
             "fit": self.fit,
+            **({"support_changes": self.support_changes} if self.support_changes else {}),
             "sha256": self.checksum(),
         }
         buf = io.BytesIO()
@@ -169,6 +177,7 @@ class ReceptanceTable:
             track=Track.from_mapping(meta["track"]),
             contacts=c,
             fit=meta.get("fit"),
+            support_changes=meta.get("support_changes"),
         )
         if table.checksum() != meta.get("sha256"):
             raise ValueError(
@@ -199,6 +208,11 @@ class ReceptanceTable:
             "curvetrack receptance table; rows: responses, columns: unit forces",
             "contacts_m: " + ", ".join(f"{z:g}" for z in self.contacts),
             *track_lines(self.track),
+            *(
+                [f"support_changes: {json.dumps(self.support_changes, sort_keys=True)}"]
+                if self.support_changes
+                else []
+            ),
         ]
         return csv_text(comments, cols, rows, fmt="%.12e")
 
@@ -213,6 +227,7 @@ def _refine_at_peaks(
     f: np.ndarray,
     H: np.ndarray,
     method: str | None,
+    support_changes: dict | None = None,
     span: int = 4,
     factor: int = 4,
 ):
@@ -229,14 +244,21 @@ def _refine_at_peaks(
     lo = np.array(sorted(idx))
     frac = np.arange(1, factor) / factor
     new = (f[lo, None] * (f[lo + 1, None] / f[lo, None]) ** frac[None, :]).ravel()
-    H_new = receptance_matrix(track, new, positions=z, method=method)
+    H_new = receptance_matrix(
+        track, new, positions=z, method=method, support_changes=support_changes
+    )
     f_all = np.concatenate([f, new])
     order = np.argsort(f_all)
     return f_all[order], np.concatenate([H, H_new])[order]
 
 
 def build_table(
-    track: Track, contacts: object, freqs: object = None, *, method: str | None = None
+    track: Track,
+    contacts: object,
+    freqs: object = None,
+    *,
+    method: str | None = None,
+    support_changes: object = None,
 ) -> ReceptanceTable:
     """Receptance table between the contact points ``contacts`` (m from a fastener).
 
@@ -246,23 +268,27 @@ def build_table(
     sharpest resonance is resolved (linear interpolation within 1 %, tests/test_table.py).
     Given ``freqs`` are used as they are. The static compliance comes from
     `receptance.static_receptance_matrix`. ``method`` is the periodic solver's method
-    (`receptance.receptance`; default the exact Floquet residues).
+    (`receptance.receptance`; default the exact Floquet residues). ``support_changes``
+    (``{j: {field: value}}``, `supports`): supports that differ from the track's, kept in
+    the table (and its checksum).
     """
     z = check_positions(contacts, name="contacts")
+    changes = check_support_changes(track, support_changes)
+    given = None if changes is None else changes.as_dict()
     if np.unique(z).size != z.size:
         raise ValueError("contacts must be distinct positions")
     f = default_freqs(lowest_frequency(track)) if freqs is None else check_freqs(freqs)
     if np.any(np.diff(f) <= 0):
         raise ValueError("freqs must be strictly increasing")
-    H = receptance_matrix(track, f, positions=z, method=method)
+    H = receptance_matrix(track, f, positions=z, method=method, support_changes=given)
     if freqs is None:
-        f, H = _refine_at_peaks(track, z, f, H, method)
+        f, H = _refine_at_peaks(track, z, f, H, method, given)
     # Reciprocity holds to rounding (to rtol with the quadrature); the symmetric part gives
     # the fit an exactly reciprocal table.
     H = 0.5 * (H + np.swapaxes(H, 1, 2))
-    S = static_receptance_matrix(track, positions=z, method=method)
+    S = static_receptance_matrix(track, positions=z, method=method, support_changes=given)
     S = 0.5 * (S + S.T)
-    return ReceptanceTable(freqs=f, H=H, static=S, track=track, contacts=z)
+    return ReceptanceTable(freqs=f, H=H, static=S, track=track, contacts=z, support_changes=given)
 
 
 #: Harmonics whose peak is below this fraction of the A_0 peak are dropped (issue rule).
@@ -318,11 +344,19 @@ class MovingTable:
 
 
 def build_moving_table(
-    track: Track, contacts: object, *, speed: float, freqs: object, n_harmonics: int
+    track: Track,
+    contacts: object,
+    *,
+    speed: float,
+    freqs: object,
+    n_harmonics: int,
+    support_changes: object = None,
 ) -> MovingTable:
     """The moving table of ``contacts`` (m from a fastener at t = 0) rolling at ``speed``
     (m/s; checked by `moving.check_rolling_speed`), at load frequencies ``freqs`` (Hz,
-    >= 0, increasing; include 0 Hz for the constant part of a wheel load)."""
+    >= 0, increasing; include 0 Hz for the constant part of a wheel load). Defined for
+    the periodic track: ``support_changes`` are refused."""
+    refuse_support_changes(support_changes, "Moving tables")
     from .moving import check_rolling_speed, moving_transfer_harmonics
 
     f = np.atleast_1d(np.asarray(freqs, dtype=float))
