@@ -91,7 +91,8 @@ def add_contacts_option(p: argparse.ArgumentParser) -> None:
         "--contacts",
         default=None,
         help="contact positions, m from a fastener, comma-separated "
-        "(default: mid-span and 2.5 m further)",
+        "in wheel order, the front (leading) wheel first; the vehicle travels towards +z "
+        "(default: L/2 + 2.5 and L/2, the rear wheel at mid-span)",
     )
 
 

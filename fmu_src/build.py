@@ -40,13 +40,14 @@ MODEL_FILE = "curvetrack_model.txt"
 MODEL_IDENTIFIER = "CurvedTrack"
 RUNTIMES = ("pythonfmu", "native")
 
-#: Default contacts: two wheels 2.5 m apart, the first at mid-span of a 0.6 m spacing.
+#: Default contacts: two wheels 2.5 m apart, the rear one at mid-span of a 0.6 m spacing.
 DEFAULT_WHEELBASE = 2.5
 
 
 def default_contacts(track: Track) -> list[float]:
-    """Two contacts, the first at mid-span and the second one wheelbase (2.5 m) later."""
-    return [track.L / 2, track.L / 2 + DEFAULT_WHEELBASE]
+    """Two contacts of a two-axle vehicle travelling towards +z: the first (the front,
+    leading wheel) one wheelbase (2.5 m) ahead of the second, which is at mid-span."""
+    return [track.L / 2 + DEFAULT_WHEELBASE, track.L / 2]
 
 
 def build_description(table, model: RationalModel | None = None) -> dict:

@@ -47,20 +47,20 @@ def test_static_compliance_against_direct_model(gb60, gb60_table):
 
 
 def test_default_grid_resolves_sharpest_peak(gb60, gb60_table):
-    """Between the default table points (contact 1 is at mid-span), linear interpolation of
+    """Between the default table points (contact 2 is at mid-span), linear interpolation of
     |H| stays within 1 % of the exact receptance across the sharpest preset peaks: the
     vertical pinned-pinned peak and the lateral/torsional pinned-pinned pair."""
     table, _ = gb60_table
     f = table.freqs
     assert f[0] == 20.0 and f[-1] == pytest.approx(6000.0)
-    assert np.isclose(table.contacts[0], gb60.L / 2)
+    assert np.isclose(table.contacts[1], gb60.L / 2)
     for k, (load, lo, hi) in enumerate((("vertical", 1050, 1150), ("lateral", 520, 680))):
         band = (f > lo) & (f < hi)
         fine = np.linspace(f[band][0], f[band][-1], 2001)
         Hf = np.abs(
             receptance(gb60, fine, load=load, load_z=gb60.L / 2, z=gb60.L / 2, response=load)[:, 0]
         )
-        interp = np.interp(fine, f[band], np.abs(table.H[band, k, k]))
+        interp = np.interp(fine, f[band], np.abs(table.H[band, 2 + k, 2 + k]))
         assert np.max(np.abs(interp / Hf - 1)) < 0.01
 
 

@@ -311,3 +311,66 @@ def test_track_fmu_of_another_build_is_refused(track_fmu, rolling_track_fmu, veh
     for sc, fmu, message in cases:
         with pytest.raises(ValueError, match=message):
             cosim.run_fmus(sc, fmu, vehicle_fmus(fixed))
+
+
+def test_positions_have_one_convention_in_track_vehicle_and_roughness(rolling_native_fmu, tmp_path):
+    """One convention (README, Positions and direction): the vehicle travels towards +z and
+    wheel 1 leads. The rolling track FMU's contact 1 is one wheelbase ahead of contact 2
+    (its ``contact_position_i_m``), the default build's contacts likewise, and the
+    roughness each wheel sees (``wheel_offsets``: how far behind wheel 1's) is the one at
+    that wheel's own track position, ``z − x = contact_position_1_m`` for every wheel, one
+    rail or two. Exact: positions are sums of the same numbers."""
+    import zipfile
+
+    from fmpy import read_model_description
+    from fmpy.fmi2 import FMU2Slave
+
+    from fmu_src.build import DEFAULT_WHEELBASE, default_contacts
+    from vehicle_demo.vehicle_runtime.two_rail import TwoRailModel
+    from vehicle_demo.vehicle_runtime.vehicle import VehicleModel
+
+    sc = load(builtin("dipped_joint"))
+    md = read_model_description(str(rolling_native_fmu))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    unzip = tmp_path / "track"
+    with zipfile.ZipFile(rolling_native_fmu) as zf:
+        zf.extractall(unzip)
+    fmu = FMU2Slave(
+        guid=md.guid, unzipDirectory=str(unzip),
+        modelIdentifier=md.coSimulation.modelIdentifier, instanceName="positions",
+    )  # fmt: skip
+    fmu.instantiate()
+    try:
+        fmu.setupExperiment(startTime=0.0)
+        fmu.enterInitializationMode()
+        z = fmu.getReal([vr["contact_position_1_m"], vr["contact_position_2_m"]])
+    finally:
+        fmu.freeInstance()
+    assert list(z) == sc.contacts and z[0] - z[1] == pytest.approx(sc.vehicle.wheelbase, abs=1e-12)
+    d = default_contacts(sc.track)
+    assert d[0] - d[1] == pytest.approx(DEFAULT_WHEELBASE, abs=1e-12)
+    one = VehicleModel(sc.vehicle, sc.speed, sc.lateral_load).wheel_offsets
+    two = TwoRailModel(sc.vehicle, sc.speed, sc.lateral_load, sc.rail_distance).wheel_offsets
+    for i, offset in enumerate(one):
+        assert z[i] + offset == pytest.approx(z[0], abs=1e-12)  # z − x of wheel i
+    assert two == one + one  # outer rail's wheels 1, 2, then the inner rail's
+
+
+def test_dipped_joint_is_met_by_the_leading_wheel_first(rolling_native_fmu, vehicle_fmus):
+    """A single dipped joint on the rolling track: wheel 1 (leading) meets it first and
+    wheel 2 a wheelbase later. Each wheel's vertical force peaks at the joint, and the
+    peaks are a/v apart within 2e-4 s (4 mm of travel: both wheels meet the joint at the
+    same rail position, so at the same sleeper phase, and differ only through the car
+    body, which wheel 1's impact has set moving), wheel 1's first, after the joint's
+    start x_j/v; their heights agree within 5 %."""
+    base = load(builtin("dipped_joint")).source
+    sc = from_mapping(dict(base, duration=0.3))
+    res = cosim.run_fmus(sc, rolling_native_fmu, vehicle_fmus(sc, "native"))
+    t, fv = res["time_s"], res["force"][:, [0, 2]]
+    W = sc.vehicle.static_wheel_load
+    peaks = [int(np.argmax(fv[:, i])) for i in range(2)]
+    x0, a, v = sc.roughness["position"], sc.vehicle.wheelbase, sc.speed
+    assert x0 / v < t[peaks[0]] < t[peaks[1]]
+    assert abs(t[peaks[1]] - t[peaks[0]] - a / v) <= 2e-4
+    rise = [fv[p, i] - W for i, p in enumerate(peaks)]
+    assert rise[0] > 0.2 * W and abs(rise[1] / rise[0] - 1) < 0.05

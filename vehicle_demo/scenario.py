@@ -99,9 +99,11 @@ class Scenario:
 
     @property
     def contacts(self) -> list[float]:
-        """Contact positions (m from a fastener): wheel 1 at mid-span, wheel 2 one
-        wheelbase further along the rail."""
-        return [self.track.L / 2, self.track.L / 2 + self.vehicle.wheelbase]
+        """Contact positions at t = 0 (m from a fastener) in wheel order: wheel 1, the front
+        (leading) wheel, one wheelbase ahead of wheel 2, which is at mid-span. The vehicle
+        travels towards +z, and the roughness position x (0 where wheel 1 starts) is the
+        track's z = contacts[0] + x for every wheel (README, Positions and direction)."""
+        return [self.track.L / 2 + self.vehicle.wheelbase, self.track.L / 2]
 
     @property
     def lateral_load(self) -> float:
