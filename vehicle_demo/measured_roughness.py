@@ -1,11 +1,12 @@
 """Measured rail roughness: a scenario's ``[roughness] type = "measured"`` file.
 
-The file is a CSV: ``#`` comment lines anywhere, a header ``x_m,roughness_m``, then one row
-per sample: the position along the rail in the direction of travel (m; 0 where the front
-wheel starts, the convention of the built-in profiles: the rear wheel starts one
-wheelbase behind, at x = −wheelbase) and the roughness there (m, positive downward, a dip;
-both rails alike). The positions must be finite and increasing and cover the run of both
-wheels, from −wheelbase to speed × duration.
+The file is a CSV: ``#`` comment lines anywhere, a header ``x_m,roughness_m`` (both rails
+alike) or ``x_m,roughness_1_m,roughness_2_m`` (rail 1, the outer rail, which a one-rail
+run models, and rail 2, the inner), then one row per sample: the position along the rail
+in the direction of travel (m; 0 where the front wheel starts, the convention of the
+built-in profiles: the rear wheel starts one wheelbase behind, at x = −wheelbase) and the
+roughness there (m, positive downward, a dip). The positions must be finite and
+increasing and cover the run of both wheels, from −wheelbase to speed × duration.
 
 The samples are resampled onto a uniform grid (kept as they are when already uniform) with
 the spacing of the closest pair, which both FMU runtimes interpolate linearly (the table
@@ -26,14 +27,16 @@ from curvetrack_core.csvfile import read_text
 
 from .vehicle_runtime.roughness import MAX_SAMPLES
 
-HEADER = ["x_m", "roughness_m"]
+#: The headers a file may have: one profile for both rails, or one per rail.
+HEADERS = (["x_m", "roughness_m"], ["x_m", "roughness_1_m", "roughness_2_m"])
 #: Share of the profile's variance at wavelengths longer than its "shortest wavelength".
 CONTENT = 0.999
 
 
 def read_profile(path: Path) -> tuple[np.ndarray, np.ndarray]:
-    """Positions (m) and roughness (m) of a measured-roughness file; ValueError naming the
-    file and the line for anything that is not such a file."""
+    """Positions (m), shape (n,), and roughness (m), shape (columns, n): one row for both
+    rails or one per rail, of a measured-roughness file; ValueError naming the file and
+    the line for anything that is not such a file."""
     text = read_text(path, "measured roughness file")
     rows, header = [], None
     for n, line in enumerate(text.splitlines(), start=1):
@@ -42,35 +45,40 @@ def read_profile(path: Path) -> tuple[np.ndarray, np.ndarray]:
             continue
         cells = [c.strip().strip('"') for c in line.split(",")]
         if header is None:
-            if cells != HEADER:
+            if cells not in HEADERS:
                 raise ValueError(
                     f"measured roughness file {path}, line {n}: the header must be "
-                    f"{','.join(HEADER)} (positions and roughness in m), got {line!r}"
+                    f"{' or '.join(','.join(h) for h in HEADERS)} (positions and roughness in "
+                    f"m, both rails alike or per rail), got {line!r}"
                 )
             header = cells
             continue
         try:
-            x, r = (float(c) for c in cells)
+            values = [float(c) for c in cells]
         except ValueError:
+            values = []
+        if len(values) != len(header):
             raise ValueError(
-                f"measured roughness file {path}, line {n}: expected two numbers, got {line!r}"
-            ) from None
-        if not (np.isfinite(x) and np.isfinite(r)):
-            raise ValueError(f"measured roughness file {path}, line {n}: a value is not finite")
-        if rows and not x > rows[-1][0]:
-            raise ValueError(
-                f"measured roughness file {path}, line {n}: x_m = {x!r} does not increase"
+                f"measured roughness file {path}, line {n}: expected {len(header)} numbers "
+                f"({','.join(header)}), got {line!r}"
             )
-        rows.append((x, r))
+        if not np.all(np.isfinite(values)):
+            raise ValueError(f"measured roughness file {path}, line {n}: a value is not finite")
+        if rows and not values[0] > rows[-1][0]:
+            raise ValueError(
+                f"measured roughness file {path}, line {n}: x_m = {values[0]!r} does not increase"
+            )
+        rows.append(values)
     if header is None or len(rows) < 2:
         raise ValueError(f"measured roughness file {path} needs the header and at least 2 rows")
     data = np.array(rows)
-    return data[:, 0], data[:, 1]
+    return data[:, 0], data[:, 1:].T
 
 
 def uniform(x: np.ndarray, r: np.ndarray) -> tuple[float, float, np.ndarray]:
-    """``(x0, dx, heights)``: the samples on a uniform grid (as they are if already uniform
-    to 1e-9 of the spacing; else interpolated linearly at the closest pair's spacing)."""
+    """``(x0, dx, heights)``: the samples ``r`` (columns, n) on a uniform grid (as they are
+    if already uniform to 1e-9 of the spacing; else interpolated linearly at the closest
+    pair's spacing), heights (columns, m)."""
     steps = np.diff(x)
     dx = float(steps.min())
     if np.all(np.abs(steps - dx) <= 1e-9 * dx):
@@ -82,7 +90,7 @@ def uniform(x: np.ndarray, r: np.ndarray) -> tuple[float, float, np.ndarray]:
             f"samples; at most {MAX_SAMPLES:g}"
         )
     grid = x[0] + dx * np.arange(n)
-    return float(x[0]), dx, np.interp(grid, x, r)
+    return float(x[0]), dx, np.array([np.interp(grid, x, row) for row in r])
 
 
 def shortest_wavelength(dx: float, heights: np.ndarray) -> float | None:
@@ -112,11 +120,14 @@ def measured_samples(path: Path, start: float, end: float) -> dict:
             f"{start:g} to {end:g} m (the rear wheel starts one wheelbase behind x = 0)"
         )
     x0, dx, heights = uniform(x, r)
+    shortest = [shortest_wavelength(dx, row) for row in heights]
+    shortest = [w for w in shortest if w is not None]
     return {
         "type": "samples",
         "x0": x0,
         "dx": dx,
-        "heights": heights.tolist(),
-        "shortest_wavelength": shortest_wavelength(dx, heights) or float("inf"),
+        "heights": heights[0].tolist(),
+        **({"heights_2": heights[1].tolist()} if heights.shape[0] == 2 else {}),
+        "shortest_wavelength": min(shortest, default=float("inf")),
         "sha256": hashlib.sha256(path.read_bytes()).hexdigest(),
     }

@@ -10,10 +10,10 @@ substeps) and model exchange (its 14 or 22 states integrated by the host). ``cur
 without Python inside the FMUs: the Python vehicle is what limits a co-simulation once the
 track is native (README, Benchmarks).
 
-Resource ``vehicle_config.txt`` (schema ``curvetrack-vehicle/2``, sealed with a CRC-32 that
+Resource ``vehicle_config.txt`` (schema ``curvetrack-vehicle/3``, sealed with a CRC-32 that
 is part of the GUID)::
 
-    curvetrack-vehicle/2
+    curvetrack-vehicle/3
     rails <1|2>
     substep_rate_per_s <the fastest rate (1/s): a step h takes ceil(h rate) RK4 substeps>
     speed_m_per_s <v>
@@ -22,7 +22,8 @@ is part of the GUID)::
     h_cg_m <h>
     vehicle <13 numbers>          `vehicle.VehicleParams` in its field order
     roughness none | sinusoid <A> <λ> | dipped_joint <depth> <length> <position>
-            | table <x0> <dx> <n>   then n lines: the sampled random profile (m)
+            | table <x0> <dx> <n> <k>   then k·n lines: k = 1, a sampled profile of both
+                                        rails (m); k = 2, the outer rail's, then the inner's
     crc32 <8 hex digits>
 """
 
@@ -55,7 +56,7 @@ VEHICLE_RUNTIME = NativeRuntime(
     (NATIVE / "vehicle_model.h", NATIVE / "vehicle_vr.h"),
 )
 CONFIG_FILE = "vehicle_config.txt"
-SCHEMA = "curvetrack-vehicle/2"
+SCHEMA = "curvetrack-vehicle/3"
 
 
 def config_text(sc: Scenario) -> str:
@@ -81,9 +82,9 @@ def config_text(sc: Scenario) -> str:
             f"roughness dipped_joint {profile.depth!r} {profile.length!r} {profile.position!r}"
         )
     elif isinstance(profile, (RandomProfile, SampledProfile)):
-        x0, dx, heights = profile.samples()
-        lines.append(f"roughness table {x0!r} {dx!r} {heights.size}")
-        lines += [repr(float(v)) for v in heights]
+        x0, dx, heights = profile.samples()  # (rails, n): both rails alike, or per rail
+        lines.append(f"roughness table {x0!r} {dx!r} {heights.shape[1]} {heights.shape[0]}")
+        lines += [repr(float(v)) for v in heights.ravel()]
     else:  # a new profile type must be added here and in vehicle_model.c
         raise ValueError(f"the native vehicle has no roughness profile {type(profile).__name__}")
     return sealed(lines)

@@ -63,16 +63,18 @@ def _decimation(sc: Scenario) -> int:
 
 
 def excitation(sc: Scenario, t: np.ndarray) -> np.ndarray:
-    """Roughness under each wheel at times ``t`` (m), shape (T, wheels); both rails see the
-    same profile."""
+    """Roughness under each wheel at times ``t`` (m), shape (T, wheels): wheels 1 and 2 of
+    the outer rail, then of the inner rail (each rail its own profile when a measured
+    file gives one per rail)."""
     n = 2 * sc.rails
     prof = sc.profile()
     if prof is None:
         return np.zeros((t.size, n))
     b = sc.vehicle.wheelbase
     x = sc.speed * t
-    one = np.array([[prof.height(xi), prof.height(xi - b)] for xi in x])
-    return np.tile(one, (1, sc.rails))
+    return np.array(
+        [[prof.height(xi - o, rail) for rail in range(sc.rails) for o in (0.0, b)] for xi in x]
+    )
 
 
 def _simulate(sc: Scenario, cache: Path, runtime: str) -> dict:

@@ -22,7 +22,7 @@
         goto fail;                                 \
     } while (0)
 
-static const char *const SCHEMAS[] = {"curvetrack-vehicle/2", NULL};
+static const char *const SCHEMAS[] = {"curvetrack-vehicle/3", NULL};
 
 /* The one-number records of the configuration and the fields they set. */
 static const struct {
@@ -140,24 +140,28 @@ int vm_config_load(const char *path, vm_config *c, char *err, size_t errlen)
                     FAIL("resource %s is invalid: bad dipped_joint record at line %d", path, r.line);
                 }
             } else if (sf_starts(kind, "table")) {
-                double n;
+                size_t total;
                 c->kind = VM_TABLE;
-                /* The n values follow, one per line of at least two bytes: n cannot exceed
-                   what is left of the file (an absurd n would ask for gigabytes first). */
-                if (sf_numbers(kind + 5, v, 3) != 0 || !(v[1] > 0) || !(v[2] >= 2) ||
-                    v[2] != floor(v[2]) || v[2] > (double)(r.end - r.p) / 2.0) {
+                /* "table x0 dx n k": k rows of n heights (k = 1: both rails alike; 2: the
+                   outer rail's, then the inner's) follow, one value per line of at least two
+                   bytes: n·k cannot exceed what is left of the file (an absurd n would ask
+                   for gigabytes first). */
+                if (sf_numbers(kind + 5, v, 4) != 0 || !(v[1] > 0) || !(v[2] >= 2) ||
+                    v[2] != floor(v[2]) || !(v[3] == 1 || v[3] == 2) ||
+                    v[2] * v[3] > (double)(r.end - r.p) / 2.0) {
                     FAIL("resource %s is invalid: bad roughness table record at line %d", path,
                          r.line);
                 }
                 c->prof[0] = v[0];
                 c->prof[1] = v[1];
-                n = v[2];
-                c->n_table = (size_t)n;
-                c->table = malloc(sizeof(double) * c->n_table);
+                c->n_table = (size_t)v[2];
+                c->n_rows = (size_t)v[3];
+                total = c->n_table * c->n_rows;
+                c->table = malloc(sizeof(double) * total);
                 if (c->table == NULL) {
                     FAIL("out of memory reading %s", path);
                 }
-                for (i = 0; i < c->n_table; i++) {
+                for (i = 0; i < total; i++) {
                     line = sf_next_line(&r);
                     if (line == NULL || sf_numbers(line, c->table + i, 1) != 0) {
                         FAIL("resource %s is invalid: bad roughness value at line %d", path,
@@ -192,8 +196,9 @@ void vm_config_free(vm_config *c)
 
 /* ------------------------------------------------------------------ roughness */
 
-/* roughness: Sinusoid/DippedJoint/RandomProfile.height (m, positive downward). */
-static int height(const vm_config *c, double x, double *out, char *err, size_t errlen)
+/* roughness: Sinusoid/DippedJoint/_Uniform.height (m, positive downward) on rail 0
+   (outer) or 1 (inner); a table with one row serves both rails. */
+static int height(const vm_config *c, double x, int rail, double *out, char *err, size_t errlen)
 {
     switch (c->kind) {
     case VM_NONE:
@@ -223,8 +228,11 @@ static int height(const vm_config *c, double x, double *out, char *err, size_t e
                      x);
             return -1;
         }
-        w = u - (double)i;
-        *out = c->table[i] * (1 - w) + c->table[i + 1] * w;
+        {
+            const double *row = c->table + ((size_t)rail < c->n_rows ? (size_t)rail : 0) * c->n_table;
+            w = u - (double)i;
+            *out = row[i] * (1 - w) + row[i + 1] * w;
+        }
         return 0;
     }
     }
@@ -238,8 +246,9 @@ static int roughness(const vm_sim *s, double t, double *r, char *err, size_t err
     const double x = c->speed * t, b = c->wheelbase;
     const double off[4] = {0.0, b, 0.0, b};
     int k;
+    /* Wheels 1, 2 of the outer rail, then of the inner (simulator: model.wheel_rails). */
     for (k = 0; k < s->n / 2; k++) {
-        if (height(c, x - off[k], r + k, err, errlen) != 0) {
+        if (height(c, x - off[k], k / 2, r + k, err, errlen) != 0) {
             return -1;
         }
     }

@@ -5,7 +5,7 @@
  * linearly over the step, classical Runge-Kutta in substeps), with the same operations in
  * the same order so that both runtimes give the same numbers; the two are tested equal.
  * The configuration is the sealed text file written by vehicle_demo/native_vehicle.py
- * (schema curvetrack-vehicle/2). SI units; vertical positive downward, lateral positive
+ * (schema curvetrack-vehicle/3). SI units; vertical positive downward, lateral positive
  * outward.
  */
 #ifndef VEHICLE_MODEL_H
@@ -37,7 +37,8 @@ typedef struct {
     double prof[3];         /* sinusoid: A, lambda; dipped joint: depth, length, position;
                                table: x0, dx */
     double *table;          /* table heights (m) */
-    size_t n_table;
+    size_t n_table;         /* heights per row */
+    size_t n_rows;          /* rows: 1 (both rails alike) or 2 (outer, inner) */
     unsigned long crc;      /* the configuration file's CRC-32 */
     /* derived, as the Python models compute them */
     double C_H, c_yc, a, W;

@@ -53,7 +53,7 @@ class Sinusoid:
     amplitude: float  # m
     wavelength: float  # m
 
-    def height(self, x: float) -> float:
+    def height(self, x: float, rail: int = 0) -> float:
         return self.amplitude * math.sin(2 * math.pi * x / self.wavelength)
 
     def shortest_wavelength(self) -> float:
@@ -66,7 +66,7 @@ class DippedJoint:
     length: float  # m
     position: float  # m, start of the dip
 
-    def height(self, x: float) -> float:
+    def height(self, x: float, rail: int = 0) -> float:
         s = x - self.position
         if 0.0 <= s <= self.length:
             return 0.5 * self.depth * (1 - math.cos(2 * math.pi * s / self.length))
@@ -82,37 +82,46 @@ MAX_SAMPLES = 5e7
 
 class _Uniform:
     """A profile given by uniformly spaced samples ``_r`` from ``_x0`` every ``_dx``,
-    interpolated linearly (the same arithmetic as the native runtime's table profile)."""
+    interpolated linearly (the same arithmetic as the native runtime's table profile).
+    ``_r`` is (rails, n): one row for both rails alike, or one per rail (outer, inner)."""
 
-    def height(self, x: float) -> float:
+    def height(self, x: float, rail: int = 0) -> float:
+        """The roughness (m) at ``x`` (m) on ``rail`` (0 outer, 1 inner)."""
+        r = self._r[rail if rail < self._r.shape[0] else 0]
         u = (x - self._x0) / self._dx
         i = int(u)
-        if i < 0 or i >= self._r.size - 1:
+        if i < 0 or i >= r.size - 1:
             raise ValueError(f"position {x:g} m is outside the synthesised roughness profile")
         w = u - i
-        return float(self._r[i] * (1 - w) + self._r[i + 1] * w)
+        return float(r[i] * (1 - w) + r[i + 1] * w)
 
     def samples(self) -> tuple[float, float, np.ndarray]:
         """The sampled profile `height` interpolates: first position (m), spacing (m) and
-        heights (m)."""
+        heights (m), (rails, n): one row for both rails, or the outer's and the inner's."""
         return self._x0, self._dx, self._r
 
 
 @dataclass(frozen=True, eq=False)
 class SampledProfile(_Uniform):
     """A profile from samples (a measured one, resampled uniformly by the scenario):
-    first position ``x0`` (m), spacing ``dx`` (m), ``heights`` (m, positive downward),
+    first position ``x0`` (m), spacing ``dx`` (m), ``heights`` (m, positive downward; of
+    the outer rail when ``heights_2``, the inner rail's, is given, else of both rails),
     and the shortest wavelength its content holds (m), which the step must resolve."""
 
     x0: float
     dx: float
     heights: tuple
     shortest: float
+    heights_2: tuple | None = None
 
     def __post_init__(self) -> None:
-        r = np.asarray(self.heights, dtype=float)
-        if not (self.dx > 0 and r.size >= 2 and np.all(np.isfinite(r))):
-            raise ValueError("a sampled profile needs dx > 0 and at least 2 finite heights")
+        rows = [self.heights] if self.heights_2 is None else [self.heights, self.heights_2]
+        r = np.asarray(rows, dtype=float)
+        if not (self.dx > 0 and r.ndim == 2 and r.shape[1] >= 2 and np.all(np.isfinite(r))):
+            raise ValueError(
+                "a sampled profile needs dx > 0 and at least 2 finite heights (the same number "
+                "per rail)"
+            )
         object.__setattr__(self, "_x0", float(self.x0))
         object.__setattr__(self, "_dx", float(self.dx))
         object.__setattr__(self, "_r", r)
@@ -142,7 +151,7 @@ class RandomProfile(_Uniform):
         x, r = synthesise(self)
         object.__setattr__(self, "_x0", float(x[0]))
         object.__setattr__(self, "_dx", float(x[1] - x[0]))
-        object.__setattr__(self, "_r", r)
+        object.__setattr__(self, "_r", r[None, :])
 
     def shortest_wavelength(self) -> float:
         return self.lambda_min
@@ -215,8 +224,13 @@ def profile_from_dict(d: dict, track_length: float):
     if kind == "dipped_joint":
         return DippedJoint(float(d["depth"]), float(d["length"]), float(d["position"]))
     if kind == "samples":
+        second = d.get("heights_2")
         return SampledProfile(
-            float(d["x0"]), float(d["dx"]), tuple(d["heights"]), float(d["shortest_wavelength"])
+            float(d["x0"]),
+            float(d["dx"]),
+            tuple(d["heights"]),
+            float(d["shortest_wavelength"]),
+            None if second is None else tuple(second),
         )
     if kind == "random":
         return RandomProfile(

@@ -80,7 +80,10 @@ class VehicleSimulator:
         if self.profile is None:
             return [0.0] * len(self._offsets)
         x = self.speed * t
-        return [self.profile.height(x - o) for o in self._offsets]
+        return [
+            self.profile.height(x - o, rail)
+            for o, rail in zip(self._offsets, self.model.wheel_rails, strict=True)
+        ]
 
     def set_rail(self, rail) -> None:
         """Rail displacements at the contacts at the current point (m)."""

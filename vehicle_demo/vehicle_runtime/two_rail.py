@@ -59,7 +59,9 @@ class TwoRailModel:
     @property
     def wheel_offsets(self):
         b = self.p.wheelbase
-        return [0.0, b, 0.0, b]  # outer wheels 1, 2, inner wheels 1, 2: same profile
+        return [0.0, b, 0.0, b]  # outer wheels 1, 2, inner wheels 1, 2
+
+    wheel_rails = (0, 0, 1, 1)  # each rail its own profile when it has one
 
     # channel index of (rail j: 0 outer / 1 inner, wheelset i, direction 0 v / 1 l)
     @staticmethod

@@ -201,7 +201,8 @@ class VehicleModel:
     # ------------------------------------------------- interface shared with TwoRailModel
     # Both vehicle models expose ``n_channels`` (force channels in `curvetrack_core.channels`
     # order), ``wheel_offsets`` (distance behind wheel 1 of the roughness each wheel sees,
-    # m), ``state_equilibrium(u, r)``, ``contact(x, u, r)`` → (forces, dF/du, wheel
+    # m), ``wheel_rails`` (the rail of each wheel: 0 outer, 1 inner; this model is the
+    # outer rail's), ``state_equilibrium(u, r)``, ``contact(x, u, r)`` → (forces, dF/du, wheel
     # displacements) and ``rate(x, u, r)`` for the flat rail-displacement vector ``u`` and
     # the roughness ``r`` under each wheel.
     n_channels = 4
@@ -209,6 +210,8 @@ class VehicleModel:
     @property
     def wheel_offsets(self) -> list[float]:
         return [0.0, self.p.wheelbase]
+
+    wheel_rails = (0, 0)
 
     def state_equilibrium(self, u: list[float], r: list[float]) -> list[float]:
         return self.equilibrium((u[0], u[2]), (u[1], u[3]), (r[0], r[1]))
