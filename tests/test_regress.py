@@ -16,20 +16,28 @@ REFS = Path(regress.__file__).resolve().parent / "references"
 
 
 @pytest.fixture(scope="module")
-def cache(tmp_path_factory, rolling_track_fmu):
-    """FMU cache seeded with the session's rolling track FMU (the track, contacts and
-    speed of every shipped scenario), so only the vehicle FMUs are built here."""
+def cache(tmp_path_factory, rolling_track_fmu, rolling_native_fmu):
+    """FMU cache seeded with the session's rolling track FMUs of both runtimes (the track,
+    contacts and speed of every shipped scenario), so only the vehicle FMUs are built
+    here."""
     root = tmp_path_factory.mktemp("fmu_cache")
     sc = load(builtin("sinusoid"))
     shutil.copy2(rolling_track_fmu, fmu_cache.track_fmu_path(sc, root))
+    shutil.copy2(rolling_native_fmu, fmu_cache.track_fmu_path(sc, root, "native"))
     return root
 
 
-@pytest.mark.parametrize("name", ["sinusoid", "dipped_joint", "default"])
-def test_shipped_references_pass(name, cache, tmp_path):
+@pytest.mark.parametrize(
+    "name, runtime",
+    [("sinusoid", "pythonfmu"), ("dipped_joint", "native"), ("default", "native")],
+)
+def test_shipped_references_pass(name, runtime, cache, tmp_path):
     """Re-running each shipped scenario reproduces its shipped reference inside the band
-    (deterministic runs: deviations are at the 9-digit rounding of the CSV)."""
-    res = regress.check(builtin(name), REFS / name, cache=cache, plot_dir=tmp_path)
+    (deterministic runs: deviations are at the 9-digit rounding of the CSV), in either
+    runtime: the references were recorded with the pythonfmu FMUs, and the native ones
+    give the same forces to 1e-9 relative (tests/test_native*.py), far inside the band.
+    The longer scenarios run natively (the 1 s default scenario takes 26 s in pythonfmu)."""
+    res = regress.check(builtin(name), REFS / name, cache=cache, plot_dir=tmp_path, runtime=runtime)
     assert res.passed, res.table()
     assert res.excitation_max_deviation < 1e-12
     assert all(c.max_deviation < 0.01 for c in res.channels)
@@ -41,17 +49,19 @@ def test_stiffer_fastener_fails_the_check(cache, tmp_path):
     FAIL and the CLI exits non-zero with the per-channel table. The sinusoid scenario runs
     with fixed contacts here, against a reference recorded in the same way: the stationary
     track FMU of each track builds in seconds, where a rolling one takes over a minute, and
-    the check compares forces whatever the contact mode."""
+    the check compares forces whatever the contact mode; the FMUs are native, as
+    recording and checking use the same runtime either way."""
     base = builtin("sinusoid").read_text()
     assert 'contact = "rolling"' in base
     base = base.replace('contact = "rolling"', 'contact = "fixed"')
     (tmp_path / "base").mkdir()
     (tmp_path / "base" / "sinusoid.toml").write_text(base)
-    ref = regress.record(tmp_path / "base" / "sinusoid.toml", tmp_path / "ref", cache=cache)
-    assert regress.check(tmp_path / "base" / "sinusoid.toml", ref, cache=cache).passed
+    native = dict(cache=cache, runtime="native")
+    ref = regress.record(tmp_path / "base" / "sinusoid.toml", tmp_path / "ref", **native)
+    assert regress.check(tmp_path / "base" / "sinusoid.toml", ref, **native).passed
     scen = tmp_path / "sinusoid.toml"
     scen.write_text(base.replace("R = 300.0", "R = 300.0\nkv = 72e6"))
-    res = regress.check(scen, ref, cache=cache)
+    res = regress.check(scen, ref, **native)
     assert not res.passed
     assert max(c.max_deviation for c in res.channels if "vertical" in c.name) > 50.0
     proc = subprocess.run(
@@ -67,6 +77,8 @@ def test_stiffer_fastener_fails_the_check(cache, tmp_path):
             str(ref),
             "--cache",
             str(cache),
+            "--runtime",
+            "native",
             "--plot-dir",
             str(tmp_path),
         ],
@@ -124,7 +136,7 @@ def test_edited_reference_description_fails_naming_the_field(edit, field, tmp_pa
     text = path.read_text()
     assert old in text
     path.write_text(text.replace(old, new, 1))
-    res = regress.check(builtin("sinusoid"), ref, cache=cache)
+    res = regress.check(builtin("sinusoid"), ref, cache=cache, runtime="native")
     assert not res.passed
     assert res.description_difference is not None and field in res.description_difference
     assert all(c.passed for c in res.channels)
@@ -140,7 +152,7 @@ def test_altered_excitation_fails_the_check(tmp_path, cache):
     lines = path.read_text().splitlines()
     zeroed = [lines[0]] + [ln.split(",")[0] + ",0,0" for ln in lines[1:]]
     path.write_text("\n".join(zeroed) + "\n")
-    res = regress.check(builtin("sinusoid"), ref, cache=cache)
+    res = regress.check(builtin("sinusoid"), ref, cache=cache, runtime="native")
     assert not res.excitation_passed and not res.passed
     assert res.excitation_max_deviation > 1e-5
     assert all(c.passed for c in res.channels)
