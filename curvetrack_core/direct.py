@@ -396,15 +396,16 @@ class _MovingPointNewmark:
     beta, gamma = 0.25, 0.5
 
     def __init__(self, track, *, step, reference_frequency, spans, elements_per_span,
-                 absorbing_spans, path):  # fmt: skip
+                 absorbing_spans, path, support_changes=None):  # fmt: skip
         from scipy.sparse import dia_matrix
         from scipy.sparse.linalg import splu
 
         if track.support != "discrete":
             raise ValueError("the time-domain finite-element reference needs discrete supports")
         rail = DirectRail(
-            track, spans=spans, elements_per_span=elements_per_span, absorbing_spans=absorbing_spans
-        )
+            track, spans=spans, elements_per_span=elements_per_span,
+            absorbing_spans=absorbing_spans, support_changes=support_changes,
+        )  # fmt: skip
         zone = (spans - absorbing_spans) * track.L
         if not (-zone < path[0] and path[1] < zone):
             raise ValueError(
@@ -463,16 +464,18 @@ def moving_load_history(
     spans: int = 60,
     elements_per_span: int = 8,
     absorbing_spans: int = 15,
+    support_changes: object = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """The rail-head vertical displacement (m) under a vertical force ``force(t)`` (N, a
     function of the time in s, positive down) moving at ``speed`` (m/s) from ``z_start``
     (m), by direct finite elements stepped in time from rest (`_MovingPointNewmark`): the
     time-domain superposition of the moving load, an independent reference for the
-    moving-load harmonics. Returns ``(t, u)`` (s, m)."""
+    moving-load harmonics. ``support_changes`` as in `DirectRail`. Returns ``(t, u)`` (s,
+    m)."""
     fe = _MovingPointNewmark(
         track, step=step, reference_frequency=reference_frequency, spans=spans,
         elements_per_span=elements_per_span, absorbing_spans=absorbing_spans,
-        path=(z_start, z_start + speed * duration),
+        path=(z_start, z_start + speed * duration), support_changes=support_changes,
     )  # fmt: skip
     steps = int(round(duration / fe.h))
     u = np.zeros(fe.n)
@@ -503,6 +506,7 @@ def rolling_wheel_history(
     spans: int = 60,
     elements_per_span: int = 8,
     absorbing_spans: int = 15,
+    support_changes: object = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Time history of the vertical contact force (N, wheel on rail, positive down) of a
     wheel rolling at ``speed`` (m/s) from ``z_start`` (m) over the discretely supported
@@ -519,12 +523,14 @@ def rolling_wheel_history(
     viscous damping equal to it at ``reference_frequency`` (Hz); the fasteners' dampers are
     viscous already. Newmark's average-acceleration scheme (unconditionally stable, no
     numerical damping), the wheel and rail solved together at every step; the start is the
-    static equilibrium of the wheel at ``z_start``. Returns ``(t, F)`` (s, N).
+    static equilibrium of the wheel at ``z_start``. ``support_changes`` as in `DirectRail`
+    (a failed fastener, a hanging sleeper under the wheel's path). Returns ``(t, F)`` (s,
+    N).
     """
     fe = _MovingPointNewmark(
         track, step=step, reference_frequency=reference_frequency, spans=spans,
         elements_per_span=elements_per_span, absorbing_spans=absorbing_spans,
-        path=(z_start, z_start + speed * duration),
+        path=(z_start, z_start + speed * duration), support_changes=support_changes,
     )  # fmt: skip
     a0 = fe.a[0]
     steps = int(round(duration / fe.h))

@@ -289,3 +289,28 @@ def test_periodic_only_quantities_refuse_changes():
         )
     assert mobility(track, [100.0], load="vertical", load_z=0.0, z=[0.0], response="vertical",
                     support_changes=MISSING).shape == (1, 1)  # fmt: skip
+
+
+def test_direct_time_domain_model_over_a_failed_fastener_is_quasi_static_at_low_speed():
+    """The direct finite-element model stepped in time (`direct.moving_load_history`, the
+    reference for rolling over changed supports) with a failed fastener: a 10 kN load
+    ramped up over 0.3 s and moved at 1 m/s across the failed support deflects the rail by
+    the changed track's static compliance (`static_receptance_matrix` with the same change,
+    the periodic solution's low-rank update) within 1e-3, where the change itself is a
+    factor 1.5–1.8. At 1 m/s the inertia terms are (v/c)² ≈ 1e-6 of the static ones and the
+    ramp's transient has died out; what is left is the coarse mesh's error (5e-5 seen)."""
+    from curvetrack_core.direct import moving_load_history
+
+    track = metro_gb60().replace(R=300.0)
+    changes = {0: {"kv": 0.0, "cv": 0.0, "kr": 0.0, "cr": 0.0}}
+    F0, v, z0, h = 1e4, 1.0, -0.9, 2e-3
+    t, u = moving_load_history(
+        track, speed=v, z_start=z0, duration=1.3, step=h,
+        force=lambda s: F0 * min(1.0, s / 0.3), support_changes=changes,
+    )  # fmt: skip
+    for tq in (0.6, 0.75, 0.9, 1.05, 1.2):
+        z = z0 + v * tq
+        S = static_receptance_matrix(track, positions=[z], support_changes=changes)[0, 0]
+        S0 = static_receptance_matrix(track, positions=[z])[0, 0]
+        assert S > 1.5 * S0
+        assert abs(u[int(round(tq / h))] / F0 / S - 1) < 1e-3, z
