@@ -14,9 +14,11 @@ from .options import (
     add_contacts_option,
     add_out_option,
     add_runtime_option,
+    add_support_changes_option,
     add_track_options,
     contacts_from_args,
     parse_speed,
+    support_changes_from_args,
     track_from_args,
 )
 
@@ -35,7 +37,10 @@ def fit_summary(model: RationalModel) -> str:
 
 def cmd_table(args: argparse.Namespace) -> int:
     track = track_from_args(args)
-    table = build_table(track, contacts_from_args(args.contacts, track))
+    table = build_table(
+        track, contacts_from_args(args.contacts, track),
+        support_changes=support_changes_from_args(args),
+    )  # fmt: skip
     model = fit_table(table)
     table = table.with_fit(model.to_dict())
     out = Path(args.out)
@@ -115,6 +120,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     tb = sub.add_parser("table", help="receptance table between contact points, with its fit")
     add_track_options(tb)
     add_contacts_option(tb)
+    add_support_changes_option(tb)
     add_out_option(tb, "results/receptance_table.npz", ".npz file")
     tb.add_argument("--csv", action="store_true", help="also export the table as CSV")
     tb.set_defaults(func=cmd_table)

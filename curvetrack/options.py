@@ -109,6 +109,25 @@ def contacts_from_args(text: str | None, track: Track) -> list[float]:
     return values
 
 
+def add_support_changes_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--support-changes",
+        default=None,
+        metavar="FILE",
+        help="TOML file of [[support_change]] tables (index = j for the support at z = j·L, "
+        "and the changed fastener or sleeper fields, SI): failed fasteners, stiff zones, "
+        "hanging sleepers",
+    )
+
+
+def support_changes_from_args(args: argparse.Namespace) -> dict | None:
+    """The ``--support-changes`` file's changes (`curvetrack_core.supports`), or None."""
+    from curvetrack_core.supports import read_support_changes
+
+    path = getattr(args, "support_changes", None)
+    return None if path is None else read_support_changes(path)
+
+
 def add_direction_options(p: argparse.ArgumentParser, *names: str) -> None:
     """``--load`` / ``--response`` / ``--direction`` choosing vertical (A) or lateral (B)."""
     from curvetrack_core.channels import DIRECTIONS

@@ -17,12 +17,14 @@ from .options import (
     add_direction_options,
     add_out_option,
     add_plot_option,
+    add_support_changes_option,
     add_track_options,
     count,
     freq_grid,
     output_dir,
     parse_speed,
     position,
+    support_changes_from_args,
     track_from_args,
 )
 
@@ -38,12 +40,15 @@ def cmd_receptance(args: argparse.Namespace) -> int:
     f = freq_grid(args)
     load_z = position(args.load_z, track)
     z = load_z if args.z is None else position(args.z, track)
+    changes = support_changes_from_args(args)
     H = receptance(
-        track, f, load=args.load, load_z=load_z, z=z, response=args.response, method=args.method
-    )[:, 0]
+        track, f, load=args.load, load_z=load_z, z=z, response=args.response,
+        method=args.method, support_changes=changes,
+    )[:, 0]  # fmt: skip
     out = write_receptance_csv(
-        _parent(args.out), track, f, H, load=args.load, load_z=load_z, response=args.response, z=z
-    )
+        _parent(args.out), track, f, H, load=args.load, load_z=load_z, response=args.response,
+        z=z, support_changes=changes,
+    )  # fmt: skip
     print(f"wrote {out} ({f.size} frequencies)")
     if args.plot:
         from curvetrack_core.plots import plot_spectrum
@@ -189,6 +194,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="number of log-spaced frequencies (2 to 200000)",
     )
     _add_method_option(r)
+    add_support_changes_option(r)
     add_out_option(r, "results/receptance.csv", "CSV file to write")
     add_plot_option(r)
     r.set_defaults(func=cmd_receptance)

@@ -8,6 +8,7 @@ point receptance has ``Im H < 0``. Vertical is positive downward and lateral pos
 
 from __future__ import annotations
 
+import json
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -267,15 +268,23 @@ def write_receptance_csv(
     load_z: float,
     response: str,
     z: float,
+    support_changes: Mapping | None = None,
 ) -> Path:
     """Write one receptance spectrum ``H`` (m/N) at ``freqs`` (Hz) as CSV: frequency,
-    real and imaginary part and modulus, with the load case and the track in ``#`` lines."""
+    real and imaginary part and modulus, with the load case, the track and its support
+    changes (when there are any) in ``#`` lines."""
+    changes = check_support_changes(track, support_changes)
     comments = [
         f"curvetrack receptance: {response} response at z = {z:g} m to a unit {load} force "
         f"at z = {load_z:g} m",
         "curvetrack units: m/N; time convention exp(+i omega t); vertical positive downward, "
         "lateral positive outward",
         *track_lines(track),
+        *(
+            []
+            if changes is None
+            else [f"support_changes: {json.dumps(changes.as_dict(), sort_keys=True)}"]
+        ),
     ]
     return write_csv(
         path,

@@ -32,11 +32,12 @@ import math
 import numbers
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, replace
+from pathlib import Path
 
 import numpy as np
 
 from .beam import SUPPORT_DOFS, PlaneOperator, support_parts
-from .params import SECOND_LAYER, Track, field_unit
+from .params import SECOND_LAYER, Track, field_unit, read_toml
 
 #: Fastener fields a change may set.
 FASTENER_FIELDS = ("kv", "cv", "kh", "ch", "kz", "cz", "kr", "cr")
@@ -242,6 +243,50 @@ def changed_transfer(
     return out
 
 
+def support_changes_from_tables(tables: object, what: str) -> dict[int, dict[str, object]]:
+    """``{j: {field: value}}`` from a list of tables ``[{"index": j, field: value, ...}]``
+    (a TOML file's ``[[support_change]]`` array, see `read_support_changes`); ValueError
+    naming ``what``, the table's number and the problem: not a list of tables, a table
+    without an integer ``index``, the same index twice. The fields and values are checked
+    against a track by `check_support_changes`."""
+    if not isinstance(tables, list) or not all(isinstance(t, Mapping) for t in tables):
+        raise ValueError(f"{what}: support_change must be an array of tables ([[support_change]])")
+    out: dict[int, dict[str, object]] = {}
+    for n, table in enumerate(tables, start=1):
+        where = f"{what}: support_change table {n}"
+        if "index" not in table:
+            raise ValueError(
+                f"{where} has no index (the support at z = index·L, an integer from "
+                f"{-MAX_SUPPORT_INDEX} to {MAX_SUPPORT_INDEX})"
+            )
+        j = _index(table["index"], where)
+        if j in out:
+            raise ValueError(f"{where}: support {j} is already changed by an earlier table")
+        out[j] = {k: v for k, v in table.items() if k != "index"}
+    return out
+
+
+def read_support_changes(path: str | Path) -> dict[int, dict[str, object]]:
+    """The support changes of a TOML file: ``[[support_change]]`` tables, each with
+    ``index = j`` (the support at z = j·L) and the changed fields in SI units, e.g.::
+
+        [[support_change]]   # a failed fastener at z = 0
+        index = 0
+        kv = 0.0
+        cv = 0.0
+
+    ValueError naming the file for a missing, unreadable or malformed file or any other
+    top-level key."""
+    data = read_toml(path, "support changes file")
+    extra = sorted(set(data) - {"support_change"})
+    if extra or "support_change" not in data:
+        raise ValueError(
+            f"support changes file {path} must hold [[support_change]] tables only"
+            + (f", not {extra}" if extra else "")
+        )
+    return support_changes_from_tables(data["support_change"], f"support changes file {path}")
+
+
 def refuse_support_changes(support_changes: object, what: str) -> None:
     """ValueError if ``support_changes`` is given (not None or empty): ``what`` (decay rates,
     moving-load spectra) is defined for the periodic track only."""
@@ -261,6 +306,8 @@ __all__ = [
     "SupportChanges",
     "changed_transfer",
     "check_support_changes",
+    "read_support_changes",
     "refuse_support_changes",
+    "support_changes_from_tables",
     "stiffness_changes",
 ]

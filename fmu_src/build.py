@@ -91,6 +91,15 @@ def fitted(track: Track, contacts: list[float] | None, table: ReceptanceTable | 
         )
     else:
         check_contacts(table.contacts)
+        if table.support_changes:
+            # The FMU's model file records the track and contacts it was built from, from
+            # which `table_from_fmu` (check-fmu) rebuilds the table: it has no place for
+            # changed supports yet, so such an FMU would be checked against the wrong track.
+            raise ValueError(
+                "this receptance table has support changes "
+                f"(supports {', '.join(table.support_changes)}); the CurvedTrack FMU does not "
+                "carry support changes yet: build the FMU from a periodic table"
+            )
     model = RationalModel.from_dict(table.fit) if table.fit else fit_table(table)
     return table, model
 

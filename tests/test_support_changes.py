@@ -314,3 +314,90 @@ def test_direct_time_domain_model_over_a_failed_fastener_is_quasi_static_at_low_
         S0 = static_receptance_matrix(track, positions=[z])[0, 0]
         assert S > 1.5 * S0
         assert abs(u[int(round(tq / h))] / F0 / S - 1) < 1e-3, z
+
+
+def _cli(*args):
+    import subprocess
+    import sys
+
+    return subprocess.run(
+        [sys.executable, "-m", "curvetrack", *map(str, args)], capture_output=True, text=True
+    )
+
+
+FAILED_FILE = """# a failed fastener at z = 0 and a soft pad at z = 0.6 m
+[[support_change]]
+index = 0
+kv = 0.0
+cv = 0.0
+
+[[support_change]]
+index = "1"
+kv = 2e7
+"""
+
+
+def test_support_changes_file_and_command_line(tmp_path):
+    """A ``[[support_change]]`` file gives the same receptance as the mapping it holds
+    (bit for bit); ``curvetrack receptance --support-changes`` writes it with the changes in
+    the CSV header, and ``table --support-changes`` keeps them in the table, which
+    ``build-fmu --table`` refuses (the FMU cannot carry them yet) with exit status 2."""
+    from curvetrack_core.supports import read_support_changes
+
+    path = tmp_path / "changes.toml"
+    path.write_text(FAILED_FILE)
+    changes = read_support_changes(path)
+    assert changes == {0: {"kv": 0.0, "cv": 0.0}, 1: {"kv": 2e7}}
+    track = metro_gb60()
+    kw = dict(load="vertical", load_z=0.0, z=[0.0], response="vertical")
+    f = np.geomspace(10.0, 5000.0, 40)
+    H = receptance(track, f, support_changes=changes, **kw)[:, 0]
+    proc = _cli("receptance", "--preset", "metro_gb60", "--load-z", "fastener", "--n", 40,
+                "--support-changes", path, "-o", tmp_path / "r.csv")  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    text = (tmp_path / "r.csv").read_text()
+    assert '# support_changes: {"0": {"cv": 0.0, "kv": 0.0}, "1": {"kv": 20000000.0}}' in text
+    rows = [ln for ln in text.splitlines() if not ln.startswith("#")][1:]
+    data = np.array([[float(c) for c in ln.split(",")] for ln in rows])
+    assert np.allclose(data[:, 1] + 1j * data[:, 2], H, rtol=1e-10, atol=0)
+    proc = _cli("table", "--preset", "metro_gb60", "--support-changes", path,
+                "-o", tmp_path / "t.npz")  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    assert ReceptanceTable.load(tmp_path / "t.npz").support_changes == {
+        "0": {"cv": 0.0, "kv": 0.0}, "1": {"kv": 2e7}
+    }  # fmt: skip
+    proc = _cli("build-fmu", "--table", tmp_path / "t.npz", "-o", tmp_path / "T.fmu")
+    assert proc.returncode == 2 and "does not carry support changes" in proc.stderr
+    assert not (tmp_path / "T.fmu").exists()
+
+
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        (None, "does not exist"),
+        ("[[support_change]]\nkv = 0.0\n", "support_change table 1 has no index"),
+        ("[[support_change]]\nindex = 1.5\nkv = 0.0\n", "table 1: the support indices must be"),
+        (
+            "[[support_change]]\nindex = 2\nkv = 0.0\n[[support_change]]\nindex = 2\nkh = 0.0\n",
+            "support_change table 2: support 2 is already changed by an earlier table",
+        ),
+        ("support_change = 3\n", r"must be an array of tables \(\[\[support_change\]\]\)"),
+        ("[[support_change]]\nindex = 0\nkv = 0.0\n[track]\nkv = 1.0\n", r"not \['track'\]"),
+        ("[[support_change]\n", "is not valid TOML"),
+    ],
+)
+def test_bad_support_changes_files_are_refused_naming_them(tmp_path, text, message):
+    """A support changes file that is missing, not TOML, not an array of tables, has a
+    table without an integer index, changes a support twice or holds anything else is
+    refused naming the file (and the table's number); the CLI exits 2 before any work."""
+    from curvetrack_core.supports import read_support_changes
+
+    path = tmp_path / "changes.toml"
+    if text is not None:
+        path.write_text(text)
+    with pytest.raises(ValueError, match=message) as info:
+        read_support_changes(path)
+    assert str(path) in str(info.value)
+    proc = _cli("receptance", "--support-changes", path, "-o", tmp_path / "r.csv")
+    assert proc.returncode == 2 and "changes.toml" in proc.stderr
+    assert not (tmp_path / "r.csv").exists()
