@@ -53,9 +53,18 @@ def cmd_receptance(args: argparse.Namespace) -> int:
     if args.plot:
         from curvetrack_core.plots import plot_spectrum
 
+        curves = {f"z = {z:g} m": H}
+        if changes is not None:
+            # The periodic track beside the changed one: what the change does.
+            periodic = receptance(
+                track, f, load=args.load, load_z=load_z, z=z, response=args.response,
+                method=args.method,
+            )[:, 0]  # fmt: skip
+            curves = {f"z = {z:g} m, periodic track": periodic,
+                      f"z = {z:g} m, supports changed ({args.support_changes})": H}  # fmt: skip
         png = plot_spectrum(
             f,
-            {f"z = {z:g} m": H},
+            curves,
             out.with_suffix(".png"),
             ylabel="Receptance (dB re 1 m/N)",
             title=f"{args.response} / {args.load} force, R = {track.R:g} m",

@@ -353,8 +353,9 @@ def test_support_changes_file_and_command_line(tmp_path):
     f = np.geomspace(10.0, 5000.0, 40)
     H = receptance(track, f, support_changes=changes, **kw)[:, 0]
     proc = _cli("receptance", "--preset", "metro_gb60", "--load-z", "fastener", "--n", 40,
-                "--support-changes", path, "-o", tmp_path / "r.csv")  # fmt: skip
+                "--support-changes", path, "-o", tmp_path / "r.csv", "--plot")  # fmt: skip
     assert proc.returncode == 0, proc.stderr
+    assert (tmp_path / "r.png").stat().st_size > 10_000  # periodic and changed, drawn
     text = (tmp_path / "r.csv").read_text()
     assert '# support_changes: {"0": {"cv": 0.0, "kv": 0.0}, "1": {"kv": 20000000.0}}' in text
     rows = [ln for ln in text.splitlines() if not ln.startswith("#")][1:]
