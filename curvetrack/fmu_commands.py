@@ -57,10 +57,16 @@ def cmd_build_fmu(args: argparse.Namespace) -> int:
     from fmu_src.build import build_fmu, build_rolling_fmu
 
     t0 = time.perf_counter()
+    changes = support_changes_from_args(args)
     if args.speed is not None:
         speed = parse_speed(args.speed)
         if args.table is not None:
             raise CliError("--table is a stationary table; with --speed the moving table is built")
+        if changes is not None:
+            raise CliError(
+                "--support-changes: the rolling FMU does not carry support changes yet; "
+                "build a stationary FMU (without --speed) for fixed contacts"
+            )
         track = track_from_args(args)
         print(
             f"building the moving table of {track.R:g} m curve at {3.6 * speed:.0f} km/h "
@@ -77,16 +83,18 @@ def cmd_build_fmu(args: argparse.Namespace) -> int:
         print(f"wrote {path} (rolling contacts) in {time.perf_counter() - t0:.1f} s")
         return 0
     if args.table is not None:
-        if args.track is not None or args.overrides or args.contacts is not None:
+        if args.track is not None or args.overrides or args.contacts is not None or changes:
             raise CliError(
-                "--table fixes the track and contacts; do not combine it with "
-                "--track, --set or --contacts"
+                "--table fixes the track, contacts and support changes; do not combine it "
+                "with --track, --set, --contacts or --support-changes"
             )
         table = ReceptanceTable.load(args.table)
         track = table.track
     else:
         track = track_from_args(args)
-        table = build_table(track, contacts_from_args(args.contacts, track))
+        table = build_table(
+            track, contacts_from_args(args.contacts, track), support_changes=changes
+        )
     model = RationalModel.from_dict(table.fit) if table.fit else fit_table(table)
     path = build_fmu(track, args.out, table=table.with_fit(model.to_dict()), runtime=args.runtime)
     print(f"wrote {path} in {time.perf_counter() - t0:.1f} s")
@@ -128,6 +136,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     bf = sub.add_parser("build-fmu", help="build the CurvedTrack FMI 2.0 co-simulation FMU")
     add_track_options(bf)
     add_contacts_option(bf)
+    add_support_changes_option(bf)
     bf.add_argument(
         "--table",
         type=Path,

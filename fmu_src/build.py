@@ -62,6 +62,7 @@ def build_description(table, model: RationalModel | None = None) -> dict:
         "L_m": t.L,
         "order": 0 if model is None else model.order,
         "track": t.as_dict() | {"R": R},
+        "support_changes": getattr(table, "support_changes", None) or {},
     }
 
 
@@ -82,24 +83,26 @@ def check_contacts(contacts) -> list[float]:
     return z
 
 
-def fitted(track: Track, contacts: list[float] | None, table: ReceptanceTable | None):
-    """The table (built for ``track`` at ``contacts`` unless given) and its fitted model
-    (the table's own fit when it carries one)."""
+def fitted(
+    track: Track,
+    contacts: list[float] | None,
+    table: ReceptanceTable | None,
+    support_changes: object = None,
+):
+    """The table (built for ``track`` at ``contacts`` with ``support_changes`` unless
+    given) and its fitted model (the table's own fit when it carries one)."""
     if table is None:
         table = build_table(
-            track, check_contacts(default_contacts(track) if contacts is None else contacts)
+            track,
+            check_contacts(default_contacts(track) if contacts is None else contacts),
+            support_changes=support_changes,
+        )
+    elif support_changes:
+        raise ValueError(
+            "support_changes cannot be given with a table: the table's own changes are used"
         )
     else:
         check_contacts(table.contacts)
-        if table.support_changes:
-            # The FMU's model file records the track and contacts it was built from, from
-            # which `table_from_fmu` (check-fmu) rebuilds the table: it has no place for
-            # changed supports yet, so such an FMU would be checked against the wrong track.
-            raise ValueError(
-                "this receptance table has support changes "
-                f"(supports {', '.join(table.support_changes)}); the CurvedTrack FMU does not "
-                "carry support changes yet: build the FMU from a periodic table"
-            )
     model = RationalModel.from_dict(table.fit) if table.fit else fit_table(table)
     return table, model
 
@@ -111,18 +114,22 @@ def build_fmu(
     contacts: list[float] | None = None,
     table: ReceptanceTable | None = None,
     runtime: str = "pythonfmu",
+    support_changes: object = None,
 ) -> Path:
     """Build ``out`` (an ``.fmu`` path) for ``track`` at ``contacts`` (m from a fastener).
 
-    A given ``table`` is used as it is (its contacts and track win); if it carries a fit
-    (``table.fit``) that model is used, otherwise one is fitted. ``runtime``:
+    A given ``table`` is used as it is (its contacts, track and support changes win); if it
+    carries a fit (``table.fit``) that model is used, otherwise one is fitted.
+    ``support_changes`` (``{j: {field: value}}``, `curvetrack_core.supports`): supports of
+    the track that differ from the periodic ones, for the fixed contacts of this FMU; they
+    are recorded in its model file (`table_from_fmu` rebuilds the same table). ``runtime``:
     ``"pythonfmu"`` (co-simulation, needs Python with numpy on the target) or ``"native"``
     (C sources plus a compiled binary, co-simulation and model exchange;
     `fmu_src.native_build`). Returns the FMU path.
     """
     if runtime not in RUNTIMES:
         raise ValueError(f"runtime must be one of {RUNTIMES}, got {runtime!r}")
-    table, model = fitted(track, contacts, table)
+    table, model = fitted(track, contacts, table, support_changes)
     return package_track(model_text(model.to_dict(), build_description(table, model)), out, runtime)
 
 
@@ -259,4 +266,6 @@ def table_from_fmu(fmu: str | Path) -> ReceptanceTable:
     """The receptance table a CurvedTrack FMU was fitted to, recomputed from the track and
     contacts recorded in its model file (`build_table` is deterministic)."""
     model = read_fmu_model(fmu)
-    return build_table(model_track(model), model["contacts_m"])
+    return build_table(
+        model_track(model), model["contacts_m"], support_changes=model["support_changes"]
+    )

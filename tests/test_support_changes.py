@@ -338,10 +338,10 @@ kv = 2e7
 
 
 def test_support_changes_file_and_command_line(tmp_path):
-    """A ``[[support_change]]`` file gives the same receptance as the mapping it holds
-    (bit for bit); ``curvetrack receptance --support-changes`` writes it with the changes in
-    the CSV header, and ``table --support-changes`` keeps them in the table, which
-    ``build-fmu --table`` refuses (the FMU cannot carry them yet) with exit status 2."""
+    """A ``[[support_change]]`` file gives the same receptance as the mapping it holds;
+    ``curvetrack receptance --support-changes`` writes it with the changes in the CSV
+    header, ``table --support-changes`` keeps them in the table, and ``build-fmu --speed``
+    refuses them with exit status 2 (the rolling FMU cannot carry them yet)."""
     from curvetrack_core.supports import read_support_changes
 
     path = tmp_path / "changes.toml"
@@ -367,9 +367,38 @@ def test_support_changes_file_and_command_line(tmp_path):
     assert ReceptanceTable.load(tmp_path / "t.npz").support_changes == {
         "0": {"cv": 0.0, "kv": 0.0}, "1": {"kv": 2e7}
     }  # fmt: skip
-    proc = _cli("build-fmu", "--table", tmp_path / "t.npz", "-o", tmp_path / "T.fmu")
-    assert proc.returncode == 2 and "does not carry support changes" in proc.stderr
-    assert not (tmp_path / "T.fmu").exists()
+    proc = _cli("build-fmu", "--speed", "20", "--support-changes", path, "-o", tmp_path / "R.fmu")
+    assert proc.returncode == 2 and "rolling FMU does not carry support changes" in proc.stderr
+    assert not (tmp_path / "R.fmu").exists()
+
+
+def test_stationary_fmu_over_a_failed_fastener(tmp_path):
+    """A stationary CurvedTrack FMU (fixed contacts, native) built with a failed fastener
+    under contact 2: its model file records the change, so `table_from_fmu` rebuilds the
+    changed table; its steady harmonic response equals that table within the FMU's stated
+    accuracy (2 % in amplitude up to 2 kHz at 2e-5 s, README Accuracy) and differs from the
+    periodic track's by far more; a scenario on the periodic track refuses it."""
+    from fmu_src.accuracy import harmonic_response
+    from fmu_src.build import build_fmu, read_fmu_model, table_from_fmu
+    from vehicle_demo.cosim import check_track_fmu
+    from vehicle_demo.scenario import builtin, from_mapping, load
+
+    sc = from_mapping(dict(load(builtin("sinusoid")).source, contact="fixed"))
+    track, contacts = sc.track, sc.contacts
+    j = round(contacts[1] / track.L - 0.5)  # the fastener just behind wheel 2
+    changes = {j: {"kv": 0.0, "cv": 0.0, "kr": 0.0, "cr": 0.0}}
+    fmu = build_fmu(track, tmp_path / "T.fmu", contacts=contacts, runtime="native",
+                    support_changes=changes)  # fmt: skip
+    assert read_fmu_model(fmu)["support_changes"] == {str(j): changes[j]}
+    table = table_from_fmu(fmu)
+    for f0 in (60.0, 200.0, 640.0):
+        k = int(np.argmin(np.abs(table.freqs - f0)))
+        got = harmonic_response(fmu, 2, table.freqs[k], 2e-5)[2]  # vertical at contact 2
+        assert abs(abs(got) / abs(table.H[k, 2, 2]) - 1) < 0.02, f0
+        p = receptance_matrix(track, [table.freqs[k]], positions=contacts)[0, 2, 2]
+        assert abs(abs(got) / abs(p) - 1) > 0.1, f0
+    with pytest.raises(ValueError, match="built with changed supports"):
+        check_track_fmu(sc, track, fmu)
 
 
 @pytest.mark.parametrize(

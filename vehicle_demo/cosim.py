@@ -41,6 +41,12 @@ def check_track_fmu(sc: Scenario, track: Track, fmu: Path) -> None:
         math.isclose(a, b, rel_tol=0, abs_tol=1e-9) for a, b in zip(got, sc.contacts, strict=False)
     ):
         raise ValueError(f"{fmu} was built for contacts {got} m, the scenario has {sc.contacts} m")
+    if model["support_changes"]:
+        # Scenarios have no support changes yet: such an FMU is another track.
+        raise ValueError(
+            f"{fmu} was built with changed supports "
+            f"({', '.join(model['support_changes'])}); the scenario's track is periodic"
+        )
     built_track = model_track(model)
     if built_track != track:
         name = next(k for k, v in track.as_dict().items() if built_track.as_dict()[k] != v)

@@ -124,6 +124,19 @@ int ct_model_load(const char *path, ct_model *md, char *err, size_t errlen)
                 }
                 md->track[md->n_track++] = v;
             }
+        } else if (sf_starts(line, "support_change")) {
+            /* "support_change <j> <field> <value>": the changed supports of the table the
+             * model was fitted to, for the record (fmu_src/track_runtime/model_file.py); the
+             * poles and weights already hold their effect. Checked for form only. */
+            char *end;
+            char *value;
+            double v;
+            (void)strtol(line + 15, &end, 10);
+            value = (end == line + 15 || *end != ' ') ? NULL : strchr(end + 1, ' ');
+            if (value == NULL || value == end + 1 || sf_numbers(value + 1, &v, 1) != 0) {
+                FAIL("resource %s is invalid: bad support_change record at line %d", path,
+                     r.line);
+            }
         } else if (md->rolling && sf_starts(line, "speed_m_per_s")) {
             if (sf_numbers(line + 14, &md->speed, 1) != 0 || !(md->speed > 0)) {
                 FAIL("resource %s is invalid: bad speed at line %d", path, r.line);

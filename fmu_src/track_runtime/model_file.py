@@ -12,6 +12,9 @@ runtime (``native/curvetrack_model.c``) parses the same text. Schema
     fit_order <number of poles>
     track <field> <value>                 one line per Track field (the build; not read
                                           by the runtimes)
+    support_change <j> <field> <value>    per changed field of a changed support (the
+                                          support at z = j·L; the table the model was
+                                          fitted to; for the record, like track)
     poles <K>                             then K lines "<re> <im>" (rad/s)
     weights                               then K·m lines: for pole k, row i: "<re> <im>"
                                           for each column j of W_k[i, j]
@@ -84,9 +87,14 @@ def _header(schema: str, m: int, build: dict, order: int) -> list[str]:
         f"fastener_spacing_m {float(build['L_m'])!r}",
         f"fit_order {order}",
     ]
-    return lines + [
+    lines += [
         f"track {k} {v}" if isinstance(v, str) else f"track {k} {float(v)!r}"
         for k, v in build["track"].items()
+    ]
+    return lines + [
+        f"support_change {int(j)} {name} {float(v)!r}"
+        for j, fields in (build.get("support_changes") or {}).items()
+        for name, v in fields.items()
     ]
 
 
@@ -132,6 +140,7 @@ def rolling_text(parts: list, build: dict, speed: float, corrections: list = ())
 def read_model(text: str) -> dict:
     """Parse and verify a model file; returns ``channels`` (m), ``contacts_m``,
     ``radius_m``, ``fastener_spacing_m``, ``fit_order``, ``track`` (dict of strings),
+    ``support_changes`` (``{"j": {field: value}}``, empty for the periodic track),
     ``poles`` (K,), ``weights`` (K, m, m) and ``D`` (m, m)."""
     head, sep, tail = text.rpartition("crc32 ")
     if not sep or not head.endswith("\n"):
@@ -145,7 +154,7 @@ def read_model(text: str) -> dict:
     lines = head.splitlines()
     if not lines or lines[0] not in (SCHEMA, ROLLING_SCHEMA):
         raise ModelError(f"model schema must be {SCHEMA!r} or {ROLLING_SCHEMA!r}")
-    out: dict = {"track": {}}
+    out: dict = {"track": {}, "support_changes": {}}
     harmonic = None  # the harmonic whose blocks follow (rolling files)
     it = iter(lines[1:])
     try:
@@ -162,6 +171,9 @@ def read_model(text: str) -> dict:
             elif key == "track":
                 name, _, value = rest.partition(" ")
                 out["track"][name] = value
+            elif key == "support_change":
+                j, name, value = rest.split(" ")
+                out["support_changes"].setdefault(str(int(j)), {})[name] = float(value)
             elif key == "poles":
                 K = int(rest)
                 rows = [next(it).split() for _ in range(K)]
