@@ -397,7 +397,7 @@ def test_stationary_fmu_over_a_failed_fastener(tmp_path):
         assert abs(abs(got) / abs(table.H[k, 2, 2]) - 1) < 0.02, f0
         p = receptance_matrix(track, [table.freqs[k]], positions=contacts)[0, 2, 2]
         assert abs(abs(got) / abs(p) - 1) > 0.1, f0
-    with pytest.raises(ValueError, match="built with changed supports"):
+    with pytest.raises(ValueError, match="built with the support changes"):
         check_track_fmu(sc, track, fmu)
 
 
@@ -431,3 +431,65 @@ def test_bad_support_changes_files_are_refused_naming_them(tmp_path, text, messa
     proc = _cli("receptance", "--support-changes", path, "-o", tmp_path / "r.csv")
     assert proc.returncode == 2 and "changes.toml" in proc.stderr
     assert not (tmp_path / "r.csv").exists()
+
+
+def test_scenario_over_a_failed_fastener_with_fixed_contacts(tmp_path):
+    """A scenario's ``[[support_change]]`` (``ahead = k``: the k-th support ahead of wheel
+    1's start) with fixed contacts: the track FMU is built over the changed support
+    (native, cached under its own key), and without roughness the wheels rest on it with
+    the rail deflected by the changed track's static compliance (curvetrack_core, not the
+    table) times the wheel loads, within 0.1 % (the tolerance of the periodic track's
+    static test, tests/test_vehicle.py). The failed fastener 0.2 m ahead of wheel 1 deflects
+    that wheel's rail by more than 20 % more than the periodic track; the periodic
+    scenario's FMU is refused for it."""
+    from vehicle_demo import cosim, fmu_cache
+    from vehicle_demo.scenario import builtin, first_support_behind, from_mapping, load
+
+    failed = {"kv": 0.0, "cv": 0.0, "kr": 0.0, "cr": 0.0}
+    base = dict(load(builtin("sinusoid")).source, contact="fixed", duration=0.02,
+                roughness={"type": "none"})  # fmt: skip
+    sc = from_mapping(dict(base, support_change=[{"ahead": 1, **failed}]))
+    j = first_support_behind(sc.track, sc.vehicle) + 1
+    assert sc.support_changes == {str(j): dict(sorted(failed.items()))}
+    assert 0 < j * sc.track.L - sc.contacts[0] < sc.track.L  # just ahead of wheel 1
+    cache = tmp_path / "cache"
+    tracks = fmu_cache.track_fmus_for(sc, cache, "native")
+    res = cosim.run_fmus(sc, tracks, fmu_cache.vehicle_fmu_for(sc, cache, "native"))
+    loads = np.array(sc.initial_forces()[:4])
+    S = static_receptance_matrix(sc.track, positions=sc.contacts, support_changes={j: failed})
+    S0 = static_receptance_matrix(sc.track, positions=sc.contacts)
+    y, y0 = S @ loads, S0 @ loads
+    assert y[0] > 1.2 * y0[0]
+    assert np.all(np.abs(res["rail_disp"][:, [0, 2]] - y[[0, 2]]) <= 1e-3 * y[0])
+    periodic = from_mapping(base)
+    assert fmu_cache.track_fmus_for(periodic, cache, "native") != tracks
+    with pytest.raises(ValueError, match="built with the support changes"):
+        cosim.check_track_fmu(periodic, periodic.track, tracks[0])
+
+
+@pytest.mark.parametrize(
+    "tables, message",
+    [
+        ([{"kv": 0.0}], r"support_change table 1: ahead must be an integer"),
+        ([{"ahead": 1.5, "kv": 0.0}], r"support_change table 1: ahead must be an integer"),
+        ([{"ahead": 1}], r"support_change table 1 \(ahead = 1\)\[5\] must be a non-empty mapping"),
+        ([{"ahead": 2, "kv": -1.0}], r"table 1 \(ahead = 2\)\[\d+\]\.kv = -1.0 N/m; allowed"),
+        ([{"ahead": 2, "colour": 1.0}], r"'colour' is not a support field"),
+        (
+            [{"ahead": 2, "kv": 0.0}, {"ahead": 2, "kh": 0.0}],
+            r"support_change table 2: the support ahead = 2 is already changed",
+        ),
+        ({"ahead": 2}, r"support_change must be an array of tables"),
+    ],
+)
+def test_bad_scenario_support_changes_are_refused_naming_the_table(tables, message):
+    """Every malformed ``[[support_change]]`` table of a scenario is refused when the
+    scenario is read, naming the table (its number and ``ahead``) and the field; with
+    rolling contacts (the rolling FMU cannot carry them yet) they are refused too."""
+    from vehicle_demo.scenario import builtin, from_mapping, load
+
+    base = dict(load(builtin("sinusoid")).source, contact="fixed")
+    with pytest.raises(ValueError, match=message):
+        from_mapping(dict(base, support_change=tables))
+    with pytest.raises(ValueError, match='support_change needs contact = "fixed"'):
+        from_mapping(dict(base, contact="rolling", support_change=[{"ahead": 1, "kv": 0.0}]))

@@ -41,11 +41,10 @@ def check_track_fmu(sc: Scenario, track: Track, fmu: Path) -> None:
         math.isclose(a, b, rel_tol=0, abs_tol=1e-9) for a, b in zip(got, sc.contacts, strict=False)
     ):
         raise ValueError(f"{fmu} was built for contacts {got} m, the scenario has {sc.contacts} m")
-    if model["support_changes"]:
-        # Scenarios have no support changes yet: such an FMU is another track.
+    if model["support_changes"] != sc.support_changes:
         raise ValueError(
-            f"{fmu} was built with changed supports "
-            f"({', '.join(model['support_changes'])}); the scenario's track is periodic"
+            f"{fmu} was built with the support changes {model['support_changes'] or 'none'}, "
+            f"the scenario has {sc.support_changes or 'none'}"
         )
     built_track = model_track(model)
     if built_track != track:

@@ -50,13 +50,19 @@ def source_fingerprint() -> str:
 
 
 def _track_path(
-    track: Track, contacts: list[float], cache: Path, runtime: str, speed: float | None
+    track: Track,
+    contacts: list[float],
+    cache: Path,
+    runtime: str,
+    speed: float | None,
+    support_changes: dict | None = None,
 ) -> Path:
     if runtime not in RUNTIMES:
         raise ValueError(f"runtime must be one of {', '.join(RUNTIMES)}, got {runtime!r}")
     key = cache_key(
         {
             "track": track.as_dict(),
+            **({"support_changes": support_changes} if support_changes else {}),
             "contacts": contacts,
             "runtime": runtime,
             "rolling_speed": speed,
@@ -74,7 +80,9 @@ def _speed(sc: Scenario) -> float | None:
 def _build_track(track: Track, path: Path, sc: Scenario, runtime: str) -> Path:
     if sc.contact == "rolling":
         return build_rolling_fmu(track, path, speed=sc.speed, contacts=sc.contacts, runtime=runtime)
-    return build_fmu(track, path, contacts=sc.contacts, runtime=runtime)
+    return build_fmu(
+        track, path, contacts=sc.contacts, runtime=runtime, support_changes=sc.support_changes
+    )
 
 
 def _cached(path: Path, build) -> Path:
@@ -98,7 +106,10 @@ def track_fmu_path(sc: Scenario, cache: Path, runtime: str = "pythonfmu") -> Pat
 
 def track_fmu_paths(sc: Scenario, cache: Path, runtime: str = "pythonfmu") -> list[Path]:
     """Where the track FMU of each simulated rail (outer first) is kept in ``cache``."""
-    return [_track_path(t, sc.contacts, cache, runtime, _speed(sc)) for _, t in sc.rail_tracks()]
+    return [
+        _track_path(t, sc.contacts, cache, runtime, _speed(sc), sc.support_changes)
+        for _, t in sc.rail_tracks()
+    ]
 
 
 def track_fmu_of_rail(sc: Scenario, rail: int, cache: Path, runtime: str = "pythonfmu") -> Path:

@@ -41,6 +41,13 @@ FIELDS = {
         "table: type none|sinusoid|dipped_joint|random and its fields",
     ),
     "solver": ("", {}, "table: tolerance (N, 1e-3), max_iterations (20)"),
+    "support_change": (
+        "",
+        [],
+        "array of tables: ahead (the k-th support ahead of wheel 1's starting position, in "
+        "the direction of travel) and the support's changed fields (SI); fixed contacts, "
+        "one rail",
+    ),
 }
 CONTACTS = ("fixed", "rolling")
 ROUGHNESS_FIELDS = {
@@ -72,6 +79,10 @@ class Scenario:
     #: FMU carries them (`measured_roughness.measured_samples`); the file's SHA-256 is in
     #: ``roughness``.
     measured: dict | None = field(default=None, compare=False, repr=False)
+    #: ``[[support_change]]`` tables as support changes of the track,
+    #: ``{"j": {field: value}}`` for the support at z = j·L (`curvetrack_core.supports`);
+    #: empty for the periodic track.
+    support_changes: dict = field(default_factory=dict)
 
     def rail_tracks(self) -> list[tuple[str, Track]]:
         """(rail name, track) per simulated rail: the outer rail of radius R + s/2 and, with
@@ -285,6 +296,12 @@ def from_mapping(data: dict, *, source: str = "<mapping>") -> Scenario:
     contact = data.get("contact", FIELDS["contact"][1])
     if contact not in CONTACTS:
         raise ValueError(f"{source}: contact must be one of {CONTACTS}, got {contact!r}")
+    changes = _support_changes(data.get("support_change", []), track, vehicle, source)
+    if changes and (contact != "fixed" or rails != 1):
+        raise ValueError(
+            f'{source}: support_change needs contact = "fixed" and rails = 1 for now (the '
+            "rolling track FMU and the two-rail track do not carry support changes yet)"
+        )
     sc = Scenario(
         name=name,
         duration=duration,
@@ -301,6 +318,7 @@ def from_mapping(data: dict, *, source: str = "<mapping>") -> Scenario:
         contact=contact,
         source=data,
         measured=measured,
+        support_changes=changes,
     )
     contact_limit = max_contact_step(vehicle)
     if step > contact_limit:
@@ -336,6 +354,45 @@ def from_mapping(data: dict, *, source: str = "<mapping>") -> Scenario:
     else:
         _check_speed(sc, source)
     return sc
+
+
+def first_support_behind(track: Track, vehicle: VehicleParams) -> int:
+    """Index j of the support at or behind wheel 1's starting position (z = j·L m): the
+    scenario's ``[[support_change]]`` ``ahead = k`` is the support j + k."""
+    return math.floor((track.L / 2 + vehicle.wheelbase) / track.L + 1e-12)
+
+
+def _support_changes(tables: object, track: Track, vehicle: VehicleParams, source: str) -> dict:
+    """The ``[[support_change]]`` tables as ``{"j": {field: value}}``, each checked by
+    `curvetrack_core.supports.check_support_changes` naming the table; the same support
+    twice is refused."""
+    from curvetrack_core.supports import MAX_SUPPORT_INDEX, check_support_changes
+
+    if not isinstance(tables, list) or not all(isinstance(t, dict) for t in tables):
+        raise ValueError(
+            f"{source}: support_change must be an array of tables ([[support_change]])"
+        )
+    base = first_support_behind(track, vehicle)
+    out: dict = {}
+    for n, table in enumerate(tables, start=1):
+        where = f"{source}: support_change table {n}"
+        k = table.get("ahead")
+        if isinstance(k, bool) or not isinstance(k, int) or not abs(k) <= MAX_SUPPORT_INDEX:
+            raise ValueError(
+                f"{where}: ahead must be an integer from {-MAX_SUPPORT_INDEX} to "
+                f"{MAX_SUPPORT_INDEX} (the k-th support ahead of wheel 1's start), got {k!r}"
+            )
+        fields = {key: v for key, v in table.items() if key != "ahead"}
+        checked = check_support_changes(track, {base + k: fields}, name=f"{where} (ahead = {k})")
+        if checked is None:
+            raise ValueError(f"{where} (ahead = {k}) changes no field")
+        ((j, values),) = checked.as_dict().items()
+        if j in out:
+            raise ValueError(f"{where}: the support ahead = {k} is already changed")
+        out[j] = values
+    if len(out) > 200:
+        raise ValueError(f"{source}: {len(out)} support_change tables; at most 200")
+    return out
 
 
 def measured_path(file: str, source: str) -> Path:
