@@ -424,9 +424,12 @@ def centroid_response(
     n_harmonics: int | None = None,
     method: str | None = None,
     rtol: float = DEFAULT_RTOL,
+    support_changes: Mapping | None = None,
 ) -> CentroidResponse:
-    """Response of the six centroid DOFs to a unit rail-head force (see `receptance`)."""
+    """Response of the six centroid DOFs to a unit rail-head force (arguments, support
+    changes included, as in `receptance`)."""
     f, zz, lz, load = _load_case(freqs, z, load_z, load, n_harmonics, rtol, method)
+    changes = check_support_changes(track, support_changes)
     fl = railhead_vectors(track, load)
     values = {}
     for plane in PLANES:
@@ -441,6 +444,7 @@ def centroid_response(
                 n_harmonics=n_harmonics,
                 method=method,
                 rtol=rtol,
+                changes=changes,
             )[plane]
             resp = U[..., 0]
         else:

@@ -167,6 +167,24 @@ def test_changed_track_is_reciprocal_and_passive():
     assert np.linalg.eigvalsh(herm).min() >= -1e-12 * scale
 
 
+def test_centroid_response_carries_the_changes():
+    """`centroid_response` with a failed fastener: the vertical centroid displacement (the
+    rail-head vertical at A less the twist times the offset b, here 0) equals the changed
+    vertical receptance to 1e-12 (the same solve through other projections), and the
+    failed support itself moves where the periodic track holds it."""
+    from curvetrack_core import centroid_response
+
+    track = metro_gb60().replace(R=300.0)
+    f = FREQS[::5]
+    kw = dict(load="vertical", load_z=0.3, z=[0.0, 0.3, 1.2])
+    c = centroid_response(track, f, support_changes=MISSING, **kw)
+    H = receptance(track, f, response="vertical", support_changes=MISSING, **kw)
+    assert track.b == 0.0
+    assert np.max(np.abs(c.uy - H)) <= 1e-12 * np.max(np.abs(H))
+    c0 = centroid_response(track, f, **kw)
+    assert np.all(np.abs(c.uy[:, 0]) > 1.1 * np.abs(c0.uy[:, 0]))
+
+
 def test_quadrature_and_floquet_agree_with_changes():
     """The update on top of the κ quadrature (the paper's method, an independent periodic
     solver) agrees with the update on the Floquet residues to 1e-4 (the quadrature's
