@@ -148,9 +148,10 @@ def _plane_transfer(
     def periodic(x: float, zs: np.ndarray, lt: np.ndarray, rt: np.ndarray) -> np.ndarray:
         return transfer(op, omega, x, zs, left=lt, right=rt, setup=setup, **solver).U
 
-    if changes is None:
+    dK = None if changes is None else stiffness_changes(op, track, changes, omega)
+    if dK is None or not np.any(dK):
+        # The periodic track, or changes that leave this plane's supports as they are.
         return np.stack([periodic(float(x), z, left, right) for x in loads], axis=2)
-    dK = stiffness_changes(op, track, changes, omega)
     return changed_transfer(periodic, op.L, changes.indices, dK, loads, z, left, right)
 
 
