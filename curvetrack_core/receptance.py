@@ -21,7 +21,12 @@ from .csvfile import track_lines, write_csv
 from .params import Track
 from .periodic import DEFAULT_RTOL, check_method, floquet_setup, transfer
 from .railhead import DIRECTIONS, check_direction, railhead_vectors
-from .supports import SupportChanges, changed_transfer, check_support_changes, stiffness_changes
+from .supports import (
+    SupportChanges,
+    check_support_changes,
+    stiffness_changes,
+    support_correction,
+)
 
 #: Frequency range of the solver (Hz). Below F_MIN_HZ the free-wave expansion degenerates
 #: towards its singularity at 0 Hz (use `static_receptance_matrix`; at F_MIN_HZ the
@@ -148,11 +153,11 @@ def _plane_transfer(
     def periodic(x: float, zs: np.ndarray, lt: np.ndarray, rt: np.ndarray) -> np.ndarray:
         return transfer(op, omega, x, zs, left=lt, right=rt, setup=setup, **solver).U
 
+    U = np.stack([periodic(float(x), z, left, right) for x in loads], axis=2)
     dK = None if changes is None else stiffness_changes(op, track, changes, omega)
     if dK is None or not np.any(dK):
-        # The periodic track, or changes that leave this plane's supports as they are.
-        return np.stack([periodic(float(x), z, left, right) for x in loads], axis=2)
-    return changed_transfer(periodic, op.L, changes.indices, dK, loads, z, left, right)
+        return U  # the periodic track, or changes that leave this plane's supports alone
+    return U - support_correction(periodic, op.L, changes.indices, dK, loads, z, left, right)
 
 
 def plane_transfers(

@@ -189,7 +189,7 @@ PeriodicTransfer = Callable[[float, np.ndarray, np.ndarray, np.ndarray], np.ndar
 _BLOCK_BYTES = 32e6
 
 
-def changed_transfer(
+def support_correction(
     periodic: PeriodicTransfer,
     L: float,
     indices: np.ndarray,
@@ -199,20 +199,20 @@ def changed_transfer(
     left: np.ndarray,
     right: np.ndarray,
 ) -> np.ndarray:
-    """``leftᵀ U(z, x_s) right`` of one plane with the supports ``indices`` (J,) changed by
-    ``dK`` (F, J, 2) (`stiffness_changes`), for loads at ``loads`` (S,) and responses at
-    ``z`` (Z,) (m), by the low-rank update of the module docstring. ``periodic`` gives the
-    periodic plane's transfers at the same frequencies; ``L`` is the spacing (m).
-    Returns (F, Z, S, r, c).
+    """What the supports ``indices`` (J,) changed by ``dK`` (F, J, 2) (`stiffness_changes`)
+    take from the periodic ``leftᵀ U(z, x_s) right`` of one plane, for loads at ``loads``
+    (S,) and responses at ``z`` (Z,) (m): ``Σ_d leftᵀ U(z, z_d) P ΔK_d u_d`` of the module
+    docstring, shape (F, Z, S, r, c); the changed track's transfer is the periodic one
+    minus this. ``periodic`` gives the periodic plane's transfers at the same
+    frequencies; ``L`` is the spacing (m).
 
-    Besides the periodic solution itself, one periodic solve with a load at a support
-    gives every term: the response at z to a changed support's force (positions
-    ``z − z_d``), the changed supports' displacements under the loads (positions
-    ``x_s − z_d``, by reciprocity ``Pᵀ U(z_d, x_s) = (U(x_s, z_d) P)ᵀ``) and the changed
-    supports among themselves (their index differences)."""
+    One periodic solve with a load at a support gives every term: the response at z to a
+    changed support's force (positions ``z − z_d``), the changed supports' displacements
+    under the loads (positions ``x_s − z_d``, by reciprocity ``Pᵀ U(z_d, x_s) = (U(x_s,
+    z_d) P)ᵀ``) and the changed supports among themselves (their index differences)."""
     F, J = dK.shape[:2]
     S, Z, r, c = loads.size, z.size, left.shape[1], right.shape[1]
-    out = np.stack([periodic(float(x), z, left, right) for x in loads], axis=2)
+    out = np.empty((F, Z, S, r, c), dtype=complex)
     zd = indices * L
     diffs = indices[:, None] - indices[None, :]
     wanted = np.concatenate(
@@ -239,7 +239,7 @@ def changed_transfer(
         system[:, np.arange(2 * J), np.arange(2 * J)] += 1.0
         u_d = np.linalg.solve(system, b)
         correction = C @ (dk[:, :, None] * u_d)[:, None]  # (n, Z, r, S·c)
-        out[fs] -= np.moveaxis(correction.reshape(n, Z, r, S, c), 3, 2)
+        out[fs] = np.moveaxis(correction.reshape(n, Z, r, S, c), 3, 2)
     return out
 
 
@@ -304,7 +304,7 @@ __all__ = [
     "MAX_SUPPORT_CHANGES",
     "MAX_SUPPORT_INDEX",
     "SupportChanges",
-    "changed_transfer",
+    "support_correction",
     "check_support_changes",
     "read_support_changes",
     "refuse_support_changes",

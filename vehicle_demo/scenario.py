@@ -12,6 +12,11 @@ from pathlib import Path
 
 from curvetrack_core.params import Track, read_toml
 from curvetrack_core.presets import preset
+from curvetrack_core.supports import (
+    MAX_SUPPORT_CHANGES,
+    MAX_SUPPORT_INDEX,
+    check_support_changes,
+)
 
 from .vehicle_runtime.roughness import profile_from_dict, shortest_wavelength
 from .vehicle_runtime.vehicle import VehicleParams, quasi_static_lateral
@@ -366,8 +371,6 @@ def _support_changes(tables: object, track: Track, vehicle: VehicleParams, sourc
     """The ``[[support_change]]`` tables as ``{"j": {field: value}}``, each checked by
     `curvetrack_core.supports.check_support_changes` naming the table; the same support
     twice is refused."""
-    from curvetrack_core.supports import MAX_SUPPORT_INDEX, check_support_changes
-
     if not isinstance(tables, list) or not all(isinstance(t, dict) for t in tables):
         raise ValueError(
             f"{source}: support_change must be an array of tables ([[support_change]])"
@@ -390,8 +393,10 @@ def _support_changes(tables: object, track: Track, vehicle: VehicleParams, sourc
         if j in out:
             raise ValueError(f"{where}: the support ahead = {k} is already changed")
         out[j] = values
-    if len(out) > 200:
-        raise ValueError(f"{source}: {len(out)} support_change tables; at most 200")
+    if len(out) > MAX_SUPPORT_CHANGES:
+        raise ValueError(
+            f"{source}: {len(out)} support_change tables; at most {MAX_SUPPORT_CHANGES}"
+        )
     return out
 
 
