@@ -35,6 +35,7 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_fmu.py
 	$(BIN)/python benchmarks/bench_cosim.py
 	$(BIN)/python benchmarks/bench_rolling.py
+	$(BIN)/python benchmarks/bench_rolling_supports.py
 	$(BIN)/python benchmarks/bench_step_changes.py
 	$(BIN)/python benchmarks/bench_model_exchange.py
 	$(BIN)/python benchmarks/bench_sweep.py

@@ -7,6 +7,7 @@ import time
 from pathlib import Path
 
 from curvetrack_core.rational import RationalModel, fit_table
+from curvetrack_core.supports import check_support_changes
 from curvetrack_core.table import ReceptanceTable, build_table
 
 from .options import (
@@ -62,16 +63,19 @@ def cmd_build_fmu(args: argparse.Namespace) -> int:
         speed = parse_speed(args.speed)
         if args.table is not None:
             raise CliError("--table is a stationary table; with --speed the moving table is built")
-        if changes is not None:
-            raise CliError(
-                "--support-changes: the rolling FMU does not carry support changes yet; "
-                "build a stationary FMU (without --speed) for fixed contacts"
-            )
         track = track_from_args(args)
+        if changes is not None:
+            from fmu_src.build import NATIVE_REFUSES_SUPPORTS
+
+            if args.runtime == "native":
+                raise CliError(f"--support-changes: {NATIVE_REFUSES_SUPPORTS}")
+            check_support_changes(track, changes, name="--support-changes")
         print(
             f"building the moving table of {track.R:g} m curve at {3.6 * speed:.0f} km/h "
             "and checking its fits between samples (about 1 s per load frequency, 122 "
-            "frequencies) ..."
+            "frequencies)"
+            + (", then the changed supports' fits (about 20 s)" if changes else "")
+            + " ..."
         )
         path = build_rolling_fmu(
             track,
@@ -79,6 +83,7 @@ def cmd_build_fmu(args: argparse.Namespace) -> int:
             speed=speed,
             contacts=contacts_from_args(args.contacts, track),
             runtime=args.runtime,
+            support_changes=changes,
         )
         print(f"wrote {path} (rolling contacts) in {time.perf_counter() - t0:.1f} s")
         return 0

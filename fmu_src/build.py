@@ -27,7 +27,7 @@ from curvetrack_core.table import ReceptanceTable, build_table
 
 from .description import TRACK_STEP
 from .packaging import build_pythonfmu
-from .track_runtime.model_file import model_text, read_model, rolling_text
+from .track_runtime.model_file import model_text, read_model, rolling_text, runtime_arrays
 from .track_variables import track_rows
 from .variables import VARIABLES_FILE, rows_json
 
@@ -141,6 +141,9 @@ def package_track(text: str, out: str | Path, runtime: str = "pythonfmu") -> Pat
     if runtime == "native":
         from .native_build import build_native_fmu
 
+        if "\nchanged_supports " in text:
+            raise ValueError(NATIVE_REFUSES_SUPPORTS)
+
         return build_native_fmu(text, out)
     return build_pythonfmu(
         SLAVE,
@@ -175,6 +178,33 @@ def default_moving_freqs() -> np.ndarray:
     return np.concatenate([[2.0, 3.0], np.geomspace(4.0, 3000.0, 120)])
 
 
+def supports_block(track: Track, support_changes: object) -> dict | None:
+    """The changed supports' model of a rolling build (`model_file.supports_lines`), fitted
+    by `curvetrack_core.support_fit` up to the rolling table's top frequency; None for
+    none. The changes are checked (`curvetrack_core.supports.check_support_changes`)."""
+    from curvetrack_core.support_fit import support_model
+    from curvetrack_core.supports import check_support_changes
+
+    changes = check_support_changes(track, support_changes)
+    if changes is None:
+        return None
+    sm = support_model(track, changes, f_max=float(default_moving_freqs()[-1]))
+    rec = runtime_arrays(sm.receptance.to_dict())
+    d = sm.dynamics
+    return {
+        "changes": changes.as_dict(),
+        "channels": [{"j": c.j, "kind": c.kind, "name": c.name} for c in sm.channels],
+        "grid": (float(sm.transfer.xi[0]), float(sm.transfer.xi[1] - sm.transfer.xi[0])),
+        "transfer_poles": sm.transfer.poles,
+        "transfer_weights": sm.transfer.W,
+        "receptance": {"poles": rec[0], "weights": rec[1], "D": rec[2]},
+        "dynamics": {
+            "a0": d.a0, "a1": d.a1, "new_a0": d.new_a0, "new_a1": d.new_a1,
+            "poles": d.poles, "W": d.W, "new_poles": d.new_poles, "new_W": d.new_W,
+        },
+    }  # fmt: skip
+
+
 def rolling_model_text(
     track: Track,
     *,
@@ -182,16 +212,22 @@ def rolling_model_text(
     contacts: list[float] | None = None,
     table=None,
     n_harmonics: int = ROLLING_HARMONICS,
+    support_changes: object = None,
 ) -> str:
     """The model file (schema 2) of contacts rolling at ``speed`` (m/s) from ``contacts``
     (their positions at t = 0, m from a fastener; `default_contacts` when omitted): the
     moving table (``table``, a `curvetrack_core.table.MovingTable`, or built on
     `default_moving_freqs`), the kept harmonics fitted and checked between the table's
-    samples (`curvetrack_core.harmonic_fit`), and the exact quasi-static corrections."""
+    samples (`curvetrack_core.harmonic_fit`), and the exact quasi-static corrections.
+    ``support_changes`` (``{j: {field: value}}``, `curvetrack_core.supports`): supports the
+    contacts roll over that differ from the periodic track's, carried as internal channels
+    (`track_runtime.local`); checked before the table is built."""
     from curvetrack_core.harmonic_fit import fit_moving_table_checked, static_corrections
     from curvetrack_core.moving import moving_transfer_harmonics
     from curvetrack_core.table import build_moving_table
 
+    track_for_changes = track if table is None else table.track
+    supports = supports_block(track_for_changes, support_changes)
     if table is None:
         z = check_contacts(default_contacts(track) if contacts is None else contacts)
         table = build_moving_table(
@@ -206,12 +242,23 @@ def rolling_model_text(
         contacts=table.contacts,
         n_harmonics=max(STATIC_HARMONICS, int(table.n.max())),
     )
+    build = build_description(table)
+    if supports is not None:
+        build["support_changes"] = supports["changes"]
     return rolling_text(
         [(n, f.poles, f.residues) for n, f in fits],
-        build_description(table),
+        build,
         table.speed,
         static_corrections(table, fits, quasi),
+        supports,
     )
+
+
+#: Why a native rolling build over changed supports is refused (before any work).
+NATIVE_REFUSES_SUPPORTS = (
+    "runtime = native does not carry changed supports under rolling contacts yet; build "
+    "with runtime = pythonfmu (fixed contacts over changed supports work in both)"
+)
 
 
 def build_rolling_fmu(
@@ -223,14 +270,18 @@ def build_rolling_fmu(
     table=None,
     n_harmonics: int = ROLLING_HARMONICS,
     runtime: str = "pythonfmu",
+    support_changes: object = None,
 ) -> Path:
     """Build a CurvedTrack FMU whose contacts roll at ``speed`` (m/s): the model file of
     `rolling_model_text` (same arguments) in ``runtime``, as in `build_fmu`."""
     if runtime not in RUNTIMES:
         raise ValueError(f"runtime must be one of {RUNTIMES}, got {runtime!r}")
+    if support_changes and runtime == "native":
+        raise ValueError(NATIVE_REFUSES_SUPPORTS)
     text = rolling_model_text(
-        track, speed=speed, contacts=contacts, table=table, n_harmonics=n_harmonics
-    )
+        track, speed=speed, contacts=contacts, table=table, n_harmonics=n_harmonics,
+        support_changes=support_changes,
+    )  # fmt: skip
     return package_track(text, out, runtime)
 
 

@@ -18,7 +18,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-from curvetrack_track_runtime.model import model_file, rolling, stepper
+from curvetrack_track_runtime.model import local, model_file
 from curvetrack_track_runtime.protocol.slave import TableSlave, read_resource
 
 MODEL_FILE = "curvetrack_model.txt"
@@ -45,10 +45,8 @@ class CurvedTrack(TableSlave):
         except ValueError as exc:
             raise ValueError(f"resource {path}: {exc}") from None
         self._speed = build.get("speed_m_per_s")  # None: contacts at fixed positions
-        if self._speed is None:
-            self._stepper = stepper.Stepper(build)
-        else:
-            self._stepper = rolling.RollingStepper.from_model(build)
+        self._stepper = local.track_stepper(build)
+        self._supports = bool(build.get("changed_supports"))
         if 2 * len(build["contacts_m"]) != self._stepper.m:
             raise ValueError(f"resource {path}: contacts do not match channels")
 
@@ -64,6 +62,8 @@ class CurvedTrack(TableSlave):
         parts = [y, vel, st.compliance().ravel()]
         if self._speed is not None:
             parts.append([self._speed * st.t])
+        if self._supports:
+            parts.append(st.support_forces())
         return np.concatenate(parts)
 
     def start(self, u: np.ndarray) -> None:

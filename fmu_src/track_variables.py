@@ -114,6 +114,36 @@ def _travelled(b: TrackBuild) -> list[Element]:
     ]
 
 
+#: Description of each changed support DOF's force output (`track_runtime.local`).
+_SUPPORT_FORCE = {
+    "vertical": ("force", "N", "vertical force, positive downward"),
+    "twist": ("moment", "N.m", "twisting moment about the rail axis, along +z"),
+    "lateral": ("lateral_force", "N", "lateral force, positive outward"),
+    "axial": ("axial_force", "N", "axial force, along +z (the direction of travel)"),
+}
+
+
+def _support_forces(b: TrackBuild) -> list[Element]:
+    sup = b.model.get("changed_supports")
+    if not sup:
+        return []
+    L = float(b.model["fastener_spacing_m"])
+    indices = sorted({c["j"] for c in sup["channels"]})
+    out = []
+    for c in sup["channels"]:
+        what, unit, desc = _SUPPORT_FORCE[c["name"]]
+        k = indices.index(c["j"]) + 1
+        suffix = unit.replace(".", "")
+        out.append(
+            Element(
+                f"support_{what}_{k}_{suffix}",
+                f"Changed support {k} (at z = {c['j'] * L:g} m): {desc}, of the rail on the "
+                f"support [{unit}]",
+            )
+        )
+    return out
+
+
 def _build_parameters(b: TrackBuild) -> list[Element]:
     md = b.model
     out = [
@@ -199,6 +229,7 @@ CURVED_TRACK = ModelTable(
         "r": "1 for rolling contacts, else 0",
         "n_track": "numeric track records of the model file",
         "n_x": "continuous states (native model exchange)",
+        "n_s": "changed support DOFs (rolling builds over changed supports)",
     },
     sizes_of=lambda b: {
         "m": len(b.channels),
@@ -206,6 +237,7 @@ CURVED_TRACK = ModelTable(
         "r": int(b.rolling),
         "n_track": len(track_parameters(b.model)),
         "n_x": len(b.states()),
+        "n_s": len((b.model.get("changed_supports") or {}).get("channels", [])),
     },
     groups=(
         Group(
@@ -219,6 +251,7 @@ CURVED_TRACK = ModelTable(
         Group("vel", "m", elements=_per_channel("vel", "rail-head velocity", "m/s"), **_OUT),
         Group("compliance", "m*m", elements=_compliance, **_OUT),
         Group("travelled", "r", elements=_travelled, **_OUT),
+        Group("support_force", "n_s", elements=_support_forces, **_OUT),
         Group("build", "2+n+r", elements=_build_parameters, **_CALC),
         Group("track", "n_track", elements=_track_fields, **_CALC),
         Group(

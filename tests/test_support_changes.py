@@ -358,8 +358,9 @@ kv = 2e7
 def test_support_changes_file_and_command_line(tmp_path):
     """A ``[[support_change]]`` file gives the same receptance as the mapping it holds;
     ``curvetrack receptance --support-changes`` writes it with the changes in the CSV
-    header, ``table --support-changes`` keeps them in the table, and ``build-fmu --speed``
-    refuses them with exit status 2 (the rolling FMU cannot carry them yet)."""
+    header, ``table --support-changes`` keeps them in the table, and ``build-fmu --speed
+    --runtime native`` refuses them with exit status 2 before any work (the native runtime
+    does not carry changed supports under rolling contacts yet)."""
     from curvetrack_core.supports import read_support_changes
 
     path = tmp_path / "changes.toml"
@@ -385,8 +386,9 @@ def test_support_changes_file_and_command_line(tmp_path):
     assert ReceptanceTable.load(tmp_path / "t.npz").support_changes == {
         "0": {"cv": 0.0, "kv": 0.0}, "1": {"kv": 2e7}
     }  # fmt: skip
-    proc = _cli("build-fmu", "--speed", "20", "--support-changes", path, "-o", tmp_path / "R.fmu")
-    assert proc.returncode == 2 and "rolling FMU does not carry support changes" in proc.stderr
+    proc = _cli("build-fmu", "--speed", "20", "--support-changes", path, "--runtime", "native",
+                "-o", tmp_path / "R.fmu")  # fmt: skip
+    assert proc.returncode == 2 and "native does not carry changed supports" in proc.stderr
     assert not (tmp_path / "R.fmu").exists()
 
 
@@ -503,11 +505,11 @@ def test_scenario_over_a_failed_fastener_with_fixed_contacts(tmp_path):
 def test_bad_scenario_support_changes_are_refused_naming_the_table(tables, message):
     """Every malformed ``[[support_change]]`` table of a scenario is refused when the
     scenario is read, naming the table (its number and ``ahead``) and the field; with
-    rolling contacts (the rolling FMU cannot carry them yet) they are refused too."""
+    two rails (the two-rail track cannot carry them yet) they are refused too."""
     from vehicle_demo.scenario import builtin, from_mapping, load
 
     base = dict(load(builtin("sinusoid")).source, contact="fixed")
     with pytest.raises(ValueError, match=message):
         from_mapping(dict(base, support_change=tables))
-    with pytest.raises(ValueError, match='support_change needs contact = "fixed"'):
-        from_mapping(dict(base, contact="rolling", support_change=[{"ahead": 1, "kv": 0.0}]))
+    with pytest.raises(ValueError, match="support_change needs rails = 1"):
+        from_mapping(dict(base, rails=2, support_change=[{"ahead": 1, "kv": 0.0}]))

@@ -79,7 +79,10 @@ def _speed(sc: Scenario) -> float | None:
 
 def _build_track(track: Track, path: Path, sc: Scenario, runtime: str) -> Path:
     if sc.contact == "rolling":
-        return build_rolling_fmu(track, path, speed=sc.speed, contacts=sc.contacts, runtime=runtime)
+        return build_rolling_fmu(
+            track, path, speed=sc.speed, contacts=sc.contacts, runtime=runtime,
+            support_changes=sc.support_changes,
+        )  # fmt: skip
     return build_fmu(
         track, path, contacts=sc.contacts, runtime=runtime, support_changes=sc.support_changes
     )

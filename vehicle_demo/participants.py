@@ -19,8 +19,7 @@ import numpy as np
 
 from curvetrack_core.channels import channel_names
 from fmu_src.fmi import FmuInstance, RealPort, do_step_function
-from fmu_src.track_runtime.rolling import RollingStepper
-from fmu_src.track_runtime.stepper import Stepper
+from fmu_src.track_runtime.local import track_stepper
 
 from .vehicle_runtime.simulator import VehicleSimulator
 
@@ -178,9 +177,8 @@ class LocalTrack(_LocalParticipant):
     """The fitted track model (the dict stored in the FMU) stepped in-process."""
 
     def __init__(self, model: dict) -> None:
-        rolling = "speed_m_per_s" in model
-        self.st = RollingStepper.from_model(model) if rolling else Stepper(model)
-        self.time_varying = rolling
+        self.st = track_stepper(model)
+        self.time_varying = "speed_m_per_s" in model
 
     def init(self, forces) -> None:
         self.st.reset(np.asarray(forces, dtype=float))

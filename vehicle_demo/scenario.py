@@ -302,10 +302,10 @@ def from_mapping(data: dict, *, source: str = "<mapping>") -> Scenario:
     if contact not in CONTACTS:
         raise ValueError(f"{source}: contact must be one of {CONTACTS}, got {contact!r}")
     changes = _support_changes(data.get("support_change", []), track, vehicle, source)
-    if changes and (contact != "fixed" or rails != 1):
+    if changes and rails != 1:
         raise ValueError(
-            f'{source}: support_change needs contact = "fixed" and rails = 1 for now (the '
-            "rolling track FMU and the two-rail track do not carry support changes yet)"
+            f"{source}: support_change needs rails = 1 for now (the two-rail track does not "
+            "carry support changes yet)"
         )
     sc = Scenario(
         name=name,

@@ -71,6 +71,10 @@ fm_model *fm_instantiate(const char *path, const char *guid, fmi2Type type, char
     c->sz.r = c->model.rolling ? 1u : 0u;
     c->sz.n_track = (unsigned)c->model.n_track;
     c->sz.n_x = (unsigned)ct_track_n_states(&c->tr);
+    /* No support-force outputs: the native runtime reads no changed_supports block (a
+       rolling build over changed supports is refused before packaging, and the parser
+       refuses the record). */
+    c->sz.n_s = 0u;
     return c;
 }
 

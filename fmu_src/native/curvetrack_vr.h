@@ -13,6 +13,7 @@ typedef struct {
     unsigned r; /* 1 for rolling contacts, else 0 */
     unsigned n_track; /* numeric track records of the model file */
     unsigned n_x; /* continuous states (native model exchange) */
+    unsigned n_s; /* changed support DOFs (rolling builds over changed supports) */
 } ct_sizes;
 
 /* force: Real input, m value(s) */
@@ -41,10 +42,15 @@ static inline unsigned ct_vr_travelled(const ct_sizes *s)
 {
     return ct_vr_compliance(s) + (s->m*s->m);
 }
+/* support_force: Real output, n_s value(s) */
+static inline unsigned ct_vr_support_force(const ct_sizes *s)
+{
+    return ct_vr_travelled(s) + s->r;
+}
 /* build: Real calculatedParameter, 2+n+r value(s) */
 static inline unsigned ct_vr_build(const ct_sizes *s)
 {
-    return ct_vr_travelled(s) + s->r;
+    return ct_vr_support_force(s) + s->n_s;
 }
 /* track: Real calculatedParameter, n_track value(s) */
 static inline unsigned ct_vr_track(const ct_sizes *s)

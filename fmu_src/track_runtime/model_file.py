@@ -31,7 +31,8 @@ nothing), plus ``speed_m_per_s <v>``, per kept harmonic n ≥ 1, ``harmonic <n>`
 by its ``poles`` and ``weights`` blocks (complex transfer function, `rolling`), and
 per computed harmonic n ≥ 0 ``correction <n>`` followed by m lines of m "<re> <im>" pairs:
 the quasi-static correction C_n (m/N) applied to the forces the model starts under
-(`curvetrack_core.harmonic_fit.static_corrections`). A
+(`curvetrack_core.harmonic_fit.static_corrections`). Rolling contacts over changed
+supports add the ``changed_supports`` block of `supports_lines` (`local`). A
 runtime that knows only schema 1 refuses such a file by its first line.
 
 A file that fails its checksum, is truncated or has inconsistent counts is refused with
@@ -116,10 +117,13 @@ def sealed(lines: list[str]) -> str:
     return body + f"crc32 {zlib.crc32(body.encode('ascii')):08x}\n"
 
 
-def rolling_text(parts: list, build: dict, speed: float, corrections: list = ()) -> str:
+def rolling_text(
+    parts: list, build: dict, speed: float, corrections: list = (), supports: dict | None = None
+) -> str:
     """The model file of rolling contacts: ``parts`` ``[(n, poles, residues), ...]`` with
     n = 0 first (`rolling`), the build description as for `model_text`, the speed
-    (m/s) and the quasi-static ``corrections`` ``[(n, C_n), ...]``."""
+    (m/s), the quasi-static ``corrections`` ``[(n, C_n), ...]`` and the changed supports'
+    model (`supports_lines`; None for the periodic track)."""
     if not parts or parts[0][0] != 0:
         raise ValueError("parts must start with harmonic 0")
     m = np.asarray(parts[0][2]).shape[1]
@@ -134,7 +138,106 @@ def rolling_text(parts: list, build: dict, speed: float, corrections: list = ())
     for n, C in corrections:
         lines.append(f"correction {int(n)}")
         lines += [" ".join(f"{float(c.real)!r} {float(c.imag)!r}" for c in row) for row in C]
+    if supports:
+        lines += supports_lines(supports)
     return sealed(lines)
+
+
+def _rows(a: np.ndarray) -> list[str]:
+    """A complex array as lines of "<re> <im>" pairs, one line per last-axis row."""
+    a = np.asarray(a, dtype=complex)
+    return [
+        " ".join(f"{float(v.real)!r} {float(v.imag)!r}" for v in row)
+        for row in a.reshape(-1, a.shape[-1])
+    ]
+
+
+def _numbers(line: str, n: int) -> np.ndarray:
+    vals = np.array([float(v) for v in line.split()])
+    if vals.size != 2 * n:
+        raise ModelError(f"model file: a changed-supports row has {vals.size} numbers, not {2 * n}")
+    return vals[0::2] + 1j * vals[1::2]
+
+
+def supports_lines(sup: dict) -> list[str]:
+    """The changed supports' block of a rolling model file (`local`)::
+
+        changed_supports <n> <kinds> <X> <xi0> <dxi>   n changed DOFs, the fit's grid (m)
+        support_channel <j> <kind> <name> <a0> <a1> <new_a0> <new_a1>     n lines
+        poles <K>, K lines; then K·kinds·2 lines of X pairs: the moving ↔ fixed weights
+        poles, weights, feedthrough of the fixed ↔ fixed receptance (n × n), as above
+        poles, weights of ΔK's sleeper part; poles, weights of the new supports' (n × n)
+
+    ``sup``: ``channels`` [{j, kind, name}], ``grid`` (xi0, dxi), ``transfer_poles`` (K,),
+    ``transfer_weights`` (K, kinds, 2, X), ``receptance`` {poles, weights, D} and
+    ``dynamics`` {a0, a1, new_a0, new_a1, poles, W, new_poles, new_W}."""
+    W = np.asarray(sup["transfer_weights"])
+    K, kinds, _, X = W.shape
+    ch, dyn = sup["channels"], sup["dynamics"]
+    xi0, dxi = sup["grid"]
+    lines = [f"changed_supports {len(ch)} {kinds} {X} {float(xi0)!r} {float(dxi)!r}"]
+    for i, c in enumerate(ch):
+        nums = " ".join(repr(float(dyn[k][i])) for k in ("a0", "a1", "new_a0", "new_a1"))
+        lines.append(f"support_channel {int(c['j'])} {int(c['kind'])} {c['name']} {nums}")
+    lines += [f"poles {K}"] + _rows(np.asarray(sup["transfer_poles"])[:, None])
+    lines += _rows(W)
+    rec = sup["receptance"]
+    lines += _pole_block(np.asarray(rec["poles"]), np.asarray(rec["weights"]))
+    lines += _rows(np.asarray(rec["D"], dtype=complex))
+    lines += _pole_block(np.asarray(dyn["poles"]), np.asarray(dyn["W"]))
+    lines += _pole_block(np.asarray(dyn["new_poles"]), np.asarray(dyn["new_W"]))
+    return lines
+
+
+def _read_poles(it, n: int | None) -> tuple[np.ndarray, np.ndarray | None]:
+    """A "poles K" block (and its "weights" block of (K, n, n) when ``n`` is given)."""
+    key, _, rest = next(it).partition(" ")
+    if key != "poles":
+        raise ModelError(f"model file: changed supports: expected a poles record, got {key!r}")
+    K = int(rest)
+    p = np.array([complex(*map(float, next(it).split())) for _ in range(K)]).reshape(K)
+    if n is None:
+        return p, None
+    if next(it) != "weights":
+        raise ModelError("model file: changed supports: expected a weights record")
+    W = np.array([_numbers(next(it), n) for _ in range(K * n)]).reshape(K, n, n)
+    return p, W
+
+
+def _read_supports(rest: str, it) -> dict:
+    """The block of `supports_lines` after its first record's ``rest``."""
+    n, kinds, X, xi0, dxi = rest.split()
+    n, kinds, X = int(n), int(kinds), int(X)
+    ch, dyn = [], {k: [] for k in ("a0", "a1", "new_a0", "new_a1")}
+    for _ in range(n):
+        key, j, kind, name, *nums = next(it).split()
+        if key != "support_channel" or len(nums) != 4 or not 0 <= int(kind) < kinds:
+            raise ModelError("model file: malformed support_channel record")
+        ch.append({"j": int(j), "kind": int(kind), "name": name})
+        for k, v in zip(("a0", "a1", "new_a0", "new_a1"), nums, strict=True):
+            dyn[k].append(float(v))
+    p, _ = _read_poles(it, None)
+    W = np.array([_numbers(next(it), X) for _ in range(p.size * kinds * 2)])
+    out = {
+        "channels": ch,
+        "grid": (float(xi0), float(dxi)),
+        "transfer_poles": p,
+        "transfer_weights": W.reshape(p.size, kinds, 2, X),
+    }
+    rp, rW = _read_poles(it, n)
+    D = np.array([_numbers(next(it), n) for _ in range(n)]).real.reshape(n, n)
+    out["receptance"] = {"poles": rp, "weights": rW, "D": D}
+    dyn = {k: np.array(v) for k, v in dyn.items()}
+    dyn["poles"], dyn["W"] = _read_poles(it, n)
+    dyn["new_poles"], dyn["new_W"] = _read_poles(it, n)
+    out["dynamics"] = dyn
+    arrays = [out["transfer_poles"], out["transfer_weights"], rp, rW, D, *dyn.values()]
+    if not all(np.all(np.isfinite(a)) for a in arrays):
+        raise ModelError("model file: the changed supports' model is not finite")
+    poles = [out["transfer_poles"], rp, dyn["poles"], dyn["new_poles"]]
+    if any(np.any(q.real >= 0) for q in poles) or not float(dxi) > 0:
+        raise ModelError("model file: the changed supports' model is not stable")
+    return out
 
 
 def read_model(text: str) -> dict:
@@ -200,6 +303,8 @@ def read_model(text: str) -> dict:
                 if C.shape != (m, m):
                     raise ModelError("model file: a correction block is not m x m")
                 out.setdefault("corrections", []).append((int(rest), C))
+            elif key == "changed_supports" and lines[0] == ROLLING_SCHEMA:
+                out["changed_supports"] = _read_supports(rest, it)
             elif key == "harmonic" and lines[0] == ROLLING_SCHEMA:
                 harmonic = {"n": int(rest)}
                 out.setdefault("harmonics", []).append(harmonic)

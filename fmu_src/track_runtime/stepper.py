@@ -150,6 +150,11 @@ class Stepper:
         yv = self._base + self._F @ self._u
         return yv[: self.m], yv[self.m :]
 
+    def affine(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(base, F)`` with ``[y; v] = base + F u`` at the current point for any forces
+        ``u`` (the loop of changed supports solves through it, `local`)."""
+        return self._base, self._F
+
     def displacement(self) -> np.ndarray:
         """Rail displacements (m) at the current point (see `outputs`)."""
         return self.outputs()[0]

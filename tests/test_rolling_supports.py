@@ -1,0 +1,265 @@
+"""Rolling contacts over changed supports (issue 23, item 2): the fits of
+`curvetrack_core.support_fit`, the runtime `fmu_src.track_runtime.local`, and the
+co-simulation over a failed fastener against the direct finite-element model."""
+
+from __future__ import annotations
+
+import copy
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from curvetrack_core.presets import metro_gb60
+from curvetrack_core.receptance import receptance_matrix, static_receptance_matrix
+from curvetrack_core.supports import check_support_changes
+
+FAILED = {0: {"kv": 0.0, "cv": 0.0}}
+SPEED = 25.0  # m/s
+W = 64108.35  # N, the static wheel load of tests/test_rolling.py's wheel
+
+
+@pytest.fixture(scope="module")
+def gb60():
+    return metro_gb60(R=300.0)
+
+
+@pytest.fixture(scope="module")
+def failed_model(gb60):
+    """A rolling model file of one contact starting over a failed fastener (z = 0), and
+    its text (about 45 s: the moving table and the changed supports' fits)."""
+    from fmu_src.build import rolling_model_text
+    from fmu_src.track_runtime.model_file import read_model
+
+    text = rolling_model_text(gb60, speed=SPEED, contacts=[0.0], support_changes=FAILED)
+    return read_model(text), text
+
+
+def test_fitted_pieces_give_the_changed_receptance(gb60):
+    """The moving ↔ fixed fit, the fixed ↔ fixed fit and the exact ΔK, combined as the
+    runtime combines them (``H − h ΔK h/(1 + G ΔK)``), give the changed track's point
+    receptance of `receptance_matrix` (the Woodbury solution, validated against finite
+    elements in tests/test_support_changes.py) within 1 %: the fits' own criterion
+    (`support_fit.DEFAULT_TOL`, against the scale √(|H_dd||H_cc|)), at the support, a
+    quarter and half a span from it and 1 m away, 30 Hz to 2 kHz."""
+    from curvetrack_core.support_fit import support_model
+
+    sm = support_model(gb60, check_support_changes(gb60, FAILED))
+    f = np.array([30.0, 60.0, 100.0, 200.0, 500.0, 1000.0, 2000.0])
+    s = 2j * np.pi * f
+    d = sm.dynamics
+    dK = d.a0[0] + d.a1[0] * s
+    G = sm.receptance.frequency_response(f)[:, 0, 0]
+    T = sm.transfer(f)
+    for x in (0.0, 0.15, 0.3, 1.0):
+        Hp = receptance_matrix(gb60, f, positions=[x])[:, 0, 0]
+        Hc = receptance_matrix(gb60, f, positions=[x], support_changes=FAILED)[:, 0, 0]
+        h = T[:, 0, 0, np.argmin(np.abs(sm.transfer.xi - x))]
+        model = Hp - h * dK * h / (1 + G * dK)
+        assert np.max(np.abs(model - Hc) / np.abs(Hc)) < 0.01, x
+        assert np.max(np.abs(Hc - Hp) / np.abs(Hp)) > 0.1  # the change matters here
+
+
+def test_static_start_is_the_changed_static_compliance(gb60, failed_model):
+    """Started in equilibrium under the wheel load over the failed fastener, the rail
+    deflection is the changed track's static compliance times the load within 0.1 % (the
+    fits impose the static value; the periodic rolling part's static corrections are
+    exact), where the periodic track's is 44 % less."""
+    from fmu_src.track_runtime.local import track_stepper
+
+    st = track_stepper(failed_model[0])
+    F = np.array([W, 0.0])
+    st.reset(F)
+    st.set_input(F)
+    y = st.outputs()[0]
+    changed = static_receptance_matrix(gb60, positions=[0.0], support_changes=FAILED) @ F
+    periodic = static_receptance_matrix(gb60, positions=[0.0]) @ F
+    assert abs(y[0] / changed[0] - 1) < 1e-3
+    assert periodic[0] < 0.6 * changed[0]
+    assert st.support_forces() == pytest.approx([0.0], abs=1e-9)  # a failed fastener
+
+
+def test_compliance_is_the_derivative_of_the_outputs(failed_model):
+    """The one-step compliance the runtime reports (the changed supports' loop included)
+    is the derivative of its displacement outputs in the forces just set: the outputs are
+    affine in the forces, so a finite difference of 1 kN agrees to rounding (1e-6)."""
+    from fmu_src.track_runtime.local import track_stepper
+
+    st = track_stepper(failed_model[0])
+    F = np.array([W, 2000.0])
+    st.reset(F)
+    for _ in range(7):
+        st.set_input(F)
+        st.step(2e-5)
+    st.set_input(F)
+    y0, C = st.outputs()[0].copy(), st.compliance()
+    assert C[0, 0] > st.rolling.compliance()[0, 0] * 1.01  # the change adds compliance
+    for j in range(2):
+        st.set_input(F + 1000.0 * np.eye(2)[j])
+        dy = (st.outputs()[0] - y0) / 1000.0
+        assert np.allclose(dy, C[:, j], rtol=1e-6, atol=1e-9 * abs(C).max())
+
+
+def test_model_file_and_state_round_trip(failed_model):
+    """The changed supports' block of the model file reads back to the numbers written
+    (the writer uses round-trip float formatting), the slave's state restores exactly
+    (the next outputs are bit-identical), and a corrupted block is refused."""
+    from fmu_src.track_runtime.local import track_stepper
+    from fmu_src.track_runtime.model_file import ModelError, read_model, sealed
+
+    model, text = failed_model
+    again = read_model(text)["changed_supports"]
+    sup = model["changed_supports"]
+    assert np.array_equal(again["transfer_weights"], sup["transfer_weights"])
+    assert again["channels"] == sup["channels"] == [{"j": 0, "kind": 0, "name": "vertical"}]
+    st = track_stepper(model)
+    F = np.array([W, 0.0])
+    st.reset(F)
+    for _ in range(5):
+        st.set_input(F)
+        st.step(2e-5)
+    state = copy.deepcopy(st.get_state())
+    st.set_input(F * 1.1)
+    st.step(3e-5)
+    st.set_input(F)
+    expect = st.outputs()
+    st.set_state(state)
+    st.set_input(F * 1.1)
+    st.step(3e-5)
+    st.set_input(F)
+    assert all(np.array_equal(a, b) for a, b in zip(st.outputs(), expect, strict=True))
+    with pytest.raises(ValueError, match="state does not match"):
+        st.set_state({k: v for k, v in state.items() if k != "A"})
+    body = text.rpartition("crc32 ")[0].splitlines()
+    at = next(i for i, ln in enumerate(body) if ln.startswith("support_channel "))
+    body[at] = body[at].replace(" vertical ", " vertical 1.0 ")
+    with pytest.raises(ModelError, match="support_channel"):
+        read_model(sealed(body))
+
+
+def _run(model, duration, h=2e-5):
+    """The rolling model ``model`` under tests/test_rolling.py's linear wheel (710 kg on
+    1.22 GN/m under 64.1 kN) through the co-simulation master: the contact force (N)."""
+    from test_rolling import _LinearWheel
+
+    from fmu_src.track_runtime.local import track_stepper
+    from vehicle_demo import master
+    from vehicle_demo.participants import LocalTrack
+
+    local = LocalTrack.__new__(LocalTrack)
+    local.st, local.time_varying = track_stepper(model), True
+    sc = SimpleNamespace(
+        step=h, duration=duration, tolerance=1e-3, max_iterations=20,
+        initial_forces=lambda: [W, 0.0],
+    )  # fmt: skip
+    out = master.run(sc, local, _LinearWheel(710.0, 1.22e9, W))
+    return out["time_s"], out["force"][:, 0]
+
+
+def test_far_change_leaves_the_forces_periodic(failed_model):
+    """Issue 23, validation 4: the failed fastener 100 supports ahead (60 m, far outside
+    the 8 m window) and a short run (20 ms): the contact force equals the periodic
+    rolling model's to 1e-9 N. The fits are shift-invariant, so the same model file with
+    the support index moved is that track; its internal channels are never driven."""
+    model = copy.deepcopy(failed_model[0])
+    model["changed_supports"]["channels"][0]["j"] = 100
+    periodic = {k: v for k, v in failed_model[0].items() if k != "changed_supports"}
+    _, F_far = _run(model, 0.02)
+    _, F_periodic = _run(periodic, 0.02)
+    assert np.max(np.abs(F_far - F_periodic)) <= 1e-9
+    near = failed_model[0]
+    _, F_near = _run(near, 0.02)
+    assert np.max(np.abs(F_near - F_periodic)) > 100.0  # the change itself is felt
+
+
+def test_native_runtime_refuses_a_rolling_build_over_changed_supports(gb60, tmp_path):
+    """The native runtime does not step changed supports under rolling contacts yet: the
+    build is refused before any table is built, with the way out in the message."""
+    from fmu_src.build import build_rolling_fmu
+
+    with pytest.raises(ValueError, match="native does not carry changed supports.*pythonfmu"):
+        build_rolling_fmu(
+            gb60, tmp_path / "R.fmu", speed=SPEED, runtime="native", support_changes=FAILED
+        )
+    assert not (tmp_path / "R.fmu").exists()
+
+
+@pytest.mark.slow  # two rolling builds, two co-simulations and two FE runs: about 4 min
+def test_failed_fastener_against_finite_elements_stepped_in_time(gb60):
+    """Issue 23, validation 4: a wheel (710 kg, 64.1 kN, contact 1.22 GN/m) on a smooth
+    rail at 25 m/s rolls over a failed fastener (kv = cv = 0) 8.1 m ahead of its start,
+    0.45 s. The force change the defect causes (with minus without) from the rolling
+    model with the changed support as an internal channel, through the co-simulation
+    master, against `direct.rolling_wheel_history` with the same fastener removed (finite
+    elements stepped by Newmark's method; no code in common with the fits): within 5 % of
+    its peak (about 1.8 kN), both low-passed as in tests/test_rolling.py at half the FE
+    mesh's node-passing frequency v/(L/16) (333 Hz here), where the FE rail's artefacts
+    and its viscous stand-in for the loss factor differ from the model; measured 2 % at a
+    500 Hz cut-off."""
+    from scipy.signal import butter, sosfiltfilt
+
+    from curvetrack_core.direct import rolling_wheel_history
+    from fmu_src.build import rolling_model_text
+    from fmu_src.track_runtime.model_file import read_model
+
+    duration, h, j = 0.45, 2e-5, 14
+    forces = {}
+    for label, changes in (("periodic", None), ("failed", {j: FAILED[0]})):
+        text = rolling_model_text(gb60, speed=SPEED, contacts=[0.3], support_changes=changes)
+        t, forces[label] = _run(read_model(text), duration, h)
+        # The FE run starts 10 spans earlier (the same place in a span), so the same
+        # fastener is 10 indices lower.
+        fe_changes = None if changes is None else {j - 10: FAILED[0]}
+        _, forces["fe_" + label] = rolling_wheel_history(
+            gb60, speed=SPEED, z_start=-5.7, duration=duration, step=h, wheel_mass=710.0,
+            contact_stiffness=1.22e9, static_load=W, support_changes=fe_changes,
+        )  # fmt: skip
+    sos = butter(8, 0.5 * SPEED / (gb60.L / 16), fs=1 / h, output="sos")
+    model = sosfiltfilt(sos, forces["failed"] - forces["periodic"])
+    fe = sosfiltfilt(sos, forces["fe_failed"] - forces["fe_periodic"])
+    peak = np.abs(fe).max()
+    assert peak > 1000.0  # N: the failed fastener is felt
+    assert abs(t[np.argmax(np.abs(model))] - t[np.argmax(np.abs(fe))]) < 2e-3
+    assert np.max(np.abs(model - fe)) <= 0.05 * peak
+
+
+def test_pythonfmu_rolling_fmu_over_a_failed_fastener(failed_model, tmp_path):
+    """The pythonfmu CurvedTrack FMU of the same model file: it declares the changed
+    support's force output (`support_force_1_N`, with its unit) and, driven through fmpy
+    with varying forces, gives the runtime's displacements and support force exactly
+    (1e-12 relative: the same code in the FMU), the support force zero (a failed fastener
+    carries nothing) and the rail deflection over it the changed track's."""
+    from fmu_src.build import package_track
+    from fmu_src.fmi import FmuInstance
+    from fmu_src.track_runtime.local import track_stepper
+
+    model, text = failed_model
+    fmu = package_track(text, tmp_path / "R.fmu", "pythonfmu")
+    h, n = 2e-5, 40
+    forces = np.column_stack([W + 500.0 * np.sin(np.arange(n) * 0.3), np.full(n, 3e3)])
+    st = track_stepper(model)
+    st.reset(forces[0])
+    expect = []
+    for u in forces:
+        st.set_input(u)
+        expect.append(np.concatenate([st.outputs()[0], st.support_forces()]))
+        st.step(h)
+    with FmuInstance(fmu, "failed") as f:
+        var = {v.name: v for v in f.md.modelVariables}
+        assert var["support_force_1_N"].unit == "N"
+        assert var["support_force_1_N"].causality == "output"
+        s, vr = f.slave, f.vr
+        ins = [vr["force_vertical_1"], vr["force_lateral_1"]]
+        outs = [vr["disp_vertical_1"], vr["disp_lateral_1"], vr["support_force_1_N"]]
+        s.setupExperiment(startTime=0.0)
+        s.enterInitializationMode()
+        s.setReal(ins, forces[0].tolist())
+        s.exitInitializationMode()
+        got = []
+        for k, u in enumerate(forces):
+            s.setReal(ins, u.tolist())
+            got.append(s.getReal(outs))
+            s.doStep(currentCommunicationPoint=k * h, communicationStepSize=h)
+    got, expect = np.array(got), np.array(expect)
+    assert np.allclose(got[:, :2], expect[:, :2], rtol=1e-12, atol=0)
+    assert np.allclose(got[:, 2], 0.0, atol=1e-6)
