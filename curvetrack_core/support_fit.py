@@ -11,7 +11,8 @@ model needs four pieces, each fitted or realised here and stepped by the FMU run
   rail-head force at ``x`` (vertical or lateral) on the periodic track. It depends on
   ``ξ = x − z_d`` only (shift invariance) and equals the rail-head displacement at ``x``
   under a unit force at the support DOF (reciprocity), so one fit serves both directions:
-  ``H(ξ; s) = Re Σ_k r_k(ξ)/(s − p_k)`` with poles common to every ξ on a grid of step
+  ``H(ξ; s) = Re Σ_k r_k(ξ)/(s − p_k)`` with poles common to every ξ (each DOF kind its
+  own) on a grid of step
   L/`GRID_PER_SPACING` over ``|ξ| <= window`` (`fit_support_transfer`). Between grid
   points the runtime interpolates ``r_k`` linearly: the grid holds every support and the
   support itself, where H has its kinks (the reactions are point forces).
@@ -54,9 +55,10 @@ from .receptance import static_sigma
 from .supports import SupportChanges
 from .table import lowest_frequency
 
-#: Grid points of ``ξ`` per support spacing: linear interpolation of the residues is then
-#: within (k Δξ)²/8 = 0.5 % at 3 kHz on a 0.6 m spacing (bending wavenumber 7.6 rad/m).
-GRID_PER_SPACING = 24
+#: Grid points of ``ξ`` per support spacing: linear interpolation of the residues between
+#: them is within 0.75 % of the scale up to 3 kHz on the metro track's 0.6 m spacing (fit
+#: error included; 2.8 % at 24 points), tests/test_rolling_supports.py.
+GRID_PER_SPACING = 48
 #: Default half-width of the window around each changed support (m), and its taper (m).
 DEFAULT_WINDOW = 8.0
 TAPER = 2.0
@@ -69,7 +71,7 @@ DEFAULT_TOL = 0.01
 START_PAIRS = 30
 MAX_PAIRS = 90
 #: Every this-many grid points relocate the poles (the residues use all of them).
-RELOCATION_STRIDE = 6
+RELOCATION_STRIDE = 12
 
 #: Names of the two supported DOFs of each plane (`beam.SUPPORT_DOFS`): in plane the
 #: centroid's lateral ``u_x`` (towards the centre) and axial ``u_z``; out of plane the
@@ -207,8 +209,10 @@ def fit_support_transfer(
     f_max: float = DEFAULT_F_MAX,
     tol: float = DEFAULT_TOL,
 ) -> SupportTransfer:
-    """The moving ↔ fixed fit (module docstring) for the support DOF ``kinds``, common
-    poles over the grid of ``|ξ| <= window`` (m) and both rail-head directions. Vector
+    """The moving ↔ fixed fit (module docstring) for the support DOF ``kinds``: for each
+    kind, poles common to the grid of ``|ξ| <= window`` (m) and both rail-head directions
+    (`_fit_kind`); the kinds' pole sets side by side, each kind's weights zero on the
+    others' poles. Vector
     fitting on every `RELOCATION_STRIDE`-th grid point, residues by least squares on all
     with the static value imposed; the order grows from `START_PAIRS` until every grid
     point is within ``tol`` of the scale at every fitted frequency above `lowest_frequency`
@@ -222,14 +226,38 @@ def fit_support_transfer(
     xi = np.arange(-n, n + 1) * dx
     freqs = fit_freqs(track, f_max)
     H, static, scale = transfer_data(track, kinds, xi, freqs)
-    live = [(k, c) for k in range(len(kinds)) for c in range(2) if np.any(static[k, c])]
-    cols = np.array([[k, c] for k, c in live]).reshape(-1, 2)
-    data = np.concatenate([H[:, k, c] for k, c in live], axis=1)  # (F, E) with E = live·X
-    wgt = np.concatenate([np.repeat(1 / scale[:, k, c, None], xi.size, 1) for k, c in live], 1)
-    st = np.concatenate([static[k, c] for k, c in live])
     s = 2j * np.pi * freqs
-    every = np.arange(0, xi.size, RELOCATION_STRIDE)
-    sub = np.concatenate([every + e * xi.size for e in range(len(live))])
+    tap = taper(xi, window)
+    # Each kind its own poles (one kind's fit is smaller and needs fewer of them); the
+    # runtime sums over all poles, a kind's weights zero on the others'.
+    blocks, errors, orders = [], [], []
+    for k in range(len(kinds)):
+        types = [c for c in range(2) if np.any(static[k, c])]
+        poles, coef, err = _fit_kind(s, H[:, k, types], static[k, types], scale[:, k, types], tol)
+        W = np.zeros((poles.size, len(kinds), 2, xi.size), dtype=complex)
+        W[:, k, types] = coef * tap
+        blocks.append((poles, W))
+        errors.append(err)
+        orders.append(poles.size)
+    info = {"max_error": max(errors), "poles_per_kind": orders, "window_m": float(window),
+            "f_max_Hz": float(freqs[-1])}  # fmt: skip
+    return SupportTransfer(
+        np.concatenate([p for p, _ in blocks]), np.concatenate([W for _, W in blocks]), xi, info
+    )
+
+
+def _fit_kind(
+    s: np.ndarray, H: np.ndarray, static: np.ndarray, scale: np.ndarray, tol: float
+) -> tuple[np.ndarray, np.ndarray, float]:
+    """One support DOF kind's fit: ``H`` (F, T, X) for T rail-head directions, ``static``
+    (T, X), ``scale`` (F, T). Returns the poles (K,: complex pairs once, then real), the
+    weights (K, T, X) (``W = 2R`` for a pair) and the worst error against the scale."""
+    T, X = H.shape[1:]
+    data = H.reshape(H.shape[0], T * X)
+    wgt = np.repeat(1 / scale, X, axis=1)
+    st = static.reshape(-1)
+    every = np.arange(0, X, RELOCATION_STRIDE)
+    sub = np.concatenate([every + e * X for e in range(T)])
     st_weight = 1e3 / np.abs(st).max()
     for pairs in range(START_PAIRS, MAX_PAIRS + 1, 10):
         poles, real = _initial_poles(s[0].imag, s[-1].imag, pairs), np.zeros(0)
@@ -237,11 +265,11 @@ def fit_support_transfer(
             poles, real = _relocate(s, (data * wgt)[:, sub], wgt[:, sub], poles, real)
         Phi = _basis(s, poles, real)[:, :-1]
         Phi0 = _basis(np.zeros(1), poles, real).real[:, :-1]
-        # One least-squares problem per contact type and kind: the weight depends on the
-        # frequency only, so every grid point shares the factorisation.
+        # One least-squares problem per direction: the weight depends on the frequency
+        # only, so every grid point shares the factorisation.
         coef = np.empty((Phi.shape[1], data.shape[1]))
-        for e in range(len(live)):
-            cs = slice(e * xi.size, (e + 1) * xi.size)
+        for e in range(T):
+            cs = slice(e * X, (e + 1) * X)
             w = wgt[:, cs.start]
             A = np.vstack([_stack(w[:, None] * Phi), st_weight * Phi0])
             b = np.vstack([_stack(w[:, None] * data[:, cs]), st_weight * st[None, cs]])
@@ -255,16 +283,8 @@ def fit_support_transfer(
             f"{MAX_PAIRS} pole pairs (last {err:.3g}); a shorter window may help"
         )
     nc = poles.size
-    W = np.zeros((nc + real.size, len(kinds), 2, xi.size), dtype=complex)
-    tap = taper(xi, window)
-    for e, (k, c) in enumerate(cols):
-        cs = slice(e * xi.size, (e + 1) * xi.size)
-        pair = coef[: 2 * nc, cs]
-        W[:nc, k, c] = 2 * (pair[0::2] + 1j * pair[1::2]) * tap
-        W[nc:, k, c] = coef[2 * nc :, cs] * tap
-    info = {"max_error": err, "complex_pairs": int(nc), "real_poles": int(real.size),
-            "window_m": float(window), "f_max_Hz": float(freqs[-1])}  # fmt: skip
-    return SupportTransfer(np.concatenate([poles, real.astype(complex)]), W, xi, info)
+    W = np.concatenate([2 * (coef[0 : 2 * nc : 2] + 1j * coef[1 : 2 * nc : 2]), coef[2 * nc :]])
+    return np.concatenate([poles, real.astype(complex)]), W.reshape(-1, T, X), err
 
 
 def fit_support_receptance(

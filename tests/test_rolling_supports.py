@@ -35,6 +35,7 @@ def failed_model(gb60):
     return read_model(text), text
 
 
+@pytest.mark.slow  # the loop test below covers the same algebra for several supports
 def test_fitted_pieces_give_the_changed_receptance(gb60):
     """The moving ↔ fixed fit, the fixed ↔ fixed fit and the exact ΔK, combined as the
     runtime combines them (``H − h ΔK h/(1 + G ΔK)``), give the changed track's point
@@ -263,3 +264,179 @@ def test_pythonfmu_rolling_fmu_over_a_failed_fastener(failed_model, tmp_path):
     got, expect = np.array(got), np.array(expect)
     assert np.allclose(got[:, :2], expect[:, :2], rtol=1e-12, atol=0)
     assert np.allclose(got[:, 2], 0.0, atol=1e-6)
+
+
+@pytest.mark.parametrize(
+    "preset_name, changes",
+    [
+        ("metro_gb60", {3: {"kv": 0.0, "cv": 0.0}, 4: {"kh": 2e8, "kr": 1e5}}),
+        ("ballasted_60e1", {0: {"kbv": 1e3}, 2: {"kv": 1e9, "ms": 300.0, "kbh": 5e7}}),
+    ],
+)
+def test_change_dynamics_are_the_support_stiffness_change(preset_name, changes):
+    """`support_fit.support_dynamics` realises ΔK(s) = a0 + a1 s + Σ g/(s − q) exactly:
+    on every changed DOF it equals `supports.stiffness_changes` (the frequency-domain
+    solver's ΔK, `beam.PlaneOperator.support_stiffness`) to 1e-9 of the larger of the
+    old and new stiffness, from 1 Hz to 5 kHz and at 0, a fastener and, on a second layer,
+    a sleeper with its two poles (the partial fractions of the series chain); the new
+    support's own stiffness likewise. Only the DOFs whose fields change are channels."""
+    from curvetrack_core.beam import plane_operator
+    from curvetrack_core.presets import preset
+    from curvetrack_core.support_fit import support_channels, support_dynamics
+    from curvetrack_core.supports import stiffness_changes
+
+    track = preset(preset_name, R=300.0)
+    ch = check_support_changes(track, changes)
+    channels = support_channels(track, ch)
+    dyn = support_dynamics(track, ch, channels)
+    f = np.concatenate([[0.0], np.geomspace(1.0, 5000.0, 200)])
+    s = 2j * np.pi * f
+
+    def realised(a0, a1, poles, W, i):
+        out = a0[i] + a1[i] * s
+        for q, w in zip(poles, W[:, i, i], strict=True):
+            out = out + (
+                w / (s - q) if q.imag == 0 else w / 2 / (s - q) + np.conj(w) / 2 / (s - np.conj(q))
+            )
+        return out
+
+    order = [j for j, _ in ch.changes]
+    for plane in ("inplane", "outofplane"):
+        op = plane_operator(track, plane)
+        exact = stiffness_changes(op, track, ch, 2 * np.pi * f + 0j)  # (F, J, 2)
+        base = op.support_stiffness(2 * np.pi * f + 0j)
+        for i, c in enumerate(channels):
+            if c.plane != plane:
+                continue
+            dK = exact[:, order.index(c.j), c.dof]
+            scale = np.maximum(np.abs(base[:, c.dof]), np.abs(base[:, c.dof] + dK))
+            got = realised(dyn.a0, dyn.a1, dyn.poles, dyn.W, i)
+            assert np.max(np.abs(got - dK) / scale) < 1e-9, (plane, c)
+            own = realised(dyn.new_a0, dyn.new_a1, dyn.new_poles, dyn.new_W, i)
+            assert np.max(np.abs(own - (base[:, c.dof] + dK)) / scale) < 1e-9, (plane, c)
+        untouched = [
+            (order.index(j), d) for j in order for d in (0, 1)
+            if not any(c.j == j and c.plane == plane and c.dof == d for c in channels)
+        ]  # fmt: skip
+        for jd, d in untouched:
+            assert np.all(exact[:, jd, d] == 0)  # a DOF left out changes nothing
+
+
+@pytest.mark.parametrize("preset_name", ["metro_gb60", "ballasted_60e1"])
+def test_the_window_drops_less_than_the_fit_tolerance(preset_name):
+    """The default window (`support_fit.DEFAULT_WINDOW`, 8 m): a contact at or beyond its
+    edge neither drives nor feels the changed support. What that drops, the change of the
+    contact's own receptance (changed minus periodic, exact), is below the fits' accuracy
+    criterion (`support_fit.DEFAULT_TOL`, 1 % of the contact's point receptance) at every
+    frequency of the rolling band (20 Hz to 3 kHz) for a failed fastener on the soft-pad
+    metro track (measured 0.8 % at 8 m) and the ballasted track (0.5 %); at 4 m, well
+    inside, it is not (2–3 %), so the window is not wider than it needs to be."""
+    from curvetrack_core.presets import preset
+    from curvetrack_core.support_fit import DEFAULT_TOL, DEFAULT_WINDOW
+
+    track = preset(preset_name, R=300.0)
+    f = np.geomspace(20.0, 3000.0, 300)
+    xs = [4.0, DEFAULT_WINDOW, DEFAULT_WINDOW + 2.0, -DEFAULT_WINDOW]
+    Hp = receptance_matrix(track, f, positions=xs)
+    Hc = receptance_matrix(track, f, positions=xs, support_changes=FAILED)
+    rel = [np.max(np.abs(Hc - Hp)[:, 2 * k, 2 * k] / np.abs(Hp[:, 2 * k, 2 * k])) for k in range(4)]
+    assert rel[0] > 2 * DEFAULT_TOL
+    assert max(rel[1:]) < DEFAULT_TOL
+
+
+def test_grid_interpolation_is_within_the_fit_tolerance(gb60):
+    """Between grid points the runtime interpolates the residues linearly
+    (`support_fit.GRID_PER_SPACING` = 48 points per spacing): at the midpoints of the grid
+    within 2 m of the support, both rail-head directions, the interpolated model is within
+    the fits' criterion (1 % of √(|H_dd||H_cc|)) of the exact transfer at every fitted
+    frequency (measured 0.75 %, near 3 kHz); at half the density it is not (2.8 %), so the
+    default is needed."""
+    from curvetrack_core.support_fit import (
+        DEFAULT_TOL,
+        fit_freqs,
+        fit_support_transfer,
+        transfer_data,
+    )  # fmt: skip
+
+    kinds = [("outofplane", 0)]
+    fit = fit_support_transfer(gb60, kinds)
+    f = fit_freqs(gb60)
+    near = np.flatnonzero(np.abs(fit.xi) <= 2.0)
+    H = fit(f)[..., near]  # (F, 1, 2, X) on the grid
+
+    def worst(stride):
+        mids = 0.5 * (fit.xi[near][:-stride] + fit.xi[near][stride:])
+        exact, _, scale = transfer_data(gb60, kinds, mids, f)
+        interp = 0.5 * (H[..., :-stride] + H[..., stride:])
+        err = np.abs(interp - exact)[:, 0] / scale[:, 0, :, None]
+        return float(err.max())
+
+    assert worst(1) < DEFAULT_TOL
+    assert worst(2) > DEFAULT_TOL
+
+
+@pytest.mark.parametrize(
+    "preset_name, changes",
+    [
+        ("metro_gb60", {j: {"kv": 4 * 6e7} for j in (-1, 0, 1)}),  # a three-support stiff zone
+        ("ballasted_60e1", {0: {"kbv": 1e3}, 1: {"kh": 0.0, "ch": 0.0}}),  # hanging, lateral
+    ],
+)
+def test_fitted_loop_gives_the_changed_receptance_matrix(preset_name, changes):
+    """The whole changed-support model as the runtime closes it, in the frequency domain
+    for a contact standing at x: ``H_c = H_p − h_xᵀ ΔK (I + G ΔK)⁻¹ h_x`` with h the
+    moving ↔ fixed fit at ξ = x − z_d for every changed DOF, G the fixed ↔ fixed fit and
+    ΔK its exact realisation. Several supports, both planes, a sleeper's poles: vertical
+    and lateral point terms within 2 % of `receptance_matrix` with the same changes, and
+    the vertical–lateral cross term within 2 % of √(|H_vv||H_ll|) (twice the fits' 1 %:
+    three fitted factors), 30 Hz to 2 kHz, at 0.15 m and 1.35 m."""
+    from curvetrack_core.presets import preset
+    from curvetrack_core.support_fit import support_model
+
+    track = preset(preset_name, R=300.0)
+    sm = support_model(track, check_support_changes(track, changes))
+    f = np.geomspace(30.0, 2000.0, 60)
+    s = 2j * np.pi * f
+    d = sm.dynamics
+    dK = d.a0[None, :] + d.a1[None, :] * s[:, None]
+    for q, w in zip(d.poles, d.W, strict=True):
+        w = np.diag(w)
+        add = (
+            w / (s[:, None] - q)
+            if q.imag == 0
+            else (w / 2 / (s[:, None] - q) + np.conj(w) / 2 / (s[:, None] - np.conj(q)))
+        )
+        dK = dK + add
+    G = sm.receptance.frequency_response(f)
+    T = sm.transfer(f)  # (F, kinds, 2, X)
+    n = len(sm.channels)
+    for x in (0.15, 1.35):
+        Hp = receptance_matrix(track, f, positions=[x])
+        Hc = receptance_matrix(track, f, positions=[x], support_changes=changes)
+        h = np.empty((f.size, n, 2), dtype=complex)
+        for i, c in enumerate(sm.channels):
+            k = np.argmin(np.abs(sm.transfer.xi - (x - c.j * track.L)))
+            h[:, i] = T[:, c.kind, :, k]
+        loop = np.linalg.solve(np.eye(n) + G * dK[:, None, :], dK[:, :, None] * h)
+        model = Hp - np.swapaxes(h, 1, 2) @ loop
+        scale = np.sqrt(np.abs(Hc[:, 0, 0]) * np.abs(Hc[:, 1, 1]))
+        for a, b in ((0, 0), (1, 1), (0, 1)):
+            ref = np.abs(Hc[:, a, b]) if a == b else scale
+            assert np.max(np.abs(model[:, a, b] - Hc[:, a, b]) / ref) < 0.02, (x, a, b)
+        assert np.max(np.abs(Hc - Hp)[:, 0, 0] / np.abs(Hp[:, 0, 0])) > 0.02  # it matters
+
+
+def test_failed_fastener_scenario_rolls_over_its_change():
+    """The built-in ``failed_fastener`` scenario: rolling contacts on one rail over the
+    fastener 8 supports ahead of wheel 1's start (z = 7.2 m on the 0.6 m spacing, wheel 1
+    starting at L/2 + wheelbase = 2.8 m), kv = cv = 0; the same change on two rails is
+    refused naming the limit, and rolling contacts with changes are accepted."""
+    from vehicle_demo.scenario import builtin, first_support_behind, from_mapping, load
+
+    sc = load(builtin("failed_fastener"))
+    assert sc.contact == "rolling" and sc.rails == 1
+    assert sc.support_changes == {"12": {"cv": 0.0, "kv": 0.0}}
+    assert first_support_behind(sc.track, sc.vehicle) + 8 == 12
+    assert 12 * sc.track.L - sc.contacts[0] == pytest.approx(4.4)
+    with pytest.raises(ValueError, match="support_change needs rails = 1"):
+        from_mapping(dict(sc.source, rails=2))
