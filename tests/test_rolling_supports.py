@@ -344,6 +344,7 @@ def test_the_window_drops_less_than_the_fit_tolerance(preset_name):
     assert max(rel[1:]) < DEFAULT_TOL
 
 
+@pytest.mark.slow  # a convergence study of the grid: a fit and two transfer evaluations
 def test_grid_interpolation_is_within_the_fit_tolerance(gb60):
     """Between grid points the runtime interpolates the residues linearly
     (`support_fit.GRID_PER_SPACING` = 48 points per spacing): at the midpoints of the grid
@@ -378,10 +379,13 @@ def test_grid_interpolation_is_within_the_fit_tolerance(gb60):
 @pytest.mark.parametrize(
     "preset_name, changes",
     [
-        ("metro_gb60", {j: {"kv": 4 * 6e7} for j in (-1, 0, 1)}),  # a three-support stiff zone
+        pytest.param(
+            "metro_gb60", {j: {"kv": 4 * 6e7} for j in (-1, 0, 1)},  # a stiff zone
+            marks=pytest.mark.slow,  # the ballasted case below has every path in it
+        ),
         ("ballasted_60e1", {0: {"kbv": 1e3}, 1: {"kh": 0.0, "ch": 0.0}}),  # hanging, lateral
     ],
-)
+)  # fmt: skip
 def test_fitted_loop_gives_the_changed_receptance_matrix(preset_name, changes):
     """The whole changed-support model as the runtime closes it, in the frequency domain
     for a contact standing at x: ``H_c = H_p − h_xᵀ ΔK (I + G ΔK)⁻¹ h_x`` with h the

@@ -188,6 +188,14 @@ def test_resume_computes_only_the_missing_points(tmp_path):
         run_sweep(other, out, workers=0, progress=False)
 
 
+def _default_sigint() -> None:
+    """In the child before exec: SIGINT back to its default disposition. A shell without
+    job control starts background commands (``make test &``) with SIGINT ignored, which
+    their children inherit, and Python then installs no KeyboardInterrupt handler; a
+    terminal's Ctrl-C reaches a process whose SIGINT is the default."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def test_ctrl_c_leaves_a_resumable_folder(tmp_path):
     """SIGINT during ``curvetrack sweep``: exit status 130 with a message saying how to
     resume, the rows so far and a table in the folder that lists every point, the ones
@@ -198,8 +206,9 @@ def test_ctrl_c_leaves_a_resumable_folder(tmp_path):
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "curvetrack", "sweep", str(study), "--out", str(out)]
     proc = subprocess.Popen(
-        [*cmd, "--workers", "0"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
-    )
+        [*cmd, "--workers", "0"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        preexec_fn=_default_sigint,
+    )  # fmt: skip
     deadline = time.time() + 300
     while time.time() < deadline and not list(out.glob("points/*/row.json")):
         time.sleep(0.2)
@@ -403,6 +412,7 @@ def test_ctrl_c_with_dask_workers_prints_one_line(tmp_path):
         stderr=subprocess.PIPE,
         text=True,
         start_new_session=True,  # its own process group, as a terminal's foreground job
+        preexec_fn=_default_sigint,
     )
     deadline = time.time() + 300
     while time.time() < deadline and not list(out.glob("points/*/row.json")):
