@@ -104,7 +104,8 @@ def test_compliance_is_the_derivative_of_the_outputs(failed_model):
 def test_model_file_and_state_round_trip(failed_model):
     """The changed supports' block of the model file reads back to the numbers written
     (the writer uses round-trip float formatting), the slave's state restores exactly
-    (the next outputs are bit-identical), and a corrupted block is refused."""
+    (the next outputs are bit-identical), a state that does not fit is refused and changes
+    nothing, and a corrupted block is refused."""
     from fmu_src.track_runtime.local import track_stepper
     from fmu_src.track_runtime.model_file import ModelError, read_model, sealed
 
@@ -131,6 +132,12 @@ def test_model_file_and_state_round_trip(failed_model):
     assert all(np.array_equal(a, b) for a, b in zip(st.outputs(), expect, strict=True))
     with pytest.raises(ValueError, match="state does not match"):
         st.set_state({k: v for k, v in state.items() if k != "A"})
+    bad = copy.deepcopy(state)
+    bad["G"]["x_re"] = bad["G"]["x_re"][:-1]  # the last part restored is the one refused
+    before = st.get_state()
+    with pytest.raises(ValueError, match="state does not match"):
+        st.set_state(bad)
+    assert st.get_state() == before  # a refused restore changes nothing
     body = text.rpartition("crc32 ")[0].splitlines()
     at = next(i for i, ln in enumerate(body) if ln.startswith("support_channel "))
     body[at] = body[at].replace(" vertical ", " vertical 1.0 ")

@@ -91,7 +91,6 @@ class SupportedRollingStepper:
         self._z = np.array([c["j"] * L for c in ch])
         self._kind = np.array([c["kind"] for c in ch])
         self._sign = np.array([FORCE_SIGN[c["name"]] for c in ch])
-        self.names = [c["name"] for c in ch]
         Wt = np.moveaxis(sup["transfer_weights"], 0, 3)  # (kinds, 2, X, K)
         self._X = Wt.shape[2]
         self._W2 = np.ascontiguousarray(Wt.reshape(-1, Wt.shape[3]))
@@ -213,8 +212,8 @@ class SupportedRollingStepper:
         self._A.equilibrium(RF)
         # Static loop: u_D = u_D^A + G(0) f, f = −ΔK(0) u_D.
         uA = (-RF / self._A.p[:, None]).real.sum(0)
-        G0 = _static(self._G)
-        dK0 = np.diag(self._a0) + (_static(self._S) if self._S is not None else 0.0)
+        G0 = self._G.static()
+        dK0 = self._K0 + (self._S.static() if self._S is not None else 0.0)
         uD = np.linalg.solve(np.eye(self.n) + G0 @ dK0, uA)
         f = -dK0 @ uD
         self._C.equilibrium(np.broadcast_to(f, self._C.x.shape))
@@ -246,8 +245,8 @@ class SupportedRollingStepper:
         uD, vD = self._point["uD"], self._point["vD"]
         force = self._new_a0 * uD + self._new_a1 * vD
         if self._Snew is not None:
-            self._Snew.set_input(uD)
-            force = force + self._Snew.outputs()[0]
+            base, F = self._Snew.affine()
+            force = force + base[: self.n] + F[: self.n] @ uD
         return self._sign * force
 
     def step(self, h: float) -> None:
@@ -280,21 +279,27 @@ class SupportedRollingStepper:
         return {"rolling": self.rolling.get_state(), "F": self._F.tolist(), **modal, **steppers}
 
     def set_state(self, state: dict) -> None:
-        """Restore a state from `get_state` exactly."""
+        """Restore a state from `get_state` exactly; a state that does not fit this model
+        raises ValueError and leaves the current state as it was."""
+        backup = self.get_state()
         try:
-            new = {}
-            for name, st in (("A", self._A), ("C", self._C)):
-                s = state[name]
-                x = np.asarray(s["re"], dtype=float) + 1j * np.asarray(s["im"], dtype=float)
-                b = np.asarray(s["beta_re"], dtype=float) + 1j * np.asarray(s["beta_im"], float)
-                if x.shape != st.x.shape or b.shape != st.beta.shape:
-                    raise ValueError
-                new[name] = (x, b)
-            F = np.asarray(state["F"], dtype=float)
-            if F.shape != (self.m,):
-                raise ValueError
+            self._restore(state)
         except (KeyError, TypeError, ValueError):
+            self._restore(backup)
             raise ValueError("state does not match this model") from None
+
+    def _restore(self, state: dict) -> None:
+        new = {}
+        for name, st in (("A", self._A), ("C", self._C)):
+            s = state[name]
+            x = np.asarray(s["re"], dtype=float) + 1j * np.asarray(s["im"], dtype=float)
+            b = np.asarray(s["beta_re"], dtype=float) + 1j * np.asarray(s["beta_im"], float)
+            if x.shape != st.x.shape or b.shape != st.beta.shape:
+                raise ValueError("modal state shape")
+            new[name] = (x, b)
+        F = np.asarray(state["F"], dtype=float)
+        if F.shape != (self.m,):
+            raise ValueError("force shape")
         self.rolling.set_state(state["rolling"])
         for name, st in (("G", self._G), ("S", self._S), ("Snew", self._Snew)):
             if st is not None:
@@ -309,13 +314,6 @@ def _optional(poles: np.ndarray, W: np.ndarray, n: int) -> Stepper | None:
     if np.size(poles) == 0:
         return None
     return Stepper({"poles": poles, "weights": W, "D": np.zeros((n, n))})
-
-
-def _static(st: Stepper) -> np.ndarray:
-    """``H(0) = D − Re Σ W_k/p_k`` of a stepper's model."""
-    m = st.m
-    W = st._C.reshape(m, -1, m)  # (i, k, j)
-    return st._D - np.einsum("ikj,k->ij", W, 1.0 / st._p).real
 
 
 def track_stepper(model: dict):

@@ -150,6 +150,11 @@ class Stepper:
         yv = self._base + self._F @ self._u
         return yv[: self.m], yv[self.m :]
 
+    def static(self) -> np.ndarray:
+        """The model's static compliance ``H(0) = D − Re Σ_k W_k/p_k`` (m/N)."""
+        W = self._C.reshape(self.m, -1, self.m)  # (i, k, j)
+        return self._D + self._part(np.einsum("ikj,k->ij", W, -1.0 / self._p))
+
     def affine(self) -> tuple[np.ndarray, np.ndarray]:
         """``(base, F)`` with ``[y; v] = base + F u`` at the current point for any forces
         ``u`` (the loop of changed supports solves through it, `local`)."""
