@@ -65,10 +65,6 @@ def cmd_build_fmu(args: argparse.Namespace) -> int:
             raise CliError("--table is a stationary table; with --speed the moving table is built")
         track = track_from_args(args)
         if changes is not None:
-            from fmu_src.build import NATIVE_REFUSES_SUPPORTS
-
-            if args.runtime == "native":
-                raise CliError(f"--support-changes: {NATIVE_REFUSES_SUPPORTS}")
             check_support_changes(track, changes, name="--support-changes")
         print(
             f"building the moving table of {track.R:g} m curve at {3.6 * speed:.0f} km/h "

@@ -141,8 +141,6 @@ def package_track(text: str, out: str | Path, runtime: str = "pythonfmu") -> Pat
     if runtime == "native":
         from .native_build import build_native_fmu
 
-        if "\nchanged_supports " in text:
-            raise ValueError(NATIVE_REFUSES_SUPPORTS)
 
         return build_native_fmu(text, out)
     return build_pythonfmu(
@@ -254,13 +252,6 @@ def rolling_model_text(
     )
 
 
-#: Why a native rolling build over changed supports is refused (before any work).
-NATIVE_REFUSES_SUPPORTS = (
-    "runtime = native does not carry changed supports under rolling contacts yet; build "
-    "with runtime = pythonfmu (fixed contacts over changed supports work in both)"
-)
-
-
 def build_rolling_fmu(
     track: Track,
     out: str | Path,
@@ -276,8 +267,6 @@ def build_rolling_fmu(
     `rolling_model_text` (same arguments) in ``runtime``, as in `build_fmu`."""
     if runtime not in RUNTIMES:
         raise ValueError(f"runtime must be one of {RUNTIMES}, got {runtime!r}")
-    if support_changes and runtime == "native":
-        raise ValueError(NATIVE_REFUSES_SUPPORTS)
     text = rolling_model_text(
         track, speed=speed, contacts=contacts, table=table, n_harmonics=n_harmonics,
         support_changes=support_changes,

@@ -111,16 +111,20 @@ def source_files_element(parent: ET.Element, runtime: NativeRuntime) -> None:
 
 
 def add_interfaces(
-    root: ET.Element, runtime: NativeRuntime, *, directional_derivatives: bool
+    root: ET.Element,
+    runtime: NativeRuntime,
+    *,
+    directional_derivatives: bool,
+    model_exchange: bool = True,
 ) -> None:
-    """The ``<ModelExchange>`` and ``<CoSimulation>`` elements of a native runtime (the
-    shared plumbing's capabilities: FMU states, variable steps, no memory callbacks),
-    each listing the C sources."""
+    """The ``<ModelExchange>`` (unless ``model_exchange`` is false) and ``<CoSimulation>``
+    elements of a native runtime (the shared plumbing's capabilities: FMU states, variable
+    steps, no memory callbacks), each listing the C sources."""
     extra = {"providesDirectionalDerivative": "true"} if directional_derivatives else {}
-    for kind, attrs in (
-        ("ModelExchange", {"completedIntegratorStepNotNeeded": "true"}),
-        ("CoSimulation", {"canHandleVariableCommunicationStepSize": "true"}),
-    ):
+    interfaces = [("CoSimulation", {"canHandleVariableCommunicationStepSize": "true"})]
+    if model_exchange:
+        interfaces.insert(0, ("ModelExchange", {"completedIntegratorStepNotNeeded": "true"}))
+    for kind, attrs in interfaces:
         el = ET.SubElement(
             root,
             kind,
@@ -193,7 +197,10 @@ def model_description(text: str) -> bytes:
         variableNamingConvention="flat",
         numberOfEventIndicators="0",
     )
-    add_interfaces(root, TRACK_RUNTIME, directional_derivatives=True)
+    # Rolling over changed supports: co-simulation only, the compliance outputs instead of
+    # directional derivatives (native/curvetrack_fmi.c refuses both otherwise).
+    plain = not md.get("changed_supports")
+    add_interfaces(root, TRACK_RUNTIME, directional_derivatives=plain, model_exchange=plain)
     set_default_experiment(root, step_size=TRACK_STEP, stop_time=1.0)
     variables = track_rows(md, "native")
     index = add_model_variables(root, variables)
@@ -204,8 +211,8 @@ def model_description(text: str) -> bytes:
     forces = [index[v.name] for v in groups["force"]]
     states = groups.get("state", [])
     feed = " ".join(str(i) for i in forces + [index[v.name] for v in states])
-    for key in ("disp", "vel"):
-        for v in groups[key]:
+    for key in ("disp", "vel", "support_force"):
+        for v in groups.get(key, []):
             ET.SubElement(outs, "Unknown", index=str(index[v.name]), dependencies=feed)
     for v in groups["compliance"] + groups.get("travelled", []):
         ET.SubElement(outs, "Unknown", index=str(index[v.name]), dependencies="")

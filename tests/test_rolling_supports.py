@@ -180,16 +180,68 @@ def test_far_change_leaves_the_forces_periodic(failed_model):
     assert np.max(np.abs(F_near - F_periodic)) > 100.0  # the change itself is felt
 
 
-def test_native_runtime_refuses_a_rolling_build_over_changed_supports(gb60, tmp_path):
-    """The native runtime does not step changed supports under rolling contacts yet: the
-    build is refused before any table is built, with the way out in the message."""
-    from fmu_src.build import build_rolling_fmu
+def test_native_rolling_fmu_equals_the_python_runtime(failed_model, tmp_path):
+    """The native CurvedTrack FMU of the same model file (C runtime,
+    ``native/curvetrack_model.c``), driven through fmpy with varying forces and a state
+    saved and restored midway: the displacements, velocities, compliance and support force
+    equal the Python runtime's to 1e-10 of their scale (the same recursion; the C sums in
+    another order, ~1e-15 per step). Built for co-simulation only: the description has no
+    ModelExchange and no directional derivatives, and the runtime refuses both."""
+    from fmpy import read_model_description
 
-    with pytest.raises(ValueError, match="native does not carry changed supports.*pythonfmu"):
-        build_rolling_fmu(
-            gb60, tmp_path / "R.fmu", speed=SPEED, runtime="native", support_changes=FAILED
-        )
-    assert not (tmp_path / "R.fmu").exists()
+    from fmu_src.build import package_track
+    from fmu_src.fmi import FmuInstance
+    from fmu_src.track_runtime.local import track_stepper
+
+    model, text = failed_model
+    fmu = package_track(text, tmp_path / "R.fmu", "native")
+    md = read_model_description(str(fmu))
+    assert md.modelExchange is None and not md.coSimulation.providesDirectionalDerivative
+    h, n = 2e-5, 60
+    k = np.arange(n)
+    forces = np.column_stack([W + 900.0 * np.sin(k * 0.21), 3e3 + 400.0 * np.cos(k * 0.17)])
+    st = track_stepper(model)
+    st.reset(forces[0])
+    expect = []
+    for u in forces:
+        st.set_input(u)
+        y, v = st.outputs()
+        expect.append(np.concatenate([y, v, st.compliance().ravel(), st.support_forces()]))
+        st.step(h)
+    expect = np.array(expect)
+    names = ["disp_vertical_1", "disp_lateral_1", "vel_vertical_1", "vel_lateral_1"]
+    names += [f"compliance_{a}__{b}" for a in ("vertical_1", "lateral_1")
+              for b in ("vertical_1", "lateral_1")]  # fmt: skip
+    names.append("support_force_1_N")
+    with FmuInstance(fmu, "native-failed") as f:
+        s, vr = f.slave, f.vr
+        ins = [vr["force_vertical_1"], vr["force_lateral_1"]]
+        outs = [vr[x] for x in names]
+        s.setupExperiment(startTime=0.0)
+        s.enterInitializationMode()
+        s.setReal(ins, forces[0].tolist())
+        s.exitInitializationMode()
+        got, saved = [], None
+        for j, u in enumerate(forces):
+            if j == n // 2:
+                saved = s.getFMUstate()
+            s.setReal(ins, u.tolist())
+            got.append(s.getReal(outs))
+            s.doStep(currentCommunicationPoint=j * h, communicationStepSize=h)
+        s.setFMUstate(saved)  # back to the middle: the second half again
+        again = []
+        for j, u in enumerate(forces[n // 2 :], start=n // 2):
+            s.setReal(ins, u.tolist())
+            again.append(s.getReal(outs))
+            s.doStep(currentCommunicationPoint=j * h, communicationStepSize=h)
+        s.freeFMUstate(saved)
+        with pytest.raises(Exception):  # noqa: B017 (fmpy raises a bare Exception)
+            s.getDirectionalDerivative([outs[0]], [ins[0]], [1.0])
+    got = np.array(got)
+    scale = np.maximum(np.max(np.abs(expect), axis=0), 1e-300)
+    assert np.max(np.abs(got[:, :-1] - expect[:, :-1]) / scale[:-1]) < 1e-10
+    assert np.allclose(got[:, -1], 0.0, atol=1e-6)  # a failed fastener carries nothing
+    assert np.array_equal(np.array(again), got[n // 2 :])
 
 
 @pytest.mark.slow  # two rolling builds, two co-simulations and two FE runs: about 4 min
@@ -451,3 +503,32 @@ def test_failed_fastener_scenario_rolls_over_its_change():
     assert 12 * sc.track.L - sc.contacts[0] == pytest.approx(4.4)
     with pytest.raises(ValueError, match="support_change needs rails = 1"):
         from_mapping(dict(sc.source, rails=2))
+
+
+@pytest.mark.slow  # a two-contact rolling build (about 50 s) and a sanitizer build
+def test_native_supports_under_address_and_undefined_sanitizers(gb60, tmp_path):
+    """The native runtime over a failed fastener between the default two contacts, host
+    and runtime built with -fsanitize=address,undefined (`tests/native/host.c`'s exercise:
+    bad inputs, state round trips, a second instance, 2000 steps): no sanitizer report,
+    and the plain build's outputs are finite."""
+    from native_host import SANITIZE, compile_host, run_host, sanitizer_env, unpack
+
+    from fmu_src import native_build
+    from fmu_src.build import package_track, rolling_model_text
+
+    failed = {4: FAILED[0]}  # z = 2.4 m, 0.4 m behind wheel 1's start
+    text = rolling_model_text(gb60, speed=SPEED, support_changes=failed)
+    fmu = package_track(text, tmp_path / "R.fmu", "native")
+    unzipped, guid = unpack(fmu, tmp_path / "unzipped")
+    exe = compile_host(tmp_path, SANITIZE)
+    lib = native_build.compile_runtime(tmp_path / "CurvedTrack_asan.so", extra_flags=SANITIZE)
+    res = run_host(exe, lib, unzipped, guid, 2000, 500, "exercise", env=sanitizer_env())
+    assert res.returncode == 0, res.stderr[-3000:]
+    assert "runtime error" not in res.stderr and "AddressSanitizer" not in res.stderr
+    plat, ext = native_build.platform_dir()
+    (tmp_path / "plain").mkdir()
+    plain = compile_host(tmp_path / "plain")
+    res = run_host(plain, unzipped / "binaries" / plat / f"CurvedTrack{ext}", unzipped, guid,
+                   2000, 100)  # fmt: skip
+    assert res.returncode == 0, res.stderr
+    assert np.all(np.isfinite(np.loadtxt(res.stdout.splitlines())))

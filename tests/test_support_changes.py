@@ -358,9 +358,8 @@ kv = 2e7
 def test_support_changes_file_and_command_line(tmp_path):
     """A ``[[support_change]]`` file gives the same receptance as the mapping it holds;
     ``curvetrack receptance --support-changes`` writes it with the changes in the CSV
-    header, ``table --support-changes`` keeps them in the table, and ``build-fmu --speed
-    --runtime native`` refuses them with exit status 2 before any work (the native runtime
-    does not carry changed supports under rolling contacts yet)."""
+    header, ``table --support-changes`` keeps them in the table, and ``build-fmu --speed``
+    refuses a bad changes file with exit status 2 before any work (no FMU written)."""
     from curvetrack_core.supports import read_support_changes
 
     path = tmp_path / "changes.toml"
@@ -386,9 +385,10 @@ def test_support_changes_file_and_command_line(tmp_path):
     assert ReceptanceTable.load(tmp_path / "t.npz").support_changes == {
         "0": {"cv": 0.0, "kv": 0.0}, "1": {"kv": 2e7}
     }  # fmt: skip
-    proc = _cli("build-fmu", "--speed", "20", "--support-changes", path, "--runtime", "native",
-                "-o", tmp_path / "R.fmu")  # fmt: skip
-    assert proc.returncode == 2 and "native does not carry changed supports" in proc.stderr
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[[support_change]]\nindex = 3\ncolour = 1.0\n")
+    proc = _cli("build-fmu", "--speed", "20", "--support-changes", bad, "-o", tmp_path / "R.fmu")
+    assert proc.returncode == 2 and "'colour' is not a support field" in proc.stderr
     assert not (tmp_path / "R.fmu").exists()
 
 

@@ -60,6 +60,15 @@ fm_model *fm_instantiate(const char *path, const char *guid, fmi2Type type, char
         free(c);
         return NULL;
     }
+    if (type == fmi2ModelExchange && c->model.sup != NULL) {
+        /* The changed supports' modal states are stepped with inputs weighted by the
+           contacts' positions; this build is described for co-simulation only. */
+        SAY("this CurvedTrack FMU rolls over changed supports and is built for "
+            "co-simulation only; instantiate it as fmi2CoSimulation");
+        ct_model_free(&c->model);
+        free(c);
+        return NULL;
+    }
     if (ct_track_init(&c->tr, &c->model) != 0) {
         SAY("out of memory");
         ct_model_free(&c->model);
@@ -71,10 +80,7 @@ fm_model *fm_instantiate(const char *path, const char *guid, fmi2Type type, char
     c->sz.r = c->model.rolling ? 1u : 0u;
     c->sz.n_track = (unsigned)c->model.n_track;
     c->sz.n_x = (unsigned)ct_track_n_states(&c->tr);
-    /* No support-force outputs: the native runtime reads no changed_supports block (a
-       rolling build over changed supports is refused before packaging, and the parser
-       refuses the record). */
-    c->sz.n_s = 0u;
+    c->sz.n_s = c->model.sup != NULL ? (unsigned)c->model.sup->n : 0u;
     return c;
 }
 
@@ -115,8 +121,8 @@ fmi2Status fm_get_real(fm_model *c, fm_phase ph, double t, const fmi2ValueRefere
                        size_t nvr, fmi2Real value[], char *err, size_t errlen)
 {
     double y[CT_MAX_CHANNELS], v[CT_MAX_CHANNELS], C[CT_MAX_CHANNELS * CT_MAX_CHANNELS];
-    double *xs = NULL;
-    int have_y = 0, have_v = 0, have_C = 0, have_x = 0;
+    double *xs = NULL, sforce[CT_MAX_SUPPORT_DOFS];
+    int have_y = 0, have_v = 0, have_C = 0, have_x = 0, have_s = 0;
     const int m = m_of(c), me = c->type == fmi2ModelExchange;
     size_t i;
     for (i = 0; i < nvr; i++) {
@@ -162,8 +168,14 @@ fmi2Status fm_get_real(fm_model *c, fm_phase ph, double t, const fmi2ValueRefere
                 have_C = 1;
             }
             value[i] = C[r - ct_vr_compliance(&c->sz)];
-        } else if (r < ct_vr_build(&c->sz)) {
+        } else if (r < ct_vr_support_force(&c->sz)) {
             value[i] = c->model.speed * (me ? t : c->tr.t); /* travelled_m */
+        } else if (r < ct_vr_build(&c->sz)) {
+            if (!have_s) {
+                ct_track_support_forces(&c->tr, sforce);
+                have_s = 1;
+            }
+            value[i] = sforce[r - ct_vr_support_force(&c->sz)];
         } else if (r < ct_vr_track(&c->sz)) {
             /* radius, spacing, the contact positions, (rolling) speed */
             const unsigned k = r - ct_vr_build(&c->sz), n = c->sz.n;
@@ -327,6 +339,12 @@ fmi2Status fm_directional_derivative(fm_model *c, fm_phase ph, double t,
     double *saved, *xs;
     fmi2Status status;
     size_t i;
+    if (c->model.sup != NULL) {
+        SAY("fmi2GetDirectionalDerivative: this FMU rolls over changed supports and does not "
+            "provide directional derivatives (providesDirectionalDerivative is false); use "
+            "the compliance outputs");
+        return fmi2Error;
+    }
     for (i = 0; i < n_known; i++) {
         const fmi2ValueReference r = known[i];
         const int state = me && r >= x0 && r < x0 + nx;

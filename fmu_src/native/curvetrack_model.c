@@ -51,6 +51,229 @@ static ct_model *add_harmonic(ct_model *md, int n)
     return h;
 }
 
+/* ---- the changed supports' block (fmu_src/track_runtime/model_file.supports_lines) */
+
+static void free_pole_model(ct_model *g)
+{
+    if (g != NULL) {
+        free(g->pr);
+        free(g->pi);
+        free(g->wr);
+        free(g->wi);
+        free(g->D);
+        free(g);
+    }
+}
+
+static void free_supports(ct_supports *sp)
+{
+    if (sp == NULL) {
+        return;
+    }
+    free(sp->j);
+    free(sp->kind);
+    free(sp->sign);
+    free(sp->a0);
+    free(sp->a1);
+    free(sp->na0);
+    free(sp->na1);
+    free(sp->pr);
+    free(sp->pi);
+    free(sp->Wr);
+    free(sp->Wi);
+    free_pole_model(sp->G);
+    free_pole_model(sp->S);
+    free_pole_model(sp->Snew);
+    free(sp);
+}
+
+/* "poles K" then K lines "re im" into pr, pi (malloc'd, at least one element). */
+static int read_pole_list(sf_reader *r, int *K, double **pr, double **pi)
+{
+    double t[2];
+    char *line = sf_next_line(r);
+    int k;
+    if (line == NULL || !sf_starts(line, "poles")) {
+        return -1;
+    }
+    *K = atoi(line + 6);
+    if (*K < 0 || *K > 100000) {
+        return -1;
+    }
+    *pr = malloc(sizeof(double) * (size_t)(*K + 1));
+    *pi = malloc(sizeof(double) * (size_t)(*K + 1));
+    if (*pr == NULL || *pi == NULL) {
+        return -1;
+    }
+    for (k = 0; k < *K; k++) {
+        line = sf_next_line(r);
+        if (line == NULL || sf_numbers(line, t, 2) != 0 || !(t[0] < 0)) {
+            return -1;
+        }
+        (*pr)[k] = t[0];
+        (*pi)[k] = t[1];
+    }
+    return 0;
+}
+
+/* A pole set with n x n weights (and, when with_D, an n x n block of "re im" pairs of
+   which the real parts are D); NULL on a malformed block or no memory. A set may have no
+   poles (K = 0: no sleeper). */
+static ct_model *read_pole_model(sf_reader *r, int n, int with_D, double *tmp)
+{
+    ct_model *g = calloc(1, sizeof *g);
+    char *line;
+    int k, i, j;
+    if (g == NULL || read_pole_list(r, &g->K, &g->pr, &g->pi) != 0) {
+        free_pole_model(g);
+        return NULL;
+    }
+    g->m = n;
+    line = sf_next_line(r);
+    g->wr = calloc((size_t)(g->K + 1) * (size_t)n * (size_t)n, sizeof(double));
+    g->wi = calloc((size_t)(g->K + 1) * (size_t)n * (size_t)n, sizeof(double));
+    g->D = calloc((size_t)n * (size_t)n, sizeof(double));
+    if (line == NULL || strcmp(line, "weights") != 0 || !g->wr || !g->wi || !g->D) {
+        free_pole_model(g);
+        return NULL;
+    }
+    for (k = 0; k < g->K; k++) {
+        for (i = 0; i < n; i++) {
+            line = sf_next_line(r);
+            if (line == NULL || sf_numbers(line, tmp, 2 * n) != 0) {
+                free_pole_model(g);
+                return NULL;
+            }
+            for (j = 0; j < n; j++) {
+                g->wr[((size_t)k * n + i) * n + j] = tmp[2 * j];
+                g->wi[((size_t)k * n + i) * n + j] = tmp[2 * j + 1];
+            }
+        }
+    }
+    for (i = 0; with_D && i < n; i++) {
+        line = sf_next_line(r);
+        if (line == NULL || sf_numbers(line, tmp, 2 * n) != 0) {
+            free_pole_model(g);
+            return NULL;
+        }
+        for (j = 0; j < n; j++) {
+            g->D[i * n + j] = tmp[2 * j];
+        }
+    }
+    g->n_states = count_states(g);
+    return g;
+}
+
+/* The public sign of a support DOF's force (fmu_src/track_runtime/local.FORCE_SIGN). */
+static int support_sign(const char *name, double *sign)
+{
+    if (strcmp(name, "vertical") == 0 || strcmp(name, "twist") == 0 ||
+        strcmp(name, "axial") == 0) {
+        *sign = 1.0;
+    } else if (strcmp(name, "lateral") == 0) {
+        *sign = -1.0;
+    } else {
+        return -1;
+    }
+    return 0;
+}
+
+/* The block after its first record's text rest; NULL with nothing allocated on error. */
+static ct_supports *read_supports(sf_reader *r, const char *rest)
+{
+    ct_supports *sp = calloc(1, sizeof *sp);
+    double *tmp = NULL, v[4];
+    char *line, name[16];
+    int i, k, row, x, pos;
+    if (sp == NULL ||
+        sscanf(rest, "%d %d %d %n", &sp->n, &sp->kinds, &sp->X, &pos) != 3 ||
+        sp->n < 1 || sp->n > CT_MAX_SUPPORT_DOFS || sp->kinds < 1 || sp->kinds > 4 ||
+        sp->X < 2 || sp->X > 100000 ||
+        sf_numbers((char *)rest + pos, v, 2) != 0 || !(v[1] > 0)) {
+        goto bad;
+    }
+    sp->xi0 = v[0];
+    sp->dxi = v[1];
+    sp->j = calloc((size_t)sp->n, sizeof(int));
+    sp->kind = calloc((size_t)sp->n, sizeof(int));
+    sp->sign = calloc((size_t)sp->n, sizeof(double));
+    sp->a0 = calloc((size_t)sp->n, sizeof(double));
+    sp->a1 = calloc((size_t)sp->n, sizeof(double));
+    sp->na0 = calloc((size_t)sp->n, sizeof(double));
+    sp->na1 = calloc((size_t)sp->n, sizeof(double));
+    tmp = malloc(sizeof(double) * (size_t)(2 * (sp->X > sp->n ? sp->X : sp->n)));
+    if (!sp->j || !sp->kind || !sp->sign || !sp->a0 || !sp->a1 || !sp->na0 || !sp->na1 ||
+        !tmp) {
+        goto bad;
+    }
+    for (i = 0; i < sp->n; i++) {
+        char *q;
+        line = sf_next_line(r);
+        if (line == NULL || !sf_starts(line, "support_channel") ||
+            sscanf(line + 16, "%d %d %15s %n", &sp->j[i], &sp->kind[i], name, &pos) != 3 ||
+            sp->kind[i] < 0 || sp->kind[i] >= sp->kinds ||
+            support_sign(name, &sp->sign[i]) != 0) {
+            goto bad;
+        }
+        q = line + 16 + pos;
+        if (sf_numbers(q, v, 4) != 0) {
+            goto bad;
+        }
+        sp->a0[i] = v[0];
+        sp->a1[i] = v[1];
+        sp->na0[i] = v[2];
+        sp->na1[i] = v[3];
+    }
+    if (read_pole_list(r, &sp->K, &sp->pr, &sp->pi) != 0 || sp->K < 1) {
+        goto bad;
+    }
+    {
+        const size_t size = (size_t)sp->kinds * 2 * (size_t)sp->X * (size_t)sp->K;
+        sp->Wr = malloc(sizeof(double) * size);
+        sp->Wi = malloc(sizeof(double) * size);
+        if (!sp->Wr || !sp->Wi) {
+            goto bad;
+        }
+    }
+    /* File order: pole k, kind, type, then a line of X pairs. */
+    for (k = 0; k < sp->K; k++) {
+        for (row = 0; row < 2 * sp->kinds; row++) {
+            line = sf_next_line(r);
+            if (line == NULL || sf_numbers(line, tmp, 2 * sp->X) != 0) {
+                goto bad;
+            }
+            for (x = 0; x < sp->X; x++) {
+                const size_t at = ((size_t)row * sp->X + x) * sp->K + k;
+                sp->Wr[at] = tmp[2 * x];
+                sp->Wi[at] = tmp[2 * x + 1];
+            }
+        }
+    }
+    sp->G = read_pole_model(r, sp->n, 1, tmp);
+    if (sp->G == NULL || sp->G->K < 1) {
+        goto bad;
+    }
+    sp->S = read_pole_model(r, sp->n, 0, tmp);
+    sp->Snew = read_pole_model(r, sp->n, 0, tmp);
+    if (sp->S == NULL || sp->Snew == NULL) {
+        goto bad;
+    }
+    if (sp->S->K == 0) {
+        free_pole_model(sp->S);
+        sp->S = NULL;
+    }
+    if (sp->Snew->K == 0) {
+        free_pole_model(sp->Snew);
+        sp->Snew = NULL;
+    }
+    free(tmp);
+    return sp;
+bad:
+    free(tmp);
+    free_supports(sp);
+    return NULL;
+}
+
 int ct_model_load(const char *path, ct_model *md, char *err, size_t errlen)
 {
     char *line, *q;
@@ -140,6 +363,17 @@ int ct_model_load(const char *path, ct_model *md, char *err, size_t errlen)
         } else if (md->rolling && sf_starts(line, "speed_m_per_s")) {
             if (sf_numbers(line + 14, &md->speed, 1) != 0 || !(md->speed > 0)) {
                 FAIL("resource %s is invalid: bad speed at line %d", path, r.line);
+            }
+        } else if (md->rolling && sf_starts(line, "changed_supports")) {
+            if (md->sup != NULL || md->m == 0) {
+                FAIL("resource %s is invalid: a second changed_supports block, or one before "
+                     "channels, at line %d", path, r.line);
+            }
+            md->sup = read_supports(&r, line + 17);
+            if (md->sup == NULL) {
+                FAIL("resource %s is invalid: malformed changed_supports block near line %d "
+                     "(at most %d changed support DOFs natively; finite numbers, stable poles)",
+                     path, r.line, CT_MAX_SUPPORT_DOFS);
             }
         } else if (md->rolling && sf_starts(line, "harmonic")) {
             const int n = atoi(line + 9);
@@ -300,6 +534,8 @@ void ct_model_free(ct_model *md)
     md->harmonics = NULL;
     md->harmonic_n = NULL;
     md->n_harmonics = 0;
+    free_supports(md->sup);
+    md->sup = NULL;
     md->pr = md->pi = md->wr = md->wi = md->D = NULL;
 }
 
@@ -804,6 +1040,564 @@ void ct_stepper_set_state(ct_stepper *s, const double *buf)
     state_changed(s);
 }
 
+/* ------------------------------------------------------------------ changed supports */
+/* fmu_src/track_runtime/local.py, the same arithmetic: the modal states contacts ->
+   supports (A) and supports -> contacts (C) with per-pole inputs linear over a step, the
+   fixed <-> fixed receptance G and the sleeper poles S as steppers, the loop
+   f = -(a0 + S) u_D - a1 du_D/dt solved at every point. Complex numbers as (re, im)
+   pairs of arrays. */
+
+static void sup_run_free(ct_sup_run *q)
+{
+    if (q == NULL) {
+        return;
+    }
+    free(q->Ar);
+    free(q->Rr);
+    free(q->f0);
+    ct_stepper_free(&q->G);
+    ct_stepper_free(&q->S);
+    ct_stepper_free(&q->Snew);
+    free(q);
+}
+
+static ct_sup_run *sup_run_new(const ct_supports *sp, int m)
+{
+    const int n = sp->n, K = sp->K;
+    const size_t Kn = (size_t)K * n, nmK = (size_t)n * m * K, nm = (size_t)n * m;
+    ct_sup_run *q = calloc(1, sizeof *q);
+    if (q == NULL) {
+        return NULL;
+    }
+    q->sp = sp;
+    q->m = m;
+    q->Ar = zeros(4 * Kn + 2 * (size_t)K);
+    q->Rr = zeros(4 * nmK);
+    /* f0 Phi uD0 MuD vD0 MvD uC0 MC vC0 MvC dC f uD vD uC vC work */
+    q->f0 = zeros((size_t)n * 6 + 4 * nm + 2 * (size_t)m + 2 * nm + (size_t)m * m +
+                  (size_t)n * 3 + 2 * (size_t)m + (size_t)n * n + (size_t)n * (1 + m));
+    if (q->Ar == NULL || q->Rr == NULL || q->f0 == NULL) {
+        sup_run_free(q);
+        return NULL;
+    }
+    q->Ai = q->Ar + Kn;
+    q->Cr = q->Ai + Kn;
+    q->Ci = q->Cr + Kn;
+    q->br = q->Ci + Kn;
+    q->bi = q->br + K;
+    q->Ri = q->Rr + nmK;
+    q->dRr = q->Ri + nmK;
+    q->dRi = q->dRr + nmK;
+    q->Phi = q->f0 + n;
+    q->uD0 = q->Phi + nm;
+    q->MuD = q->uD0 + n;
+    q->vD0 = q->MuD + nm;
+    q->MvD = q->vD0 + n;
+    q->uC0 = q->MvD + nm;
+    q->MC = q->uC0 + m;
+    q->vC0 = q->MC + nm;
+    q->MvC = q->vC0 + m;
+    q->dC = q->MvC + nm;
+    q->f = q->dC + (size_t)m * m;
+    q->uD = q->f + n;
+    q->vD = q->uD + n;
+    q->uC = q->vD + n;
+    q->vC = q->uC + m;
+    q->work = q->vC + m;
+    if (ct_stepper_init(&q->G, sp->G, 0) != 0 ||
+        (sp->S != NULL && ct_stepper_init(&q->S, sp->S, 0) != 0) ||
+        (sp->Snew != NULL && ct_stepper_init(&q->Snew, sp->Snew, 0) != 0)) {
+        sup_run_free(q);
+        return NULL;
+    }
+    return q;
+}
+
+/* [y; v] = base + F u of a stepper for any u: base (2m) and its feedthrough (2m x m). */
+static const double *stepper_affine(ct_stepper *s, double *base)
+{
+    double keep[CT_MAX_CHANNELS];
+    const size_t m = (size_t)s->model->m;
+    memcpy(keep, s->u, sizeof(double) * m);
+    memset(s->u, 0, sizeof(double) * m);
+    ct_stepper_outputs(s, base, base + m);
+    memcpy(s->u, keep, sizeof(double) * m);
+    return feedthrough(s);
+}
+
+/* H(0) = D - Re sum_k W_k / p_k of a pole model, n x n. */
+static void pole_model_static(const ct_model *g, double *out)
+{
+    const int n = g->m;
+    int k, i;
+    for (i = 0; i < n * n; i++) {
+        out[i] = g->D[i];
+    }
+    for (k = 0; k < g->K; k++) {
+        const double a = g->pr[k] * g->pr[k] + g->pi[k] * g->pi[k];
+        const double ir = g->pr[k] / a, ii = -g->pi[k] / a; /* 1/p */
+        for (i = 0; i < n * n; i++) {
+            const double wr = g->wr[(size_t)k * n * n + i], wi = g->wi[(size_t)k * n * n + i];
+            out[i] -= wr * ir - wi * ii;
+        }
+    }
+}
+
+/* Solve A X = B in place (A n x n, B n x c, row-major), partial pivoting; -1 if singular. */
+static int solve_in_place(double *A, double *B, int n, int c)
+{
+    int i, j, k, p;
+    for (k = 0; k < n; k++) {
+        double best = fabs(A[k * n + k]);
+        p = k;
+        for (i = k + 1; i < n; i++) {
+            if (fabs(A[i * n + k]) > best) {
+                best = fabs(A[i * n + k]);
+                p = i;
+            }
+        }
+        if (!(best > 0.0)) {
+            return -1;
+        }
+        if (p != k) {
+            for (j = 0; j < n; j++) {
+                const double t = A[k * n + j];
+                A[k * n + j] = A[p * n + j];
+                A[p * n + j] = t;
+            }
+            for (j = 0; j < c; j++) {
+                const double t = B[k * c + j];
+                B[k * c + j] = B[p * c + j];
+                B[p * c + j] = t;
+            }
+        }
+        for (i = k + 1; i < n; i++) {
+            const double l = A[i * n + k] / A[k * n + k];
+            for (j = k; j < n; j++) {
+                A[i * n + j] -= l * A[k * n + j];
+            }
+            for (j = 0; j < c; j++) {
+                B[i * c + j] -= l * B[k * c + j];
+            }
+        }
+    }
+    for (k = n - 1; k >= 0; k--) {
+        for (j = 0; j < c; j++) {
+            double acc = B[k * c + j];
+            for (i = k + 1; i < n; i++) {
+                acc -= A[k * n + i] * B[i * c + j];
+            }
+            B[k * c + j] = acc / A[k * n + k];
+        }
+    }
+    return 0;
+}
+
+/* R_k and its x slope at the contacts' positions at time t (local._residues). */
+static void sup_residues(ct_sup_run *q, const ct_model *md, double t)
+{
+    const ct_supports *sp = q->sp;
+    const int n = sp->n, m = q->m, K = sp->K;
+    int i, j, k;
+    q->inside = 0;
+    for (i = 0; i < n; i++) {
+        for (j = 0; j < m; j++) {
+            const double xi = (md->contacts[j / 2] + md->speed * t) - sp->j[i] * md->spacing;
+            const double g = (xi - sp->xi0) / sp->dxi;
+            const double fl = floor(g);
+            const size_t at = ((size_t)i * m + j) * K;
+            if (fl >= 0 && fl < sp->X - 1) {
+                const size_t row = (size_t)(sp->kind[i] * 2 + j % 2) * sp->X + (size_t)fl;
+                const double w = g - fl;
+                const double *lr = sp->Wr + row * K, *li = sp->Wi + row * K;
+                const double *hr = lr + K, *hi = li + K;
+                q->inside = 1;
+                for (k = 0; k < K; k++) {
+                    const double sr = hr[k] - lr[k], si = hi[k] - li[k];
+                    q->Rr[at + k] = lr[k] + w * sr;
+                    q->Ri[at + k] = li[k] + w * si;
+                    q->dRr[at + k] = sr / sp->dxi;
+                    q->dRi[at + k] = si / sp->dxi;
+                }
+            } else {
+                for (k = 0; k < K; k++) {
+                    q->Rr[at + k] = q->Ri[at + k] = q->dRr[at + k] = q->dRi[at + k] = 0.0;
+                }
+            }
+        }
+    }
+}
+
+/* The point's outputs for the forces set (local._at). */
+static void sup_at(ct_sup_run *q)
+{
+    const int n = q->sp->n, m = q->m;
+    int i, j;
+    for (i = 0; i < n; i++) {
+        double f = q->f0[i], u = q->uD0[i], v = q->vD0[i];
+        for (j = 0; j < m; j++) {
+            f += q->Phi[i * m + j] * q->F[j];
+            u += q->MuD[i * m + j] * q->F[j];
+            v += q->MvD[i * m + j] * q->F[j];
+        }
+        q->f[i] = f;
+        q->uD[i] = u;
+        q->vD[i] = v;
+    }
+    for (j = 0; j < m; j++) {
+        double u = q->uC0[j], v = q->vC0[j];
+        for (i = 0; i < n; i++) {
+            u += q->MC[j * n + i] * q->f[i];
+            v += q->MvC[j * n + i] * q->f[i];
+        }
+        q->uC[j] = u;
+        q->vC[j] = v;
+    }
+}
+
+/* Everything at the point that does not depend on the forces (local._prepare). */
+static int sup_prepare(ct_sup_run *q, const ct_model *md, double t)
+{
+    const ct_supports *sp = q->sp;
+    const int n = sp->n, m = q->m, K = sp->K, c = 1 + m;
+    double baseG[2 * CT_MAX_CHANNELS], baseS[2 * CT_MAX_CHANNELS];
+    double bD[CT_MAX_CHANNELS], bV[CT_MAX_CHANNELS], MA[CT_MAX_CHANNELS * CT_MAX_CHANNELS];
+    double MvA[CT_MAX_CHANNELS * CT_MAX_CHANNELS];
+    double *lhs = q->work, *rhs = q->work + n * n;
+    const double *FG = stepper_affine(&q->G, baseG), *FS = NULL;
+    int i, j, k, e;
+    if (sp->S != NULL) {
+        FS = stepper_affine(&q->S, baseS);
+    }
+    for (i = 0; i < n; i++) {
+        double b = 0.0, v = 0.0;
+        for (k = 0; k < K; k++) {
+            const double xr = q->Ar[k * n + i], xi = q->Ai[k * n + i];
+            b += xr;
+            v += sp->pr[k] * xr - sp->pi[k] * xi;
+        }
+        bD[i] = b + baseG[i];
+        bV[i] = v + baseG[n + i];
+    }
+    sup_residues(q, md, t);
+    for (i = 0; i < n; i++) {
+        for (j = 0; j < m; j++) {
+            const size_t at = ((size_t)i * m + j) * K;
+            double a = 0.0, av = 0.0, sl = 0.0;
+            for (k = 0; k < K; k++) {
+                const double rr = q->Rr[at + k], ri = q->Ri[at + k];
+                const double br = q->br[k], bi = q->bi[k];
+                const double pbr = sp->pr[k] * br - sp->pi[k] * bi + 1.0;
+                const double pbi = sp->pr[k] * bi + sp->pi[k] * br;
+                a += rr * br - ri * bi;               /* Re(beta R) */
+                av += rr * pbr - ri * pbi;            /* Re((p beta + 1) R) */
+                sl += q->dRr[at + k] * br - q->dRi[at + k] * bi; /* Re(beta dR) */
+            }
+            MA[i * m + j] = a;
+            MvA[i * m + j] = av;
+            q->MC[j * n + i] = a;
+            q->MvC[j * n + i] = md->speed * sl + av;
+        }
+    }
+    for (j = 0; j < m; j++) {
+        double u = 0.0, v = 0.0;
+        for (i = 0; i < n; i++) {
+            const size_t at = ((size_t)i * m + j) * K;
+            for (k = 0; k < K; k++) {
+                const double zr = q->Cr[k * n + i], zi = q->Ci[k * n + i];
+                const double rr = q->Rr[at + k], ri = q->Ri[at + k];
+                /* Re(R z) and Re((v dR + p R) z). */
+                const double tr = md->speed * q->dRr[at + k] + sp->pr[k] * rr - sp->pi[k] * ri;
+                const double ti = md->speed * q->dRi[at + k] + sp->pr[k] * ri + sp->pi[k] * rr;
+                u += rr * zr - ri * zi;
+                v += tr * zr - ti * zi;
+            }
+        }
+        q->uC0[j] = u;
+        q->vC0[j] = v;
+    }
+    /* K0 = diag(a0) + FS (displacement rows); lhs = I + K0 FG_y + diag(a1) FG_v. */
+    for (i = 0; i < n; i++) {
+        for (e = 0; e < n; e++) {
+            double acc = (i == e ? 1.0 : 0.0) + sp->a1[i] * FG[(n + i) * n + e];
+            acc += sp->a0[i] * FG[i * n + e];
+            for (k = 0; FS != NULL && k < n; k++) {
+                acc += FS[i * n + k] * FG[k * n + e];
+            }
+            lhs[i * n + e] = acc;
+        }
+        {
+            double r0 = -sp->a0[i] * bD[i] - sp->a1[i] * bV[i];
+            if (FS != NULL) {
+                r0 -= baseS[i];
+                for (k = 0; k < n; k++) {
+                    r0 -= FS[i * n + k] * bD[k];
+                }
+            }
+            rhs[i * c] = r0;
+        }
+        for (j = 0; j < m; j++) {
+            double acc = -sp->a0[i] * MA[i * m + j] - sp->a1[i] * MvA[i * m + j];
+            for (k = 0; FS != NULL && k < n; k++) {
+                acc -= FS[i * n + k] * MA[k * m + j];
+            }
+            rhs[i * c + 1 + j] = acc;
+        }
+    }
+    if (solve_in_place(lhs, rhs, n, c) != 0) {
+        return -1;
+    }
+    for (i = 0; i < n; i++) {
+        q->f0[i] = rhs[i * c];
+        for (j = 0; j < m; j++) {
+            q->Phi[i * m + j] = rhs[i * c + 1 + j];
+        }
+    }
+    for (i = 0; i < n; i++) {
+        double u = bD[i], v = bV[i];
+        for (e = 0; e < n; e++) {
+            u += FG[i * n + e] * q->f0[e];
+            v += FG[(n + i) * n + e] * q->f0[e];
+        }
+        q->uD0[i] = u;
+        q->vD0[i] = v;
+        for (j = 0; j < m; j++) {
+            double a = MA[i * m + j], av = MvA[i * m + j];
+            for (e = 0; e < n; e++) {
+                a += FG[i * n + e] * q->Phi[e * m + j];
+                av += FG[(n + i) * n + e] * q->Phi[e * m + j];
+            }
+            q->MuD[i * m + j] = a;
+            q->MvD[i * m + j] = av;
+        }
+    }
+    for (j = 0; j < m; j++) {
+        for (k = 0; k < m; k++) {
+            double acc = 0.0;
+            for (i = 0; i < n; i++) {
+                acc += q->MC[j * n + i] * q->Phi[i * m + k];
+            }
+            q->dC[j * m + k] = acc;
+        }
+    }
+    sup_at(q);
+    return 0;
+}
+
+/* Advance the modal states by h (local._Modal.step): x <- E (x + beta g) + alpha g, with
+   g = R F (A) or f (C) at the point. */
+static void sup_step_modal(ct_sup_run *q, double h)
+{
+    const ct_supports *sp = q->sp;
+    const int n = sp->n, m = q->m, K = sp->K;
+    int i, j, k;
+    for (k = 0; k < K; k++) {
+        const double a = sp->pr[k] * h, b = sp->pi[k] * h, ea = exp(a);
+        const double Er = ea * cos(b), Ei = ea * sin(b);
+        double p1r, p1i, p2r, p2i, br, bi, alr, ali;
+        phi12(a, b, &p1r, &p1i, &p2r, &p2i);
+        br = h * p2r;
+        bi = h * p2i;
+        alr = h * p1r - br;
+        ali = h * p1i - bi;
+        for (i = 0; i < n; i++) {
+            double gr = 0.0, gi = 0.0, xr, xi;
+            for (j = 0; j < m; j++) {
+                const size_t at = ((size_t)i * m + j) * K + k;
+                gr += q->Rr[at] * q->F[j];
+                gi += q->Ri[at] * q->F[j];
+            }
+            /* A: the drive R F of this pole. */
+            xr = q->Ar[k * n + i] + (q->br[k] * gr - q->bi[k] * gi);
+            xi = q->Ai[k * n + i] + (q->br[k] * gi + q->bi[k] * gr);
+            q->Ar[k * n + i] = (Er * xr - Ei * xi) + (alr * gr - ali * gi);
+            q->Ai[k * n + i] = (Er * xi + Ei * xr) + (alr * gi + ali * gr);
+            /* C: the loop force f, real. */
+            xr = q->Cr[k * n + i] + q->br[k] * q->f[i];
+            xi = q->Ci[k * n + i] + q->bi[k] * q->f[i];
+            q->Cr[k * n + i] = (Er * xr - Ei * xi) + alr * q->f[i];
+            q->Ci[k * n + i] = (Er * xi + Ei * xr) + ali * q->f[i];
+        }
+        q->br[k] = br;
+        q->bi[k] = bi;
+    }
+}
+
+static int sup_step(ct_sup_run *q, double h)
+{
+    sup_step_modal(q, h);
+    ct_stepper_set_input(&q->G, q->f);
+    if (ct_stepper_step(&q->G, h) != 0) {
+        return -1;
+    }
+    if (q->sp->S != NULL) {
+        ct_stepper_set_input(&q->S, q->uD);
+        if (ct_stepper_step(&q->S, h) != 0) {
+            return -1;
+        }
+    }
+    if (q->sp->Snew != NULL) {
+        ct_stepper_set_input(&q->Snew, q->uD);
+        if (ct_stepper_step(&q->Snew, h) != 0) {
+            return -1;
+        }
+    }
+    return 0;
+}
+
+/* Static start for the forces u (local.SupportedRollingStepper.reset). */
+static int sup_reset(ct_sup_run *q, const ct_model *md, const double *u)
+{
+    const ct_supports *sp = q->sp;
+    const int n = sp->n, m = q->m, K = sp->K;
+    double G0[CT_MAX_CHANNELS * CT_MAX_CHANNELS], S0[CT_MAX_CHANNELS * CT_MAX_CHANNELS];
+    double A[CT_MAX_CHANNELS * CT_MAX_CHANNELS], uD[CT_MAX_CHANNELS], f[CT_MAX_CHANNELS];
+    int i, j, k, e;
+    for (j = 0; j < m; j++) {
+        q->F[j] = u ? u[j] : 0.0;
+    }
+    sup_residues(q, md, 0.0);
+    memset(uD, 0, sizeof uD);
+    for (k = 0; k < K; k++) {
+        const double a = sp->pr[k] * sp->pr[k] + sp->pi[k] * sp->pi[k];
+        const double ir = -sp->pr[k] / a, ii = sp->pi[k] / a; /* -1/p */
+        q->br[k] = q->bi[k] = 0.0;
+        for (i = 0; i < n; i++) {
+            double gr = 0.0, gi = 0.0;
+            for (j = 0; j < m; j++) {
+                const size_t at = ((size_t)i * m + j) * K + k;
+                gr += q->Rr[at] * q->F[j];
+                gi += q->Ri[at] * q->F[j];
+            }
+            q->Ar[k * n + i] = gr * ir - gi * ii;
+            q->Ai[k * n + i] = gr * ii + gi * ir;
+            uD[i] += q->Ar[k * n + i];
+        }
+    }
+    pole_model_static(sp->G, G0);
+    if (sp->S != NULL) {
+        pole_model_static(sp->S, S0);
+    } else {
+        memset(S0, 0, sizeof S0);
+    }
+    for (i = 0; i < n; i++) {
+        S0[i * n + i] += sp->a0[i]; /* dK(0) */
+    }
+    for (i = 0; i < n; i++) { /* (I + G0 dK0) u_D = u_A */
+        for (e = 0; e < n; e++) {
+            double acc = i == e ? 1.0 : 0.0;
+            for (k = 0; k < n; k++) {
+                acc += G0[i * n + k] * S0[k * n + e];
+            }
+            A[i * n + e] = acc;
+        }
+    }
+    if (solve_in_place(A, uD, n, 1) != 0) {
+        return -1;
+    }
+    for (i = 0; i < n; i++) {
+        double acc = 0.0;
+        for (e = 0; e < n; e++) {
+            acc -= S0[i * n + e] * uD[e];
+        }
+        f[i] = acc;
+    }
+    for (k = 0; k < K; k++) {
+        const double a = sp->pr[k] * sp->pr[k] + sp->pi[k] * sp->pi[k];
+        for (i = 0; i < n; i++) {
+            q->Cr[k * n + i] = -f[i] * sp->pr[k] / a;
+            q->Ci[k * n + i] = f[i] * sp->pi[k] / a;
+        }
+    }
+    ct_stepper_reset(&q->G, f);
+    if (sp->S != NULL) {
+        ct_stepper_reset(&q->S, uD);
+    }
+    if (sp->Snew != NULL) {
+        ct_stepper_reset(&q->Snew, uD);
+    }
+    return sup_prepare(q, md, 0.0);
+}
+
+static size_t sup_state_size(const ct_sup_run *q)
+{
+    const ct_supports *sp = q->sp;
+    size_t n = 4 * (size_t)sp->K * sp->n + 2 * (size_t)sp->K + (size_t)q->m;
+    n += ct_stepper_state_size(&q->G);
+    if (sp->S != NULL) {
+        n += ct_stepper_state_size(&q->S);
+    }
+    if (sp->Snew != NULL) {
+        n += ct_stepper_state_size(&q->Snew);
+    }
+    return n;
+}
+
+static void sup_get_state(const ct_sup_run *q, double *buf)
+{
+    const ct_supports *sp = q->sp;
+    const size_t modal = 4 * (size_t)sp->K * sp->n + 2 * (size_t)sp->K;
+    memcpy(buf, q->Ar, sizeof(double) * modal);
+    buf += modal;
+    memcpy(buf, q->F, sizeof(double) * (size_t)q->m);
+    buf += q->m;
+    ct_stepper_get_state(&q->G, buf);
+    buf += ct_stepper_state_size(&q->G);
+    if (sp->S != NULL) {
+        ct_stepper_get_state(&q->S, buf);
+        buf += ct_stepper_state_size(&q->S);
+    }
+    if (sp->Snew != NULL) {
+        ct_stepper_get_state(&q->Snew, buf);
+    }
+}
+
+static void sup_set_state(ct_sup_run *q, const ct_model *md, double t, const double *buf)
+{
+    const ct_supports *sp = q->sp;
+    const size_t modal = 4 * (size_t)sp->K * sp->n + 2 * (size_t)sp->K;
+    memcpy(q->Ar, buf, sizeof(double) * modal);
+    buf += modal;
+    memcpy(q->F, buf, sizeof(double) * (size_t)q->m);
+    buf += q->m;
+    ct_stepper_set_state(&q->G, buf);
+    buf += ct_stepper_state_size(&q->G);
+    if (sp->S != NULL) {
+        ct_stepper_set_state(&q->S, buf);
+        buf += ct_stepper_state_size(&q->S);
+    }
+    if (sp->Snew != NULL) {
+        ct_stepper_set_state(&q->Snew, buf);
+    }
+    (void)sup_prepare(q, md, t); /* a valid state keeps the loop solvable */
+}
+
+void ct_track_support_forces(ct_track *tr, double *out)
+{
+    ct_sup_run *q = tr->sup;
+    const ct_supports *sp;
+    double base[2 * CT_MAX_CHANNELS];
+    const double *F = NULL;
+    int i, k;
+    if (q == NULL) {
+        return;
+    }
+    sp = q->sp;
+    if (sp->Snew != NULL) {
+        F = stepper_affine(&q->Snew, base);
+    }
+    for (i = 0; i < sp->n; i++) {
+        double force = sp->na0[i] * q->uD[i] + sp->na1[i] * q->vD[i];
+        if (F != NULL) {
+            force += base[i];
+            for (k = 0; k < sp->n; k++) {
+                force += F[i * sp->n + k] * q->uD[k];
+            }
+        }
+        out[i] = sp->sign[i] * force;
+    }
+}
+
 /* ------------------------------------------------------------------ the whole track */
 
 #define CT_PI 3.141592653589793 /* math.pi */
@@ -830,6 +1624,13 @@ int ct_track_init(ct_track *tr, const ct_model *md)
     }
     /* fmu_src.rolling.RollingStepper.from_model: 2 pi v / L */
     tr->omega = md->rolling ? 2 * CT_PI * md->speed / md->spacing : 0.0;
+    if (md->sup != NULL) {
+        tr->sup = sup_run_new(md->sup, md->m);
+        if (tr->sup == NULL || sup_reset(tr->sup, md, NULL) != 0) {
+            ct_track_free(tr);
+            return -1;
+        }
+    }
     return 0;
 }
 
@@ -843,6 +1644,7 @@ void ct_track_free(ct_track *tr)
     }
     free(tr->parts);
     free(tr->ycr);
+    sup_run_free(tr->sup);
     memset(tr, 0, sizeof *tr);
 }
 
@@ -876,6 +1678,9 @@ void ct_track_reset(ct_track *tr, const double *u0)
     memcpy(tr->u_ref, tr->parts[0].u, sizeof(double) * (size_t)tr->model->m);
     reference_products(tr);
     tr->t = 0.0;
+    if (tr->sup != NULL) {
+        (void)sup_reset(tr->sup, tr->model, u0); /* solvable: checked at ct_track_init */
+    }
 }
 
 void ct_track_set_input(ct_track *tr, const double *u)
@@ -884,6 +1689,10 @@ void ct_track_set_input(ct_track *tr, const double *u)
     memcpy(tr->u, u, sizeof(double) * (size_t)tr->model->m);
     for (p = 0; p < tr->n_parts; p++) {
         ct_stepper_set_input(&tr->parts[p], u);
+    }
+    if (tr->sup != NULL) {
+        memcpy(tr->sup->F, u, sizeof(double) * (size_t)tr->model->m);
+        sup_at(tr->sup);
     }
 }
 
@@ -948,6 +1757,17 @@ void ct_track_outputs(ct_track *tr, double *y, double *v)
         modulate(tr, p, tr->t, yp, vp, y, v);
     }
     corrections(tr, tr->t, y, v);
+    if (tr->sup != NULL) {
+        int i;
+        for (i = 0; i < tr->model->m; i++) {
+            if (y) {
+                y[i] += tr->sup->uC[i];
+            }
+            if (v) {
+                v[i] += tr->sup->vC[i];
+            }
+        }
+    }
 }
 
 void ct_track_compliance(ct_track *tr, double *C)
@@ -964,6 +1784,9 @@ void ct_track_compliance(ct_track *tr, double *C)
             C[i] += cr * Cp[i] - ci * Cp[m * m + i];
         }
     }
+    for (i = 0; tr->sup != NULL && i < m * m; i++) {
+        C[i] += tr->sup->dC[i];
+    }
 }
 
 int ct_track_step(ct_track *tr, double h)
@@ -974,7 +1797,13 @@ int ct_track_step(ct_track *tr, double h)
             return -1;
         }
     }
+    if (tr->sup != NULL && sup_step(tr->sup, h) != 0) {
+        return -1;
+    }
     tr->t += h;
+    if (tr->sup != NULL && sup_prepare(tr->sup, tr->model, tr->t) != 0) {
+        return -1;
+    }
     return 0;
 }
 
@@ -1067,7 +1896,7 @@ size_t ct_track_state_size(const ct_track *tr)
     for (p = 0; p < tr->n_parts; p++) {
         n += ct_stepper_state_size(&tr->parts[p]);
     }
-    return n;
+    return n + (tr->sup != NULL ? sup_state_size(tr->sup) : 0);
 }
 
 void ct_track_get_state(const ct_track *tr, double *buf)
@@ -1079,6 +1908,9 @@ void ct_track_get_state(const ct_track *tr, double *buf)
     }
     memcpy(buf, tr->u_ref, sizeof(double) * (size_t)tr->model->m);
     buf[tr->model->m] = tr->t;
+    if (tr->sup != NULL) {
+        sup_get_state(tr->sup, buf + tr->model->m + 1);
+    }
 }
 
 void ct_track_set_state(ct_track *tr, const double *buf)
@@ -1092,4 +1924,7 @@ void ct_track_set_state(ct_track *tr, const double *buf)
     memcpy(tr->u_ref, buf, sizeof(double) * (size_t)tr->model->m);
     reference_products(tr);
     tr->t = buf[tr->model->m];
+    if (tr->sup != NULL) {
+        sup_set_state(tr->sup, tr->model, tr->t, buf + tr->model->m + 1);
+    }
 }

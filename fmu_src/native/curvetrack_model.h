@@ -29,6 +29,24 @@
    STEP_RTOL in stepper.py. */
 #define CT_STEP_RTOL 1e-8
 
+/* Changed supports under rolling contacts (fmu_src/track_runtime/local.py, the
+   changed_supports block of fmu_src/track_runtime/model_file.py): n internal channels at
+   fixed positions; the moving <-> fixed fit H(xi) = Re sum_k W_k(kind, type, xi)/(s - p_k)
+   on a grid, the fixed <-> fixed receptance G and the change dK = a0 + a1 s + S(s), S the
+   sleeper poles; Snew the changed support's own poles (its force output). */
+#define CT_MAX_SUPPORT_DOFS CT_MAX_CHANNELS /* G is stepped as an n-channel model */
+struct ct_model_s;
+typedef struct {
+    int n, kinds, X, K;
+    double xi0, dxi;        /* grid (m) */
+    int *j, *kind;          /* per channel: support index (z = j L), DOF kind */
+    double *sign;           /* per channel: public sign of its force output */
+    double *a0, *a1, *na0, *na1;
+    double *pr, *pi;        /* K poles */
+    double *Wr, *Wi;        /* [((kind * 2 + type) * X + x) * K + k] */
+    struct ct_model_s *G, *S, *Snew; /* m = n; S, Snew NULL when without poles */
+} ct_supports;
+
 typedef struct ct_model_s {
     int m;              /* channels (2 per contact) */
     int K;              /* poles (a complex pair counts once) */
@@ -53,6 +71,7 @@ typedef struct ct_model_s {
     int n_corrections;
     int *correction_n;             /* n >= 0 of each quasi-static correction */
     double *cr, *ci;               /* C_n (m/N), m x m each, row-major */
+    ct_supports *sup;              /* changed supports (rolling only), or NULL */
 } ct_model;
 
 /* Read and verify a model file. Returns 0, or -1 with a message in err. */
@@ -114,6 +133,21 @@ size_t ct_stepper_state_size(const ct_stepper *s);
 void ct_stepper_get_state(const ct_stepper *s, double *buf);
 void ct_stepper_set_state(ct_stepper *s, const double *buf);
 
+/* The changed supports' run-time state and the current point (see ct_track). */
+typedef struct {
+    const ct_supports *sp;
+    int m;
+    double *Ar, *Ai, *Cr, *Ci;  /* K x n modal states, without the pending end-point term */
+    double *br, *bi;            /* the pending interval's beta, K */
+    ct_stepper G, S, Snew;
+    double F[CT_MAX_CHANNELS];
+    int inside;                 /* a contact is inside the window */
+    double *Rr, *Ri, *dRr, *dRi; /* residues at the contacts and their x slope, n x m x K */
+    double *f0, *Phi, *uD0, *MuD, *vD0, *MvD, *uC0, *MC, *vC0, *MvC, *dC;
+    double *f, *uD, *vD, *uC, *vC;
+    double *work;
+} ct_sup_run;
+
 /* The whole track model: part 0 the model itself, parts 1.. the harmonics (rolling). */
 typedef struct {
     const ct_model *model;
@@ -124,6 +158,7 @@ typedef struct {
     double u[CT_MAX_CHANNELS];
     double u_ref[CT_MAX_CHANNELS]; /* the forces of the last reset (N) */
     double *ycr, *yci;  /* C_n u_ref for each correction (m each, m): fixed until a reset */
+    ct_sup_run *sup;    /* changed supports, or NULL */
 } ct_track;
 
 int ct_track_init(ct_track *tr, const ct_model *model);
@@ -145,6 +180,8 @@ void ct_track_me_outputs(const ct_track *tr, double t, double *y, double *v);
    the pending step of every part: what is left of the outputs is then linear in what is
    set next (directional derivatives). */
 void ct_track_zero(ct_track *tr);
+/* The force of the rail on each changed support DOF at the current point (N or N m). */
+void ct_track_support_forces(ct_track *tr, double *out);
 size_t ct_track_state_size(const ct_track *tr);
 void ct_track_get_state(const ct_track *tr, double *buf);
 void ct_track_set_state(ct_track *tr, const double *buf);
