@@ -39,7 +39,8 @@ FORCE_SIGN = {"vertical": 1.0, "twist": 1.0, "lateral": -1.0, "axial": 1.0}
 
 class _Modal:
     """Modal states ``ẋ_k = p_k x_k + g_k(t)`` (K, n), complex, with per-pole inputs
-    ``g`` linear over each step; stored without the pending end-point term, as `stepper`."""
+    ``g`` (K, n), or one input for every pole (n,), linear over each step; stored without
+    the pending end-point term, as `stepper`."""
 
     def __init__(self, poles: np.ndarray, n: int) -> None:
         self.p = np.asarray(poles, dtype=complex)
@@ -69,7 +70,7 @@ class _Modal:
         self.beta = beta
 
     def equilibrium(self, g: np.ndarray) -> None:
-        self.x = -g / self.p[:, None]
+        self.x = -np.broadcast_to(g, self.x.shape) / self.p[:, None]
         self.beta = np.zeros_like(self.beta)
 
 
@@ -97,6 +98,8 @@ class SupportedRollingStepper:
         # The first row of each (support DOF, contact channel) pair's grid in _W2.
         self._rows = (self._kind[:, None] * 2 + self._type[None, :]) * self._X
         self._xi0, self._dxi = sup["grid"]
+        # ξ = x_j0 + vt − z_i on the grid at t = 0, (n, m).
+        self._g0 = ((self._x0[None, :] - self._z[:, None]) - self._xi0) / self._dxi
         self._A = _Modal(sup["transfer_poles"], self.n)
         self._C = _Modal(sup["transfer_poles"], self.n)
         self._G = Stepper(sup["receptance"])
@@ -116,8 +119,7 @@ class SupportedRollingStepper:
     def _residues(self) -> tuple[np.ndarray, np.ndarray] | None:
         """``R_k(t)`` and its slope in x (1/m) as (n, m, K) arrays, interpolated linearly on
         the grid and zero outside the window; None when no contact is inside it."""
-        xi = (self._x0 + self.speed * self.t)[None, :] - self._z[:, None]  # (n, m)
-        g = (xi - self._xi0) / self._dxi
+        g = self._g0 + (self.speed / self._dxi) * self.t  # grid coordinate of ξ, (n, m)
         i = np.floor(g)
         inside = (i >= 0) & (i < self._X - 1)
         if not inside.any():
@@ -216,7 +218,7 @@ class SupportedRollingStepper:
         dK0 = self._K0 + (self._S.static() if self._S is not None else 0.0)
         uD = np.linalg.solve(np.eye(self.n) + G0 @ dK0, uA)
         f = -dK0 @ uD
-        self._C.equilibrium(np.broadcast_to(f, self._C.x.shape))
+        self._C.equilibrium(f)  # the same force into every pole
         self._G.reset(f)
         for s in (self._S, self._Snew):
             if s is not None:
@@ -254,7 +256,7 @@ class SupportedRollingStepper:
         pt = self._point
         self.rolling.step(h)
         self._A.step(h, self._drive(self._affine["R"], self._F))
-        self._C.step(h, np.broadcast_to(pt["f"], self._C.x.shape))
+        self._C.step(h, pt["f"])  # the same force into every pole
         self._G.set_input(pt["f"])
         self._G.step(h)
         for s in (self._S, self._Snew):
