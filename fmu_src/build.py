@@ -141,7 +141,6 @@ def package_track(text: str, out: str | Path, runtime: str = "pythonfmu") -> Pat
     if runtime == "native":
         from .native_build import build_native_fmu
 
-
         return build_native_fmu(text, out)
     return build_pythonfmu(
         SLAVE,

@@ -29,7 +29,7 @@ from __future__ import annotations
 import numpy as np
 
 from .rolling import RollingStepper
-from .stepper import Stepper, _phi
+from .stepper import CACHE_SIZE, Stepper, hold_coefficients
 
 #: The public sign of each supported DOF's force of the rail on the support: vertical
 #: downward and lateral outward are positive (the centroid's ``u_x`` points towards the
@@ -51,12 +51,9 @@ class _Modal:
     def coefficients(self, h: float):
         c = self._cache.get(h)
         if c is None:
-            z = self.p * h
-            phi1, phi2 = _phi(z)
-            beta = h * phi2
-            c = (np.exp(z), h * phi1 - beta, beta)
-            if len(self._cache) > 32:
-                self._cache.clear()
+            c = hold_coefficients(self.p, h)
+            if len(self._cache) >= CACHE_SIZE:  # constant memory under a variable step
+                del self._cache[next(iter(self._cache))]
             self._cache[h] = c
         return c
 

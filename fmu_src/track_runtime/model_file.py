@@ -99,15 +99,24 @@ def _header(schema: str, m: int, build: dict, order: int) -> list[str]:
     ]
 
 
+def _rows(a: np.ndarray) -> list[str]:
+    """A complex array as lines of "<re> <im>" pairs, one line per last-axis row."""
+    a = np.asarray(a, dtype=complex)
+    return [
+        " ".join(f"{float(v.real)!r} {float(v.imag)!r}" for v in row)
+        for row in a.reshape(-1, a.shape[-1])
+    ]
+
+
+def _pole_lines(p: np.ndarray) -> list[str]:
+    """A ``poles`` record and its lines "<re> <im>"."""
+    p = np.asarray(p, dtype=complex).reshape(-1)
+    return [f"poles {p.size}"] + _rows(p[:, None])
+
+
 def _pole_block(p: np.ndarray, W: np.ndarray) -> list[str]:
-    m = W.shape[1]
-    lines = [f"poles {p.size}"]
-    lines += [f"{float(z.real)!r} {float(z.imag)!r}" for z in p]
-    lines.append("weights")
-    for k in range(p.size):
-        for i in range(m):
-            lines.append(" ".join(f"{float(w.real)!r} {float(w.imag)!r}" for w in W[k, i]))
-    return lines
+    """A ``poles`` record and its ``weights`` (K, m, m), a line per pole and row."""
+    return _pole_lines(p) + ["weights"] + _rows(W)
 
 
 def sealed(lines: list[str]) -> str:
@@ -137,19 +146,10 @@ def rolling_text(
         lines += _pole_block(np.asarray(poles), np.asarray(residues))
     for n, C in corrections:
         lines.append(f"correction {int(n)}")
-        lines += [" ".join(f"{float(c.real)!r} {float(c.imag)!r}" for c in row) for row in C]
+        lines += _rows(C)
     if supports:
         lines += supports_lines(supports)
     return sealed(lines)
-
-
-def _rows(a: np.ndarray) -> list[str]:
-    """A complex array as lines of "<re> <im>" pairs, one line per last-axis row."""
-    a = np.asarray(a, dtype=complex)
-    return [
-        " ".join(f"{float(v.real)!r} {float(v.imag)!r}" for v in row)
-        for row in a.reshape(-1, a.shape[-1])
-    ]
 
 
 def _numbers(line: str, n: int) -> np.ndarray:
@@ -179,7 +179,7 @@ def supports_lines(sup: dict) -> list[str]:
     for i, c in enumerate(ch):
         nums = " ".join(repr(float(dyn[k][i])) for k in ("a0", "a1", "new_a0", "new_a1"))
         lines.append(f"support_channel {int(c['j'])} {int(c['kind'])} {c['name']} {nums}")
-    lines += [f"poles {K}"] + _rows(np.asarray(sup["transfer_poles"])[:, None])
+    lines += _pole_lines(sup["transfer_poles"])
     lines += _rows(W)
     rec = sup["receptance"]
     lines += _pole_block(np.asarray(rec["poles"]), np.asarray(rec["weights"]))

@@ -48,6 +48,15 @@ def _phi(z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return phi1, phi2
 
 
+def hold_coefficients(p: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(E, α, β)`` (each like ``p``) of the first-order-hold step ``h`` (s) for poles
+    ``p`` (1/s): ``x(t + h) = E x(t) + α u(t) + β u(t + h)`` (module docstring)."""
+    z = p * h
+    phi1, phi2 = _phi(z)
+    beta = h * phi2
+    return np.exp(z), h * phi1 - beta, beta
+
+
 class Stepper:
     """State and stepping of the time-domain receptance model for ``m`` force channels.
 
@@ -90,11 +99,7 @@ class Stepper:
         c = self._cache.get(h)
         if c is None:
             m = self.m
-            z = self._p * h
-            phi1, phi2 = _phi(z)
-            E = np.exp(z)[:, None]
-            beta = (h * phi2)[:, None]
-            alpha = (h * phi1)[:, None] - beta
+            E, alpha, beta = (c[:, None] for c in hold_coefficients(self._p, h))
             # Feedthrough of the input at the end of the step, for y and for v.
             G = self._part(np.einsum("ikj,k->ij", self._C.reshape(m, -1, m), beta[:, 0])) + self._D
             Gv = (
