@@ -15,8 +15,10 @@ random roughness):
 5. the native CurvedTrack with the pythonfmu vehicle: what the Python vehicle costs;
 6. libcosim (a C++ master, through libcosimpy) running the SSP export of the same two
    native FMUs (`vehicle_demo.ssp`, its explicit coupling) for the same 1 s, against which
-   our implicit master with the native FMUs [4] must stay within 2× (best of three runs of
-   each, so that a background hiccup does not decide the ratio).
+   our implicit master with the native FMUs [4] must stay within 2×.
+
+[1], [2], [4] and [6] are the best of three runs each, so that a background hiccup does
+not decide a ratio.
 
 FMUs are built (or taken from results/fmu_cache) before timing.
 """
@@ -78,7 +80,10 @@ def main() -> None:
         ft = FmuBuilder.build_FMU(HERE / "overhead_floor_track.py", dest=tmp / "FloorTrack.fmu")
         fv = FmuBuilder.build_FMU(HERE / "overhead_floor_vehicle.py", dest=tmp / "FloorVehicle.fmu")
         model = read_fmu_model(t_fmu)
-        t_co, res = timed(lambda: cosim.run_fmus(sc, t_fmu, v_fmu))
+        t_co, res = min(
+            (timed(lambda: cosim.run_fmus(sc, t_fmu, v_fmu)) for _ in range(3)),
+            key=lambda r: r[0],
+        )
         t_nat, res_n = min(
             (timed(lambda: cosim.run_fmus(sc, n_fmu, nv_fmu)) for _ in range(3)),
             key=lambda r: r[0],
@@ -86,7 +91,10 @@ def main() -> None:
         package = ssp.export_ssp(sc, tmp / "default.ssp", cache=cache, runtime="native")
         t_lc = min(_libcosim_seconds(package, sc.duration) for _ in range(3))
         t_mix, res_x = timed(lambda: cosim.run_fmus(sc, n_fmu, v_fmu))
-        t_floor, res_f = timed(lambda: _floor_run(sc, Path(ft), Path(fv)))
+        t_floor, res_f = min(
+            (timed(lambda: _floor_run(sc, Path(ft), Path(fv))) for _ in range(3)),
+            key=lambda r: r[0],
+        )
         t_mono, res_m = timed(
             lambda: master.run(
                 sc, participants.LocalTrack(model), participants.LocalVehicle(vehicle_config(sc))

@@ -106,6 +106,116 @@ def test_constant_force_at_low_speed_follows_the_static_influence(gb60):
     assert min(abs(zs[np.argmin(got)] - z0), abs(zs[np.argmin(got)] - z0 - gb60.L)) <= gb60.L / 12
 
 
+def _synthetic_rolling(rng, m=4):
+    """Stable poles and residues for harmonics n = 0, 1, 2, 4 and corrections n = 0..3
+    (n = 3 has no model of its own), the scales of a fitted rail model: poles 10 Hz to
+    5 kHz, residues ~1e-9 m/N per s."""
+    parts = []
+    for n, K in ((0, 30), (1, 20), (2, 20), (4, 10)):
+        f = np.geomspace(10.0, 5000.0, K) * (1 + 0.1 * rng.random(K))
+        poles = 2 * np.pi * f * (-rng.uniform(0.02, 0.3, K) + 1j)
+        R = 1e-6 * (rng.standard_normal((K, m, m)) + 1j * rng.standard_normal((K, m, m)))
+        parts.append((n, poles, R * np.abs(poles)[:, None, None] * 1e-3))
+    corrections = [(n, 1e-9 * (rng.standard_normal((m, m)) + 1j * rng.standard_normal((m, m))))
+                   for n in range(4)]  # fmt: skip
+    return parts, corrections
+
+
+class _PerHarmonic:
+    """The rolling model written as its module docstring states it, one `Stepper` per
+    harmonic (complex output), modulated by 2 e^{inΩt} and summed part by part, then the
+    corrections: the reference for the stacked `RollingStepper`."""
+
+    def __init__(self, parts, Omega, corrections):
+        from fmu_src.track_runtime.stepper import Stepper
+
+        self.Omega, self.t = Omega, 0.0
+        self.parts = [
+            (n, Stepper({"poles": p, "weights": R, "D": np.zeros(R.shape[1:])},
+                        complex_output=True))
+            for n, p, R in parts
+        ]  # fmt: skip
+        self.corrections = corrections
+
+    def c(self, n):
+        return 1.0 if n == 0 else 2.0 * np.exp(1j * n * self.Omega * self.t)
+
+    def reset(self, u0):
+        for _, st in self.parts:
+            st.reset(u0)
+        self.yc = [(n, C @ u0) for n, C in self.corrections]
+        self.t = 0.0
+
+    def set_input(self, u):
+        for _, st in self.parts:
+            st.set_input(u)
+
+    def outputs(self):
+        y, v = np.zeros(4), np.zeros(4)
+        for n, st in self.parts:
+            yn, vn = st.outputs()
+            y += (self.c(n) * yn).real
+            v += (self.c(n) * (vn + 1j * n * self.Omega * yn)).real
+        for n, yc in self.yc:
+            y += (self.c(n) * yc).real
+            v += (self.c(n) * (1j * n * self.Omega * yc)).real
+        return y, v
+
+    def compliance(self):
+        C = np.zeros((4, 4))
+        for n, st in self.parts:
+            C += (self.c(n) * st.compliance()).real
+        return C
+
+    def step(self, h):
+        for _, st in self.parts:
+            st.step(h)
+        self.t += h
+
+
+def test_stacked_harmonics_equal_one_stepper_per_harmonic_bit_for_bit():
+    """`RollingStepper` steps every harmonic's poles as one stack (a Python step went from
+    about 210 to 60 µs, the pythonfmu co-simulation from 7.7x to 4.6x its overhead floor).
+    It keeps each harmonic's own products and the order of the modulated sum, so its
+    displacements, velocities and compliance equal those of one `stepper.Stepper` per
+    harmonic exactly (array_equal, not a tolerance: the wheel–rail forces of the users'
+    regression references are sensitive to the last bit, about 1e-9 N per 1e-16 of
+    relative displacement through the Hertz stiffness), over fixed, last-bit and new
+    step sizes; its state round-trips exactly, and a state that does not fit is refused
+    and changes nothing."""
+    rng = np.random.default_rng(7)
+    parts, corrections = _synthetic_rolling(rng)
+    Omega = 2 * np.pi * V / 0.6
+    st, ref = RollingStepper(parts, Omega, corrections), _PerHarmonic(parts, Omega, corrections)
+    u0 = np.array([6e4, 1e4, 6e4, 1e4])
+    st.reset(u0)
+    ref.reset(u0)
+    h = 2e-5
+    steps = (
+        [h] * 50 + [(k + 1) * h - k * h for k in range(50)] + list(h * (1 + 0.3 * rng.random(50)))
+    )
+    for k, hk in enumerate(steps):
+        u = u0 + 3e3 * rng.standard_normal(4)
+        st.set_input(u)
+        ref.set_input(u)
+        for a, b in zip((*st.outputs(), st.compliance()), (*ref.outputs(), ref.compliance()),
+                        strict=True):  # fmt: skip
+            assert np.array_equal(a, b), k
+        st.step(hk)
+        ref.step(hk)
+    state = st.get_state()
+    again = RollingStepper(parts, Omega, corrections)
+    again.set_state(state)
+    again.set_input(u)
+    st.set_input(u)
+    assert np.array_equal(again.outputs()[0], st.outputs()[0])
+    bad = dict(state, parts=state["parts"][:-1])
+    before = st.outputs()
+    with pytest.raises(ValueError, match="does not match"):
+        st.set_state(bad)
+    assert all(np.array_equal(a, b) for a, b in zip(st.outputs(), before, strict=True))
+
+
 @pytest.fixture(scope="module")
 def small_moving_table(gb60):
     """A 13-frequency moving table (2–400 Hz, harmonics up to 3) at 80 km/h: enough for

@@ -169,6 +169,27 @@ def test_random_roughness_follows_iso3095_spectrum():
     assert not np.array_equal(other, r)
 
 
+def test_sampled_profile_heights_are_numpy_interpolation_and_survive_pickling():
+    """`height` reads the samples as Python floats (a memoryview: several times cheaper
+    inside the vehicle FMU than numpy scalars) with the same IEEE operations, so it equals
+    the linear interpolation done in numpy bit for bit; the profile pickles and copies (the
+    view is rebuilt), as study points sent to Dask workers need."""
+    import copy
+    import pickle
+
+    p = RandomProfile(seed=7, length=40.0, lambda_min=0.01)
+    x0, dx, r = p.samples()
+    xs = np.random.default_rng(3).uniform(0.0, 39.0, 2000)
+    u = (xs - x0) / dx
+    i = u.astype(int)
+    w = u - i
+    expected = r[0, i] * (1 - w) + r[0, i + 1] * w
+    for q in (p, pickle.loads(pickle.dumps(p)), copy.deepcopy(p)):
+        got = np.array([q.height(float(x)) for x in xs])
+        assert np.array_equal(got, expected)
+        assert isinstance(q.height(1.0), float)
+
+
 @pytest.mark.parametrize(
     "changes, message",
     [

@@ -29,7 +29,7 @@ from __future__ import annotations
 import numpy as np
 
 from .rolling import RollingStepper
-from .stepper import CACHE_SIZE, Stepper, hold_coefficients
+from .stepper import DiscretisationCache, Stepper, hold_coefficients
 
 #: The public sign of each supported DOF's force of the rail on the support: vertical
 #: downward and lateral outward are positive (the centroid's ``u_x`` points towards the
@@ -46,15 +46,13 @@ class _Modal:
         self.p = np.asarray(poles, dtype=complex)
         self.x = np.zeros((self.p.size, n), dtype=complex)
         self.beta = np.zeros(self.p.size, dtype=complex)  # of the pending interval
-        self._cache: dict = {}
+        self._cache = DiscretisationCache()
 
     def coefficients(self, h: float):
         c = self._cache.get(h)
         if c is None:
             c = hold_coefficients(self.p, h)
-            if len(self._cache) >= CACHE_SIZE:  # constant memory under a variable step
-                del self._cache[next(iter(self._cache))]
-            self._cache[h] = c
+            self._cache.remember(h, c)
         return c
 
     def now(self, g: np.ndarray) -> np.ndarray:

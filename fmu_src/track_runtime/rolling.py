@@ -11,9 +11,11 @@ with ``ĥ_n(ω) = A_n(ω)`` fitted causally on negative and positive frequencies
 (`curvetrack_core.harmonic_fit`; ``h_{−n} = conj(h_n)``, which is what makes the sum real).
 Each ``y_n`` is stepped exactly by the first-order-hold recursion of `stepper` with complex
 output, and the modulation is applied at the communication point, so the one-step
-compliance includes it: ``C(t) = Re F_0 + 2 Re Σ e^{inΩt} F_n``. The ``C_n`` terms make
-the response to the constant forces ``u_ref`` the model was reset under (the static wheel
-loads) the table's quasi-static response exactly
+compliance includes it: ``C(t) = Re F_0 + 2 Re Σ e^{inΩt} F_n``. All harmonics share the
+step, so their poles are stepped as one stack and the modulated terms are summed as one
+array: a Python step costs a fixed few numpy calls plus one product per harmonic. The
+``C_n`` terms make the response to the constant forces ``u_ref`` the model was reset under
+(the static wheel loads) the table's quasi-static response exactly
 (`curvetrack_core.harmonic_fit.static_corrections`); the fits then carry only the force
 variations.
 
@@ -22,9 +24,11 @@ Numpy only, like `stepper`: it is meant to run inside an FMU.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
-from .stepper import Stepper
+from .stepper import DiscretisationCache, hold_coefficients
 
 
 class RollingStepper:
@@ -48,71 +52,153 @@ class RollingStepper:
         if not (np.isfinite(Omega) and Omega > 0):
             raise ValueError(f"Omega must be finite and > 0 rad/s, got {Omega!r}")
         self.Omega = float(Omega)
-        self._parts = []
-        for n, poles, residues in parts:
-            R = np.asarray(residues, dtype=complex)
-            model = {"poles": poles, "weights": R, "D": np.zeros(R.shape[1:])}
-            self._parts.append((int(n), Stepper(model, complex_output=True)))
-        self.m = self._parts[0][1].m
-        self._corrections = [(int(n), np.asarray(C, dtype=complex)) for n, C in corrections or []]
-        if any(n < 0 or C.shape != (self.m, self.m) for n, C in self._corrections):
+        poles = [np.asarray(p, dtype=complex).reshape(-1) for _, p, _ in parts]
+        weights = [np.asarray(R, dtype=complex) for _, _, R in parts]
+        self.m = m = weights[0].shape[-1]
+        if any(W.shape != (p.size, m, m) for p, W in zip(poles, weights, strict=True)):
+            raise ValueError("model arrays have inconsistent shapes")
+        self._p = np.concatenate(poles)
+        if np.any(self._p.real >= 0):
+            raise ValueError("model has poles with Re p >= 0 (unstable)")
+        corrections = [(int(n), np.asarray(C, dtype=complex)) for n, C in corrections or []]
+        if any(n < 0 or C.shape != (m, m) for n, C in corrections):
             raise ValueError("corrections must be (n >= 0, (m, m) array) pairs")
-        self._set_reference(np.zeros(self.m))
-        self.t = 0.0
+        self._corrections = corrections
+        # Every harmonic's states are rows of one stack x[k, j] (pole k, force channel j),
+        # stepped together. The outputs keep each harmonic's own products and add the
+        # modulated terms in a fixed order (the parts', then the corrections'), so that
+        # the stack changes no bit of the forces against one stepper per harmonic.
+        self._sizes = [q.size for q in poles]
+        edges = np.cumsum([0, *self._sizes])
+        self._slices = [slice(a, b) for a, b in zip(edges[:-1], edges[1:], strict=True)]
+        self._CC, self._Ck, self._Cpk = [], [], []
+        for q, W in zip(poles, weights, strict=True):
+            C = np.ascontiguousarray(np.transpose(W, (1, 0, 2)).reshape(m, -1))
+            Cp = np.ascontiguousarray(np.transpose(W * q[:, None, None], (1, 0, 2)).reshape(m, -1))
+            self._CC.append(np.vstack([C, Cp]))  # displacement and velocity, y = CC x
+            self._Ck.append(C.reshape(m, -1, m))  # (i, k, j), for the feedthrough
+            self._Cpk.append(Cp.reshape(m, -1, m))
+        self._Wsum = [W.sum(axis=0) for W in weights]  # Σ_k W_k: the u term of a velocity
+        self._F0 = np.array([np.vstack([np.zeros((m, m)), Ws]) for Ws in self._Wsum])
+        n_parts = np.array(orders, dtype=float)
+        n_corr = np.array([n for n, _ in corrections], dtype=float)
+        # Modulation orders: the parts' then the corrections'; a velocity adds i n Ω y.
+        self._n = np.concatenate([n_parts, n_corr])
+        self._double = np.where(self._n == 0, 1.0, 2.0)  # c_0 = 1, c_n = 2 e^{inΩt}
+        self._w = (1j * n_parts * self.Omega)[:, None]
+        self._cache = DiscretisationCache()
+        self.reset()
+
+    # ----------------------------------------------------------------- discretisation
+    def _coefficients(self, h: float) -> tuple[np.ndarray, np.ndarray]:
+        """``(F, β)`` of a step ``h`` (s): each harmonic's feedthrough of the input at the
+        step's end, ``[Σ W β; Σ W p β + Σ W]`` (parts, 2m, m), and the poles' β (K,)."""
+        c = self._cache.get(h)
+        if c is None:
+            beta = hold_coefficients(self._p, h)[2]
+            F = np.array(
+                [
+                    np.vstack(
+                        [
+                            np.einsum("ikj,k->ij", Ck, beta[sl]),
+                            np.einsum("ikj,k->ij", Cpk, beta[sl]) + Ws,
+                        ]
+                    )
+                    for Ck, Cpk, Ws, sl in zip(
+                        self._Ck, self._Cpk, self._Wsum, self._slices, strict=True
+                    )
+                ]
+            )
+            c = (F, beta)
+            self._cache.remember(h, c)
+        return c
+
+    def _transition(self, h: float) -> tuple[np.ndarray, np.ndarray]:
+        """``(E, Γ)`` (K, 1) for a step ``h`` after the pending interval: ``x ← E x + Γ u``
+        with ``Γ = α(h) + E β(pending)``, as `stepper.Stepper`."""
+        key = (self._h, h)
+        c = self._cache.get(key)
+        if c is None:
+            E, alpha, _ = hold_coefficients(self._p, h)
+            gamma = alpha + (E * self._coefficients(self._h)[1] if self._h > 0 else 0.0)
+            c = (E[:, None], gamma[:, None])
+            self._cache.remember(key, c)
+        return c
+
+    @property
+    def cached_discretisations(self) -> int:
+        """Number of discretisations kept (at most `stepper.CACHE_SIZE`)."""
+        return len(self._cache)
+
+    # ---------------------------------------------------------------------- outputs
+    def _update_point(self) -> None:
+        """What the point's outputs need besides the forces: each harmonic's state term
+        ``CC x`` (parts, 2m), its feedthrough and the modulation factors."""
+        x = self._x
+        self._base = np.array(
+            [CC @ x[sl].ravel() for CC, sl in zip(self._CC, self._slices, strict=True)]
+        )
+        self._F = self._coefficients(self._h)[0] if self._h > 0 else self._F0
+        # The phase as ((i n) Ω) t: its rounding grows with t; the native runtime's order.
+        self._c = (self._double * np.exp(1j * self._n * self.Omega * self.t))[:, None]
 
     def _set_reference(self, u_ref: np.ndarray) -> None:
         # The corrections act on the constant u_ref: their products are fixed until the
         # next reset, so the outputs only modulate them.
         self.u_ref = u_ref
-        self._yc = [(n, C @ u_ref) for n, C in self._corrections]
+        m = self.m
+        self._yc = np.array([C @ u_ref for _, C in self._corrections]).reshape(-1, m)
+        self._vc = (1j * self._n[len(self._sizes) :] * self.Omega)[:, None] * self._yc
 
-    def _factors(self) -> list[complex]:
-        return [
-            1.0 if n == 0 else 2.0 * np.exp(1j * n * self.Omega * self.t) for n, _ in self._parts
-        ]
-
+    # ---------------------------------------------------------------------- protocol
     def reset(self, u0: np.ndarray | None = None) -> None:
         """Zero state, or each harmonic in equilibrium under the constant forces ``u0`` (N);
         time back to 0 (the contacts at their initial positions)."""
-        for _, st in self._parts:
-            st.reset(u0)
-        self._set_reference(np.zeros(self.m) if u0 is None else np.asarray(u0, dtype=float).copy())
+        u = np.zeros(self.m) if u0 is None else np.asarray(u0, dtype=float).copy()
+        self._x = -u[None, :] / self._p[:, None]
+        self._u = u
+        self._u_prev = u.copy()
+        self._h = 0.0  # no pending interval: the state is at the current time
+        self._set_reference(u.copy())
         self.t = 0.0
+        self._update_point()
 
     def set_input(self, u: np.ndarray) -> None:
         """Forces (N) at the current communication point."""
-        for _, st in self._parts:
-            st.set_input(u)
+        self._u = np.array(u, dtype=float)
 
     def outputs(self) -> tuple[np.ndarray, np.ndarray]:
         """Rail displacements (m) and velocities (m/s) under the moving contacts."""
-        y = np.zeros(self.m)
-        v = np.zeros(self.m)
-        for (n, st), c in zip(self._parts, self._factors(), strict=True):
-            yn, vn = st.outputs()
-            y += (c * yn).real
-            v += (c * (vn + 1j * n * self.Omega * yn)).real
-        for n, yc in self._yc:
-            c = 1.0 if n == 0 else 2.0 * np.exp(1j * n * self.Omega * self.t)
-            y += (c * yc).real
-            v += (c * (1j * n * self.Omega * yc)).real
-        return y, v
+        m, P = self.m, len(self._sizes)
+        yv = self._base + self._F @ self._u  # each harmonic's y_n and v_n, (parts, 2m)
+        y, v = yv[:, :m], yv[:, m:]
+        c, cc = self._c[:P], self._c[P:]
+        y_all = np.concatenate([(c * y).real, (cc * self._yc).real])
+        v_all = np.concatenate([(c * (v + self._w * y)).real, (cc * self._vc).real])
+        return y_all.sum(axis=0), v_all.sum(axis=0)
 
     def compliance(self) -> np.ndarray:
         """One-step compliance ∂u/∂F (m/N) at the current point, modulation included."""
-        C = np.zeros((self.m, self.m))
-        for (_, st), c in zip(self._parts, self._factors(), strict=True):
-            C += (c * st.compliance()).real
-        return C
+        P = len(self._sizes)
+        return (self._c[:P, :, None] * self._F[:, : self.m]).real.sum(axis=0)
 
     def step(self, h: float) -> None:
-        """Advance from the current point by ``h`` (s, finite and > 0; checked by the
-        caller). Any step is exact for forces linear over it: each part is stepped exactly
-        and the modulation is taken at the new point, so no sub-step is needed however
-        coarse ``h`` is against the fastener-passing period."""
-        for _, st in self._parts:
-            st.step(h)
-        self.t += h
+        """Advance from the current point by ``h`` (s, finite and > 0), or by a kept step
+        size within `stepper.STEP_RTOL` of it. Any step is exact for forces linear over
+        it: each harmonic is stepped exactly and the modulation is taken at the new point,
+        so no sub-step is needed however coarse ``h`` is against the fastener-passing
+        period."""
+        if not (h > 0 and math.isfinite(h)):
+            raise ValueError(f"step size must be finite and > 0 s, got {h!r}")
+        kept = self._cache.kept_step(float(h))
+        self._coefficients(kept)
+        E, gamma = self._transition(kept)
+        self._x *= E
+        self._x += gamma * self._u
+        self._u_prev = self._u
+        self._h = kept
+        self.t += h  # the host's time: the contacts' positions follow it exactly
+        self._update_point()
 
     # ------------------------------------------------------------------ model file, state
     @classmethod
@@ -124,21 +210,42 @@ class RollingStepper:
         return cls(parts, Omega, model.get("corrections", []))
 
     def get_state(self) -> dict:
-        """Complete state, JSON-compatible (for FMU get/set state)."""
-        return {
-            "t": self.t,
-            "u_ref": self.u_ref.tolist(),
-            "parts": [st.get_state() for _, st in self._parts],
-        }
+        """Complete state, JSON-compatible (for FMU get/set state): per harmonic its
+        states, and the forces and pending interval they share."""
+        cuts = np.cumsum(self._sizes)[:-1]
+        common = {"u": self._u.tolist(), "u_prev": self._u_prev.tolist(), "h": self._h}
+        parts = [
+            {"x_re": x.real.tolist(), "x_im": x.imag.tolist(), **common}
+            for x in np.split(self._x, cuts)
+        ]
+        return {"t": self.t, "u_ref": self.u_ref.tolist(), "parts": parts}
 
     def set_state(self, state: dict) -> None:
-        """Restore a state from `get_state` exactly."""
-        if len(state["parts"]) != len(self._parts):
-            raise ValueError("state does not match this model")
-        u_ref = np.asarray(state["u_ref"], dtype=float)
-        if u_ref.shape != (self.m,):
-            raise ValueError("state does not match this model")
-        for (_, st), s in zip(self._parts, state["parts"], strict=True):
-            st.set_state(s)
+        """Restore a state from `get_state` exactly; one that does not fit this model
+        raises ValueError and changes nothing."""
+        try:
+            parts = state["parts"]
+            if len(parts) != len(self._sizes):
+                raise ValueError
+            xs = [
+                np.asarray(s["x_re"], dtype=float) + 1j * np.asarray(s["x_im"], dtype=float)
+                for s in parts
+            ]
+            u = np.asarray(parts[0]["u"], dtype=float)
+            u_prev = np.asarray(parts[0]["u_prev"], dtype=float)
+            h = float(parts[0]["h"])
+            u_ref = np.asarray(state["u_ref"], dtype=float)
+            t = float(state["t"])
+            same = all(
+                s["u"] == parts[0]["u"] and s["u_prev"] == parts[0]["u_prev"] and s["h"] == h
+                for s in parts
+            )
+            shapes = [x.shape for x in xs] == [(k, self.m) for k in self._sizes]
+            if not (same and shapes and u.shape == u_prev.shape == u_ref.shape == (self.m,)):
+                raise ValueError
+        except (KeyError, TypeError, ValueError, IndexError):
+            raise ValueError("state does not match this model") from None
+        self._x = np.concatenate(xs)
+        self._u, self._u_prev, self._h, self.t = u, u_prev, h, t
         self._set_reference(u_ref)
-        self.t = float(state["t"])
+        self._update_point()

@@ -57,6 +57,33 @@ def hold_coefficients(p: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray, 
     return np.exp(z), h * phi1 - beta, beta
 
 
+class DiscretisationCache(dict):
+    """Discretisations by step size (float keys) and step-size pair (tuple keys), at most
+    `CACHE_SIZE` of them, oldest first out: a variable-step master keeps constant memory."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self._steps: list[float] = []  # the float keys, for `kept_step`
+
+    def remember(self, key, value) -> None:
+        if len(self) >= CACHE_SIZE:
+            oldest = next(iter(self))
+            del self[oldest]
+            if isinstance(oldest, float):
+                self._steps.remove(oldest)
+        self[key] = value
+        if isinstance(key, float):
+            self._steps.append(key)
+
+    def kept_step(self, h: float) -> float:
+        """The kept step size nearest to ``h`` within `STEP_RTOL`, or ``h``."""
+        best, dist = h, STEP_RTOL * h
+        for key in self._steps:
+            if abs(key - h) <= dist:
+                best, dist = key, abs(key - h)
+        return best
+
+
 class Stepper:
     """State and stepping of the time-domain receptance model for ``m`` force channels.
 
@@ -91,7 +118,7 @@ class Stepper:
         self._CC = np.vstack([self._C, self._Cp])  # displacement and velocity in one product
         self._F0 = np.vstack([D, self._Csum])  # feedthrough before the first step
         self._D = D
-        self._cache: dict[float, tuple] = {}
+        self._cache = DiscretisationCache()
         self.reset()
 
     # ----------------------------------------------------------------- discretisation
@@ -108,19 +135,13 @@ class Stepper:
                 + self._D / h
             )
             c = (E, alpha, beta, np.vstack([G, Gv]), self._D / h)
-            self._remember(h, c)
+            self._cache.remember(h, c)
         return c
 
     @property
     def cached_discretisations(self) -> int:
         """Number of discretisations kept (at most CACHE_SIZE, whatever the master does)."""
         return len(self._cache)
-
-    def _remember(self, key, value) -> None:
-        """Cache a discretisation; variable-step masters keep constant memory."""
-        if len(self._cache) >= CACHE_SIZE:
-            del self._cache[next(iter(self._cache))]
-        self._cache[key] = value
 
     def _update_base(self) -> None:
         """Output terms that do not depend on the input at the current point:
@@ -188,23 +209,15 @@ class Stepper:
             gamma = alpha + (E * self._coefficients(self._h)[2] if self._h > 0 else 0.0)
             Dv = np.vstack([np.zeros((self.m, self.m)), Dh])
             c = (E, gamma, Dv, self._coefficients(h)[3])
-            self._remember(key, c)
+            self._cache.remember(key, c)
         return c
-
-    def _kept_step(self, h: float) -> float:
-        """The kept step size nearest to ``h`` within `STEP_RTOL`, or ``h``."""
-        best, dist = h, STEP_RTOL * h
-        for key in self._cache:
-            if isinstance(key, float) and abs(key - h) <= dist:
-                best, dist = key, abs(key - h)
-        return best
 
     def step(self, h: float) -> None:
         """Advance from the current point by ``h`` (s, > 0), or by a kept step size within
         `STEP_RTOL` of it."""
         if not (h > 0 and math.isfinite(h)):
             raise ValueError(f"step size must be finite and > 0 s, got {h!r}")
-        h = self._kept_step(float(h))
+        h = self._cache.kept_step(float(h))
         E, gamma, Dv, F = self._transition(h)
         u = self._u
         x = self._x

@@ -85,15 +85,37 @@ class _Uniform:
     interpolated linearly (the same arithmetic as the native runtime's table profile).
     ``_r`` is (rails, n): one row for both rails alike, or one per rail (outer, inner)."""
 
+    def _set_samples(self, x0: float, dx: float, r: np.ndarray) -> None:
+        object.__setattr__(self, "_x0", float(x0))
+        object.__setattr__(self, "_dx", float(dx))
+        object.__setattr__(self, "_r", r)
+        self._set_views()
+
+    def _set_views(self) -> None:
+        # `height` runs a few times per wheel and step inside the vehicle FMU: reading
+        # Python floats through a memoryview is several times cheaper than numpy scalar
+        # arithmetic, and the IEEE arithmetic is the same, so the heights are identical.
+        object.__setattr__(self, "_rows", [memoryview(np.ascontiguousarray(q)) for q in self._r])
+
+    def __getstate__(self) -> dict:
+        state = dict(self.__dict__)
+        state.pop("_rows", None)  # memoryviews do not pickle; rebuilt on unpickling
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._set_views()
+
     def height(self, x: float, rail: int = 0) -> float:
         """The roughness (m) at ``x`` (m) on ``rail`` (0 outer, 1 inner)."""
-        r = self._r[rail if rail < self._r.shape[0] else 0]
+        rows = self._rows
+        r = rows[rail if rail < len(rows) else 0]
         u = (x - self._x0) / self._dx
         i = int(u)
-        if i < 0 or i >= r.size - 1:
+        if i < 0 or i >= len(r) - 1:
             raise ValueError(f"position {x:g} m is outside the synthesised roughness profile")
         w = u - i
-        return float(r[i] * (1 - w) + r[i + 1] * w)
+        return r[i] * (1 - w) + r[i + 1] * w
 
     def samples(self) -> tuple[float, float, np.ndarray]:
         """The sampled profile `height` interpolates: first position (m), spacing (m) and
@@ -122,9 +144,7 @@ class SampledProfile(_Uniform):
                 "a sampled profile needs dx > 0 and at least 2 finite heights (the same number "
                 "per rail)"
             )
-        object.__setattr__(self, "_x0", float(self.x0))
-        object.__setattr__(self, "_dx", float(self.dx))
-        object.__setattr__(self, "_r", r)
+        self._set_samples(self.x0, self.dx, r)
 
     def shortest_wavelength(self) -> float:
         return self.shortest
@@ -149,9 +169,7 @@ class RandomProfile(_Uniform):
                 "raise lambda_min or shorten the run"
             )
         x, r = synthesise(self)
-        object.__setattr__(self, "_x0", float(x[0]))
-        object.__setattr__(self, "_dx", float(x[1] - x[0]))
-        object.__setattr__(self, "_r", r[None, :])
+        self._set_samples(x[0], x[1] - x[0], r[None, :])
 
     def shortest_wavelength(self) -> float:
         return self.lambda_min

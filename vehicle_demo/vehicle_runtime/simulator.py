@@ -74,20 +74,32 @@ class VehicleSimulator:
         self._h_prev = 0.0
         self.t = 0.0
         self.x: list[float] | None = None
+        self._recent: dict[float, list[float]] = {}  # roughness by time, see `roughness`
 
     def roughness(self, t: float) -> list[float]:
-        """Roughness under each wheel at time ``t`` (m, positive downward)."""
-        if self.profile is None:
-            return [0.0] * len(self._offsets)
-        x = self.speed * t
-        return [
-            self.profile.height(x - o, rail)
-            for o, rail in zip(self._offsets, self.model.wheel_rails, strict=True)
-        ]
+        """Roughness under each wheel at time ``t`` (m, positive downward); the list is
+        shared with later calls at the same ``t`` and must not be changed."""
+        r = self._recent.get(t)
+        if r is None:
+            if self.profile is None:
+                r = [0.0] * len(self._offsets)
+            else:
+                x = self.speed * t
+                r = [
+                    self.profile.height(x - o, rail)
+                    for o, rail in zip(self._offsets, self.model.wheel_rails, strict=True)
+                ]
+            # A step asks for the same few times again and again (the master's iterations
+            # at a point, its Runge-Kutta stages, the next point): keep the last four.
+            if len(self._recent) >= 4:
+                del self._recent[next(iter(self._recent))]
+            self._recent[t] = r
+        return r
 
     def set_rail(self, rail) -> None:
         """Rail displacements at the contacts at the current point (m)."""
-        self.u = [float(v) for v in rail]
+        # A numpy array (what the FMU slave passes) gives its Python floats in one call.
+        self.u = [float(v) for v in (rail.tolist() if hasattr(rail, "tolist") else rail)]
 
     def start(self) -> None:
         """Static equilibrium on the current rail displacements, at t = 0."""
