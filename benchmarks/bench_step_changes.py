@@ -12,8 +12,9 @@ FMUs run). Step patterns around h = 2e-5 s (the host's last argument):
 - ``jitter``: ``(k+1)h − kh``, what fmpy passes: equal to h but in the last bits
   (target: at most 2× fixed);
 - ``cycle9``: nine sizes in turn (target: at most 2× fixed);
-- ``vary``: ``h (1 + 0.25 sin 0.7k)``, a new size at every call (reported; each new size
-  is a new discretisation).
+- ``vary``: ``h (1 + 0.25 sin 0.7k)``, a new size at every call (issue 21 asks for at
+  most 2× fixed; the native runtime derives each new size from the nearest kept one,
+  ``CT_DERIVE_W`` in ``native/curvetrack_model.h``, the Python runtime computes it).
 
 Each time is the best of ``--repeat`` runs of ``--steps`` steps.
 """

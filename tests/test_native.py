@@ -147,6 +147,60 @@ def test_steps_differing_in_the_last_bits_are_the_fixed_step(native_fmu, unzippe
         assert np.all(np.isfinite(np.loadtxt(out[pattern].splitlines())))
 
 
+def _exact_reference(fmu, steps: int, every: int, step_of) -> np.ndarray:
+    """The host's force sequence (tests/native/host.c) on the Python runtime of the same
+    model file, which discretises every step size afresh with the exact hold formulas;
+    the displacements every ``every`` steps."""
+    import math
+
+    from fmu_src.track_runtime.local import track_stepper
+
+    st = track_stepper(read_fmu_model(fmu))
+    st.reset(np.array([6e4, 1.1e4, 6e4, 1.1e4]))
+    rows = []
+    for k in range(steps):
+        u = []
+        for i in (1, 2):
+            u += [6e4 + 5e3 * math.sin(0.01 * k * i), 1e4 + 1e3 * math.cos(0.013 * k * i)]
+        st.set_input(np.array(u))
+        if k % every == 0:
+            rows.append([k, *st.outputs()[0]])
+        st.step(step_of(k))
+    return np.array(rows)
+
+
+@pytest.mark.parametrize("which", ["native_fmu", "rolling_native_fmu"])
+def test_a_new_step_size_at_every_call_is_the_exact_discretisation(which, request, tmp_path):
+    """A host asking for a new step size at every call, h (1 + 0.25 sin 0.7k): the native
+    runtime derives each new size from the nearest kept one (CT_DERIVE_W: a Taylor series
+    of e^{p (h - h0)}, truncated below 2^-56 of its smallest term, at most CT_DERIVE_GEN
+    generations from an exact size) instead of five transcendental functions per pole.
+    Its displacements over 4000 such steps equal those of the Python runtime, which
+    computes every size exactly, within 1e-13 of their scale, stationary and rolling
+    (8e-15 measured; a formula error such as a dropped term of the series shows as 4e-6):
+    the derived coefficients are exact to a few ulp, and the two runtimes' output sums
+    differ in order only (the bound of `test_plain_c_host_equals_python_runtime`)."""
+    import math
+
+    fmu = request.getfixturevalue(which)
+    d = tmp_path / "unzipped"
+    with zipfile.ZipFile(fmu) as zf:
+        zf.extractall(d)
+    exe = compile_host(tmp_path)
+    plat, ext = native_build.platform_dir()
+    lib = d / "binaries" / plat / f"CurvedTrack{ext}"
+    steps, every = 4000, 40
+    res = run_host(exe, lib, d, _guid(fmu), steps, every, "run", 1, "vary")
+    assert res.returncode == 0, res.stderr
+    got = np.loadtxt(res.stdout.splitlines())
+    ref = _exact_reference(
+        fmu, steps, every, lambda k: TRACK_STEP * (1.0 + 0.25 * math.sin(0.7 * k))
+    )
+    assert got.shape == ref.shape == (steps // every, 5)
+    scale = np.max(np.abs(ref[:, 1:]), axis=0)
+    assert np.max(np.abs(got[:, 1:] - ref[:, 1:]) / scale) < 1e-13
+
+
 def test_host_under_address_and_undefined_sanitizers(native_fmu, unzipped, tmp_path):
     """Host and runtime built with -fsanitize=address,undefined: bad inputs, state
     round trips and a second instance run with no sanitizer report."""

@@ -568,6 +568,16 @@ static void row_weight(const ct_model *md, int r, int k, int j, double *a, doubl
     }
 }
 
+/* Inverse factorials 1/n!, n = 0..CT_TAYLOR_MAX + 1, for derive(). */
+static const double inv_fact[CT_TAYLOR_MAX + 2] = {
+    1.0, 1.0, 1.0 / 2, 1.0 / 6, 1.0 / 24, 1.0 / 120, 1.0 / 720, 1.0 / 5040, 1.0 / 40320,
+    1.0 / 362880, 1.0 / 3628800, 1.0 / 39916800, 1.0 / 479001600, 1.0 / 6227020800.0,
+    1.0 / 87178291200.0, 1.0 / 1307674368000.0, 1.0 / 20922789888000.0,
+    1.0 / 355687428096000.0, 1.0 / 6402373705728000.0, 1.0 / 121645100408832000.0,
+    1.0 / 2432902008176640000.0, 1.0 / 51090942171709440000.0,
+    1.0 / 1124000727777607680000.0, 1.0 / 25852016738884976640000.0,
+    1.0 / 620448401733239439360000.0, 1.0 / 15511210043330985984000000.0};
+
 int ct_stepper_init(ct_stepper *s, const ct_model *md, int complex_output)
 {
     const int m = md->m, K = md->K, R = complex_output ? 2 * m : m;
@@ -586,7 +596,17 @@ int ct_stepper_init(ct_stepper *s, const ct_model *md, int complex_output)
     s->F0 = zeros((size_t)2 * R * m);
     s->Wsum = zeros((size_t)R * m);
     s->bprev = zeros((size_t)2 * K);
-    if (!s->xr || !s->u || !s->u_prev || !s->Ay || !s->Av || !s->F0 || !s->Wsum || !s->bprev) {
+    s->pbeta = zeros((size_t)2 * K);
+    s->pabs = zeros((size_t)K);
+    for (k = 2; k <= CT_TAYLOR_MAX; k++) { /* 2 w^(k-1)/(k+1)! = 2^-56 (derive) */
+        s->wlast[k] = pow(0x1p-57 / inv_fact[k + 1], 1.0 / (k - 1));
+    }
+    for (k = 0; s->pabs != NULL && k < K; k++) {
+        s->pabs[k] = hypot(md->pr[k], md->pi[k]);
+        s->pmax = s->pabs[k] > s->pmax ? s->pabs[k] : s->pmax;
+    }
+    if (!s->xr || !s->u || !s->u_prev || !s->Ay || !s->Av || !s->F0 || !s->Wsum || !s->bprev ||
+        !s->pbeta || !s->pabs) {
         ct_stepper_free(s);
         return -1;
     }
@@ -632,6 +652,8 @@ void ct_stepper_free(ct_stepper *s)
     free(s->F0);
     free(s->Wsum);
     free(s->bprev);
+    free(s->pbeta);
+    free(s->pabs);
     for (c = 0; c < s->n_cache; c++) {
         disc_free(&s->cache[c]);
     }
@@ -690,41 +712,89 @@ static void phi12(double a, double b, double *p1r, double *p1i, double *p2r, dou
     }
 }
 
-static ct_disc *discretise(ct_stepper *s, double h)
+/* Feedthrough of the input at the end of a step h with the poles' beta in d: per output
+   row i, F_y[i][j] = Re sum_k W_k[i][j] beta_k + D and F_v[i][j] = Re sum_k W_k[i][j] p_k
+   beta_k + Wsum + D/h, each sum taken over k in order, so that F does not depend on
+   the layout of this loop. The rows of Ay hold Re W and -Im W of each (k, j), so the
+   inner loop runs over contiguous channels. */
+/* Row i of disc_feedthrough for m = 4 channels (two contacts, the common case): the same
+   sums, in the same order, in eight scalar accumulators the compiler keeps in
+   registers. */
+static void feedthrough_row4(const ct_stepper *s, ct_disc *d, double h,
+                             const double *restrict pb, int i)
 {
     const ct_model *md = s->model;
-    const int m = md->m, K = md->K;
-    ct_disc *d;
-    int c, k, i, j;
-
-    for (c = 0; c < s->n_cache; c++) {
-        if (s->cache[c].h == h) {
-            return &s->cache[c];
+    const int K = md->K, R = s->R;
+    const size_t Km = (size_t)K * 4;
+    const double *restrict ay = s->Ay + (size_t)i * 2 * Km;
+    double g0 = 0.0, g1 = 0.0, g2 = 0.0, g3 = 0.0, v0 = 0.0, v1 = 0.0, v2 = 0.0, v3 = 0.0;
+    double *F = d->F;
+    int j, k;
+    for (k = 0; k < K; k++) {
+        const double br = d->br[k], bi = d->bi[k], pbr = pb[k], pbi = pb[K + k];
+        const double *restrict wr = ay + (size_t)k * 4, *restrict nwi = ay + Km + (size_t)k * 4;
+        g0 += wr[0] * br + nwi[0] * bi;
+        g1 += wr[1] * br + nwi[1] * bi;
+        g2 += wr[2] * br + nwi[2] * bi;
+        g3 += wr[3] * br + nwi[3] * bi;
+        v0 += wr[0] * pbr + nwi[0] * pbi;
+        v1 += wr[1] * pbr + nwi[1] * pbi;
+        v2 += wr[2] * pbr + nwi[2] * pbi;
+        v3 += wr[3] * pbr + nwi[3] * pbi;
+    }
+    {
+        const double g[4] = {g0, g1, g2, g3}, gv[4] = {v0, v1, v2, v3};
+        for (j = 0; j < 4; j++) {
+            const double Dij = i < 4 ? md->D[i * 4 + j] : 0.0;
+            F[i * 4 + j] = g[j] + Dij;
+            F[R * 4 + i * 4 + j] = (gv[j] + s->Wsum[i * 4 + j]) + Dij / h;
         }
     }
-    if (s->n_cache < CT_CACHE) {
-        d = &s->cache[s->n_cache++];
-    } else {
-        d = &s->cache[s->next_slot];
-        s->next_slot = (s->next_slot + 1) % CT_CACHE;
-        disc_free(d);
-    }
-    d->h = h;
-    d->Er = malloc(sizeof(double) * 8 * (size_t)K);
-    d->F = zeros((size_t)2 * s->R * m);
-    if (d->Er == NULL || d->F == NULL) {
-        disc_free(d);
-        d->h = -1.0;
-        return NULL;
-    }
-    d->Ei = d->Er + K;
-    d->ar = d->Er + 2 * K;
-    d->ai = d->Er + 3 * K;
-    d->br = d->Er + 4 * K;
-    d->bi = d->Er + 5 * K;
-    d->gr = d->Er + 6 * K;
-    d->gi = d->Er + 7 * K;
+}
+
+static void disc_feedthrough(const ct_stepper *s, ct_disc *d, double h)
+{
+    const ct_model *md = s->model;
+    const int m = md->m, K = md->K, R = s->R;
+    const size_t Km = (size_t)K * m;
+    double *restrict pb = s->pbeta; /* p beta, re then im */
+    int i, j, k;
     for (k = 0; k < K; k++) {
+        pb[k] = md->pr[k] * d->br[k] - md->pi[k] * d->bi[k];
+        pb[K + k] = md->pr[k] * d->bi[k] + md->pi[k] * d->br[k];
+    }
+    for (i = 0; m == 4 && i < R; i++) {
+        feedthrough_row4(s, d, h, pb, i);
+    }
+    for (i = 0; m != 4 && i < R; i++) {
+        const double *restrict ay = s->Ay + (size_t)i * 2 * Km;
+        double g[CT_MAX_CHANNELS], gv[CT_MAX_CHANNELS];
+        for (j = 0; j < m; j++) {
+            g[j] = 0.0;
+            gv[j] = 0.0;
+        }
+        for (k = 0; k < K; k++) {
+            const double br = d->br[k], bi = d->bi[k], pbr = pb[k], pbi = pb[K + k];
+            const double *restrict wr = ay + (size_t)k * m, *restrict nwi = ay + Km + (size_t)k * m;
+            for (j = 0; j < m; j++) {
+                g[j] += wr[j] * br + nwi[j] * bi;
+                gv[j] += wr[j] * pbr + nwi[j] * pbi;
+            }
+        }
+        for (j = 0; j < m; j++) {
+            const double Dij = i < m ? md->D[i * m + j] : 0.0;
+            d->F[i * m + j] = g[j] + Dij;
+            d->F[R * m + i * m + j] = (gv[j] + s->Wsum[i * m + j]) + Dij / h;
+        }
+    }
+}
+
+/* The exact coefficients of the first-order hold for step h (module docstring of
+   fmu_src/track_runtime/stepper.py). */
+static void exact_coefficients(const ct_model *md, ct_disc *d, double h)
+{
+    int k;
+    for (k = 0; k < md->K; k++) {
         const double a = md->pr[k] * h, b = md->pi[k] * h, ea = exp(a);
         double p1r, p1i, p2r, p2i;
         phi12(a, b, &p1r, &p1i, &p2r, &p2i);
@@ -734,27 +804,120 @@ static ct_disc *discretise(ct_stepper *s, double h)
         d->bi[k] = h * p2i;
         d->ar[k] = h * p1r - d->br[k];
         d->ai[k] = h * p1i - d->bi[k];
+        d->a1r[k] = h * p1r;
+        d->a1i[k] = h * p1i;
+    }
+    d->gen = 0;
+}
+
+/* The coefficients for step h from those of a kept step h0 = r->h, with w = p (h - h0):
+   E = E0 (1 + M1), M1 = e^w - 1 = w + w^2 q, q = sum_{n >= 2} w^{n-2}/n!;
+   (E - 1)/p = A1_0 + E0 M1/p with M1/p = d (1 + w q);
+   beta h = (E - 1 - p h)/p^2 = beta0 h0 + A1_0 M1/p + d^2 q (d = h - h0). No division by
+   p: stiff and slow poles alike. Each pole's series ends at the first power n whose
+   remainder bound 2 |w|^(n-1)/(n+1)!, relative to the smallest term w^2/2, is below
+   2^-56, i.e. |w| <= wlast[n] (ct_stepper_init); CT_DERIVE_W keeps n small. */
+static void derive(const ct_stepper *s, const ct_disc *r, ct_disc *d, double h)
+{
+    const ct_model *md = s->model;
+    const double dl = h - r->h;
+    int k, n;
+    for (k = 0; k < md->K; k++) {
+        const double wr = md->pr[k] * dl, wi = md->pi[k] * dl, wa = s->pabs[k] * fabs(dl);
+        double qr, qi = 0.0;
+        int last = 2;
+        while (last < CT_TAYLOR_MAX && wa > s->wlast[last]) {
+            last++;
+        }
+        qr = inv_fact[last];
+        for (n = last - 1; n >= 2; n--) { /* Horner: q = q w + 1/n! */
+            const double tr = qr * wr - qi * wi + inv_fact[n];
+            qi = qr * wi + qi * wr;
+            qr = tr;
+        }
+        {
+            const double wqr = wr * qr - wi * qi, wqi = wr * qi + wi * qr; /* w q */
+            const double m1r = wr + (wr * wqr - wi * wqi), m1i = wi + (wr * wqi + wi * wqr);
+            const double e0r = r->Er[k], e0i = r->Ei[k];
+            const double s1r = dl * (1.0 + wqr), s1i = dl * wqi; /* M1/p */
+            const double a0r = r->a1r[k], a0i = r->a1i[k];
+            const double bhr = r->br[k] * r->h + (a0r * s1r - a0i * s1i) + dl * dl * qr;
+            const double bhi = r->bi[k] * r->h + (a0r * s1i + a0i * s1r) + dl * dl * qi;
+            d->Er[k] = e0r + (e0r * m1r - e0i * m1i);
+            d->Ei[k] = e0i + (e0r * m1i + e0i * m1r);
+            d->a1r[k] = a0r + (e0r * s1r - e0i * s1i);
+            d->a1i[k] = a0i + (e0r * s1i + e0i * s1r);
+            d->br[k] = bhr / h;
+            d->bi[k] = bhi / h;
+            d->ar[k] = d->a1r[k] - d->br[k];
+            d->ai[k] = d->a1i[k] - d->bi[k];
+        }
+    }
+    d->gen = r->gen + 1;
+}
+
+static ct_disc *discretise(ct_stepper *s, double h)
+{
+    const ct_model *md = s->model;
+    const int m = md->m, K = md->K;
+    ct_disc *d;
+    const ct_disc *ref = NULL;
+    int c, k, slot;
+
+    for (c = 0; c < s->n_cache; c++) {
+        if (s->cache[c].h == h) {
+            return &s->cache[c];
+        }
+    }
+    for (c = 0; c < s->n_cache; c++) { /* the nearest kept size that may be derived from */
+        const ct_disc *e = &s->cache[c];
+        if (e->h > 0.0 && e->gen < CT_DERIVE_GEN &&
+            (ref == NULL || fabs(e->h - h) < fabs(ref->h - h))) {
+            ref = e;
+        }
+    }
+    if (s->n_cache < CT_CACHE) {
+        d = &s->cache[s->n_cache];
+        d->Er = malloc(sizeof(double) * 10 * (size_t)K);
+        d->F = malloc(sizeof(double) * 2 * (size_t)s->R * m);
+        if (d->Er == NULL || d->F == NULL) {
+            disc_free(d);
+            return NULL;
+        }
+        s->n_cache++;
+    } else {
+        /* The oldest slot, its buffers reused (the sizes are the stepper's): a host that
+           changes the step at every call allocates nothing. Not the one derived from. */
+        slot = s->next_slot;
+        if (&s->cache[slot] == ref) {
+            slot = (slot + 1) % CT_CACHE;
+        }
+        d = &s->cache[slot];
+        s->next_slot = (slot + 1) % CT_CACHE;
+    }
+    d->h = h;
+    d->Ei = d->Er + K;
+    d->ar = d->Er + 2 * K;
+    d->ai = d->Er + 3 * K;
+    d->br = d->Er + 4 * K;
+    d->bi = d->Er + 5 * K;
+    d->gr = d->Er + 6 * K;
+    d->gi = d->Er + 7 * K;
+    d->a1r = d->Er + 8 * K;
+    d->a1i = d->Er + 9 * K;
+    /* |h - h0| <= h0/2 as well: beta h ~ h^2/2 is then summed from terms at most four
+       times larger, so the derivation loses no more than two bits to cancellation. */
+    if (ref != NULL && fabs(h - ref->h) * s->pmax <= CT_DERIVE_W &&
+        fabs(h - ref->h) <= 0.5 * ref->h) {
+        derive(s, ref, d, h);
+    } else {
+        exact_coefficients(md, d, h);
+    }
+    for (k = 0; k < K; k++) {
         d->gr[k] = d->ar[k] + (d->Er[k] * d->br[k] - d->Ei[k] * d->bi[k]);
         d->gi[k] = d->ai[k] + (d->Er[k] * d->bi[k] + d->Ei[k] * d->br[k]);
     }
-    for (i = 0; i < s->R; i++) {
-        for (j = 0; j < m; j++) {
-            const double Dij = i < m ? md->D[i * m + j] : 0.0;
-            double g = 0.0, gv = 0.0;
-            for (k = 0; k < K; k++) {
-                double wr, wi;
-                const double br = d->br[k], bi = d->bi[k];
-                /* Re W beta and Re W p beta (W of the row: see row_weight). */
-                const double pbr = md->pr[k] * br - md->pi[k] * bi;
-                const double pbi = md->pr[k] * bi + md->pi[k] * br;
-                row_weight(md, i, k, j, &wr, &wi);
-                g += wr * br - wi * bi;
-                gv += wr * pbr - wi * pbi;
-            }
-            d->F[i * m + j] = g + Dij;
-            d->F[s->R * m + i * m + j] = gv + s->Wsum[i * m + j] + Dij / h;
-        }
-    }
+    disc_feedthrough(s, d, h);
     return d;
 }
 

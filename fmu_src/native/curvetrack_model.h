@@ -28,6 +28,17 @@
    relative), which would otherwise be discretised afresh at every call. As
    STEP_RTOL in stepper.py. */
 #define CT_STEP_RTOL 1e-8
+/* A new step size h is derived from the nearest kept one h0 when every pole has
+   |p (h - h0)| <= CT_DERIVE_W and |h - h0| <= h0/2: e^{p h} = e^{p h0} e^{p (h - h0)},
+   the second factor (and the hold's phi functions) by a Taylor series truncated below
+   2^-56 of its smallest term, instead of five transcendental functions per pole. A
+   derived size is derived from again only up to CT_DERIVE_GEN generations from an
+   exact one, so the rounding of a chain stays within a few ulp. The first size is
+   always computed exactly, so a fixed-step run is unchanged; with a new size at every
+   call, the last bits depend on which sizes were kept. */
+#define CT_DERIVE_W 1.0
+#define CT_DERIVE_GEN 4
+#define CT_TAYLOR_MAX 24 /* the series' last power at most (|w| <= 1 needs 19) */
 
 /* Changed supports under rolling contacts (fmu_src/track_runtime/local.py, the
    changed_supports block of fmu_src/track_runtime/model_file.py): n internal channels at
@@ -84,6 +95,8 @@ typedef struct {
     double *ar, *ai;     /* alpha(h), K */
     double *br, *bi;     /* beta(h), K */
     double *gr, *gi;     /* gamma after a pending step of the same h: alpha + E beta, K */
+    double *a1r, *a1i;   /* alpha + beta = (e^{ph} - 1)/p, K: what a derived size starts from */
+    int gen;             /* 0: computed exactly; n: derived n times from an exact size */
     double *F;           /* 2R x m: feedthrough of the displacement and velocity */
 } ct_disc;
 
@@ -99,6 +112,10 @@ typedef struct {
     double *F0;          /* 2R x m feedthrough before the first step: [D; sum W] */
     double *Wsum;        /* R x m: sum_k W_k (real parts, then imaginary) */
     double *bprev;       /* workspace: gamma after a pending interval of another h, 2K */
+    double *pbeta;       /* workspace: p beta of a discretisation, 2K */
+    double *pabs;        /* |p_k| (1/s), K */
+    double pmax;         /* max |p_k| (1/s): how far a kept step size can be derived from */
+    double wlast[CT_TAYLOR_MAX + 1]; /* |w| up to which the series may end at w^n, n >= 2 */
     /* Output terms that do not depend on the current input (Ay.x, Av.x - D/h u_prev),
        computed when first asked for after x changes: a master may read the outputs
        several times per step while it iterates on the forces. */
