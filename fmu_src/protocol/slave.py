@@ -175,6 +175,7 @@ class TableSlave(Fmi2Slave):
             )
         self._real_names = names
         self._index = {vr: vr for vr in range(len(names))}  # Reals come first
+        self._get_rows: dict[tuple, np.ndarray] = {}  # getReal lists seen, see get_real
         self._values = np.array([getattr(self, k) for k in names], dtype=float)
         self._booleans = booleans
         self._integers = integers
@@ -193,10 +194,20 @@ class TableSlave(Fmi2Slave):
             self._dirty = False
 
     def get_real(self, vrs):
-        if not self._guard.allow("fmi2GetReal") or not self._guard.known(vrs, self._index, "Real"):
+        if not self._guard.allow("fmi2GetReal"):
             return [0.0] * len(vrs)
+        # A master reads the same few lists at every step: each one checked once, its rows
+        # kept as an index array (Reals come first, so a valueReference is its row).
+        key = tuple(vrs)
+        rows = self._get_rows.get(key)
+        if rows is None:
+            if not self._guard.known(vrs, self._index, "Real"):
+                return [0.0] * len(vrs)
+            if len(self._get_rows) >= 64:  # bounded, as the guard's setReal shapes
+                self._get_rows.clear()
+            rows = self._get_rows[key] = np.array(key, dtype=np.intp)
         self._refresh()
-        return self._values[list(vrs)].tolist()
+        return self._values[rows].tolist()
 
     def set_real(self, vrs, values):
         updates = self._guard.real_updates(

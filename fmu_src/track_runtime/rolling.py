@@ -86,6 +86,8 @@ class RollingStepper:
         self._n = np.concatenate([n_parts, n_corr])
         self._double = np.where(self._n == 0, 1.0, 2.0)  # c_0 = 1, c_n = 2 e^{inΩt}
         self._w = (1j * n_parts * self.Omega)[:, None]
+        self._rows_y = np.empty((self._n.size, m))  # see `_update_point`
+        self._rows_v = np.empty((self._n.size, m))
         self._cache = DiscretisationCache()
         self.reset()
 
@@ -140,7 +142,14 @@ class RollingStepper:
         )
         self._F = self._coefficients(self._h)[0] if self._h > 0 else self._F0
         # The phase as ((i n) Ω) t: its rounding grows with t; the native runtime's order.
-        self._c = (self._double * np.exp(1j * self._n * self.Omega * self.t))[:, None]
+        c = (self._double * np.exp(1j * self._n * self.Omega * self.t))[:, None]
+        P = len(self._sizes)
+        self._c = c
+        self._cp = c[:P]
+        # Rows of the modulated sums: the parts' are filled by each `outputs` call, the
+        # corrections' (which do not depend on the forces) here.
+        self._rows_y[P:] = (c[P:] * self._yc).real
+        self._rows_v[P:] = (c[P:] * self._vc).real
 
     def _set_reference(self, u_ref: np.ndarray) -> None:
         # The corrections act on the constant u_ref: their products are fixed until the
@@ -171,16 +180,15 @@ class RollingStepper:
         """Rail displacements (m) and velocities (m/s) under the moving contacts."""
         m, P = self.m, len(self._sizes)
         yv = self._base + self._F @ self._u  # each harmonic's y_n and v_n, (parts, 2m)
-        y, v = yv[:, :m], yv[:, m:]
-        c, cc = self._c[:P], self._c[P:]
-        y_all = np.concatenate([(c * y).real, (cc * self._yc).real])
-        v_all = np.concatenate([(c * (v + self._w * y)).real, (cc * self._vc).real])
-        return y_all.sum(axis=0), v_all.sum(axis=0)
+        y = yv[:, :m]
+        ry, rv = self._rows_y, self._rows_v
+        ry[:P] = (self._cp * y).real
+        rv[:P] = (self._cp * (yv[:, m:] + self._w * y)).real
+        return ry.sum(axis=0), rv.sum(axis=0)
 
     def compliance(self) -> np.ndarray:
         """One-step compliance ∂u/∂F (m/N) at the current point, modulation included."""
-        P = len(self._sizes)
-        return (self._c[:P, :, None] * self._F[:, : self.m]).real.sum(axis=0)
+        return (self._cp[:, :, None] * self._F[:, : self.m]).real.sum(axis=0)
 
     def step(self, h: float) -> None:
         """Advance from the current point by ``h`` (s, finite and > 0), or by a kept step
