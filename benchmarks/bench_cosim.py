@@ -17,8 +17,8 @@ random roughness):
    native FMUs (`vehicle_demo.ssp`, its explicit coupling) for the same 1 s, against which
    our implicit master with the native FMUs [4] must stay within 2×.
 
-[1], [2], [4] and [6] are the best of three runs each, so that a background hiccup does
-not decide a ratio.
+[1], [2], [4] and [6] are the best of three runs each, [1] and [2] alternating, so that a
+background hiccup does not decide a ratio.
 
 FMUs are built (or taken from results/fmu_cache) before timing.
 """
@@ -80,10 +80,14 @@ def main() -> None:
         ft = FmuBuilder.build_FMU(HERE / "overhead_floor_track.py", dest=tmp / "FloorTrack.fmu")
         fv = FmuBuilder.build_FMU(HERE / "overhead_floor_vehicle.py", dest=tmp / "FloorVehicle.fmu")
         model = read_fmu_model(t_fmu)
-        t_co, res = min(
-            (timed(lambda: cosim.run_fmus(sc, t_fmu, v_fmu)) for _ in range(3)),
-            key=lambda r: r[0],
-        )
+        # [1] and [2] alternate, so that a slow spell of the machine weighs on both.
+        pairs = [
+            (timed(lambda: cosim.run_fmus(sc, t_fmu, v_fmu)),
+             timed(lambda: _floor_run(sc, Path(ft), Path(fv))))
+            for _ in range(3)
+        ]  # fmt: skip
+        t_co, res = min((p[0] for p in pairs), key=lambda r: r[0])
+        t_floor, res_f = min((p[1] for p in pairs), key=lambda r: r[0])
         t_nat, res_n = min(
             (timed(lambda: cosim.run_fmus(sc, n_fmu, nv_fmu)) for _ in range(3)),
             key=lambda r: r[0],
@@ -91,10 +95,6 @@ def main() -> None:
         package = ssp.export_ssp(sc, tmp / "default.ssp", cache=cache, runtime="native")
         t_lc = min(_libcosim_seconds(package, sc.duration) for _ in range(3))
         t_mix, res_x = timed(lambda: cosim.run_fmus(sc, n_fmu, v_fmu))
-        t_floor, res_f = min(
-            (timed(lambda: _floor_run(sc, Path(ft), Path(fv))) for _ in range(3)),
-            key=lambda r: r[0],
-        )
         t_mono, res_m = timed(
             lambda: master.run(
                 sc, participants.LocalTrack(model), participants.LocalVehicle(vehicle_config(sc))
