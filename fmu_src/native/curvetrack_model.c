@@ -717,19 +717,32 @@ static void phi12(double a, double b, double *p1r, double *p1i, double *p2r, dou
    beta_k + Wsum + D/h, each sum taken over k in order, so that F does not depend on
    the layout of this loop. The rows of Ay hold Re W and -Im W of each (k, j), so the
    inner loop runs over contiguous channels. */
+/* Row i of the feedthrough from its sums g = Re sum W beta and gv = Re sum W p beta:
+   F_y = g + D and F_v = (gv + Wsum) + D/h (D is real: rows i < m only). */
+static void store_feedthrough_row(const ct_stepper *s, ct_disc *d, double h, int i,
+                                  const double *g, const double *gv)
+{
+    const ct_model *md = s->model;
+    const int m = md->m, R = s->R;
+    int j;
+    for (j = 0; j < m; j++) {
+        const double Dij = i < m ? md->D[i * m + j] : 0.0;
+        d->F[i * m + j] = g[j] + Dij;
+        d->F[R * m + i * m + j] = (gv[j] + s->Wsum[i * m + j]) + Dij / h;
+    }
+}
+
 /* Row i of disc_feedthrough for m = 4 channels (two contacts, the common case): the same
    sums, in the same order, in eight scalar accumulators the compiler keeps in
    registers. */
 static void feedthrough_row4(const ct_stepper *s, ct_disc *d, double h,
                              const double *restrict pb, int i)
 {
-    const ct_model *md = s->model;
-    const int K = md->K, R = s->R;
+    const int K = s->model->K;
     const size_t Km = (size_t)K * 4;
     const double *restrict ay = s->Ay + (size_t)i * 2 * Km;
     double g0 = 0.0, g1 = 0.0, g2 = 0.0, g3 = 0.0, v0 = 0.0, v1 = 0.0, v2 = 0.0, v3 = 0.0;
-    double *F = d->F;
-    int j, k;
+    int k;
     for (k = 0; k < K; k++) {
         const double br = d->br[k], bi = d->bi[k], pbr = pb[k], pbi = pb[K + k];
         const double *restrict wr = ay + (size_t)k * 4, *restrict nwi = ay + Km + (size_t)k * 4;
@@ -744,11 +757,7 @@ static void feedthrough_row4(const ct_stepper *s, ct_disc *d, double h,
     }
     {
         const double g[4] = {g0, g1, g2, g3}, gv[4] = {v0, v1, v2, v3};
-        for (j = 0; j < 4; j++) {
-            const double Dij = i < 4 ? md->D[i * 4 + j] : 0.0;
-            F[i * 4 + j] = g[j] + Dij;
-            F[R * 4 + i * 4 + j] = (gv[j] + s->Wsum[i * 4 + j]) + Dij / h;
-        }
+        store_feedthrough_row(s, d, h, i, g, gv);
     }
 }
 
@@ -781,11 +790,7 @@ static void disc_feedthrough(const ct_stepper *s, ct_disc *d, double h)
                 gv[j] += wr[j] * pbr + nwi[j] * pbi;
             }
         }
-        for (j = 0; j < m; j++) {
-            const double Dij = i < m ? md->D[i * m + j] : 0.0;
-            d->F[i * m + j] = g[j] + Dij;
-            d->F[R * m + i * m + j] = (gv[j] + s->Wsum[i * m + j]) + Dij / h;
-        }
+        store_feedthrough_row(s, d, h, i, g, gv);
     }
 }
 
