@@ -84,17 +84,27 @@ def _table_at(table, f0):
     return table.freqs[k], table.H[k]
 
 
-@pytest.mark.parametrize(
-    "h, freqs, amp_tol, deg_tol",
-    [
-        (2e-5, [20.0, 60.0, 200.0, 555.0, 640.0, 1100.0, 2000.0], 0.02, 2.0),
-        (2e-5, [3000.0, 4000.0], 0.05, 5.0),
-        (1e-4, [50.0, 200.0, 500.0], 0.02, None),
-        (1e-3, [20.0, 50.0], 0.02, None),
-    ],
-    ids=["2e-5s-to-2kHz", "2e-5s-to-4kHz", "1e-4s-to-500Hz", "1e-3s-to-50Hz"],
-)
-@pytest.mark.parametrize("runtime", ["pythonfmu", "native"])
+_ACCURACY_CASES = {
+    "2e-5s-to-2kHz": (2e-5, [20.0, 60.0, 200.0, 555.0, 640.0, 1100.0, 2000.0], 0.02, 2.0),
+    "2e-5s-to-4kHz": (2e-5, [3000.0, 4000.0], 0.05, 5.0),
+    "1e-4s-to-500Hz": (1e-4, [50.0, 200.0, 500.0], 0.02, None),
+    "1e-3s-to-50Hz": (1e-3, [20.0, 50.0], 0.02, None),
+}
+
+
+def _accuracy_params():
+    """Every case in both runtimes; the pythonfmu runtime's 2e-5 s cases (36 s of Python
+    stepping) run in the slow suite: its outputs equal the native runtime's to 1e-12
+    (tests/test_native.py), so the default suite's native cases already bound them."""
+    for runtime in ("pythonfmu", "native"):
+        for name, case in _ACCURACY_CASES.items():
+            slow = runtime == "pythonfmu" and case[0] == 2e-5
+            yield pytest.param(
+                runtime, *case, id=f"{runtime}-{name}", marks=[pytest.mark.slow] if slow else []
+            )
+
+
+@pytest.mark.parametrize("runtime, h, freqs, amp_tol, deg_tol", list(_accuracy_params()))
 def test_harmonic_steady_state_matches_table(
     runtime, request, gb60_table, h, freqs, amp_tol, deg_tol
 ):

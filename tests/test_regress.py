@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+import os
 import shutil
 import subprocess
 import sys
@@ -10,7 +12,7 @@ from pathlib import Path
 import pytest
 
 from vehicle_demo import fmu_cache, regress
-from vehicle_demo.scenario import builtin, load
+from vehicle_demo.scenario import builtin, builtin_names, load
 
 REFS = Path(regress.__file__).resolve().parent / "references"
 
@@ -29,19 +31,40 @@ def cache(tmp_path_factory, rolling_track_fmu, rolling_native_fmu):
 
 @pytest.mark.parametrize(
     "name, runtime",
-    [("sinusoid", "pythonfmu"), ("dipped_joint", "native"), ("default", "native")],
+    [
+        ("sinusoid", "pythonfmu"),
+        ("dipped_joint", "native"),
+        ("default", "native"),
+        ("smooth_rail", "native"),
+        # Their own rolling track FMUs (a ballasted track; a failed fastener): about a
+        # minute of build each.
+        pytest.param("ballasted", "native", marks=pytest.mark.slow),
+        pytest.param("failed_fastener", "native", marks=pytest.mark.slow),
+    ],
 )
 def test_shipped_references_pass(name, runtime, cache, tmp_path):
     """Re-running each shipped scenario reproduces its shipped reference inside the band
     (deterministic runs: deviations are at the 9-digit rounding of the CSV), in either
     runtime: the references were recorded with the pythonfmu FMUs, and the native ones
     give the same forces to 1e-9 relative (tests/test_native*.py), far inside the band.
-    The longer scenarios run natively (the 1 s default scenario takes 26 s in pythonfmu)."""
+    The longer scenarios run natively (the 1 s default scenario takes 26 s in pythonfmu).
+    Every built-in scenario ships a reference (`test_every_builtin_scenario_has_a_reference`)."""
     res = regress.check(builtin(name), REFS / name, cache=cache, plot_dir=tmp_path, runtime=runtime)
     assert res.passed, res.table()
     assert res.excitation_max_deviation < 1e-12
     assert all(c.max_deviation < 0.01 for c in res.channels)
     assert res.plot is not None and res.plot.exists()
+
+
+def test_every_builtin_scenario_has_a_reference():
+    """Each built-in scenario ships a reference folder whose scenario copy is the built-in
+    file itself, so the references in the package are the ones users compare against."""
+    names = builtin_names()
+    assert len(names) >= 6
+    for name in names:
+        folder = REFS / name
+        assert (folder / f"{name}_ref.csv").is_file(), name
+        assert (folder / f"{name}.toml").read_bytes() == builtin(name).read_bytes(), name
 
 
 def test_stiffer_fastener_fails_the_check(cache, tmp_path):
@@ -86,6 +109,32 @@ def test_stiffer_fastener_fails_the_check(cache, tmp_path):
         text=True,
     )
     assert proc.returncode == 1 and "FAIL" in proc.stdout and "force_vertical_1" in proc.stdout
+
+
+@pytest.mark.slow  # a rolling build and a co-simulation in a fresh process: about 2 min
+def test_a_single_threaded_blas_build_stays_inside_the_band(tmp_path):
+    """The rolling track built afresh with a single-threaded OpenBLAS (a machine with other
+    cores or another BLAS rounds the fit's least-squares sums differently) still passes
+    the shipped sinusoid reference, recorded with the multithreaded default: the band is
+    there for such differences. Measured: up to 0.38 N on the vertical forces, where the
+    band is 1.1 N (0.5 N + 1e-5 of 64 kN). The deviation must stay under half the band, so
+    that a build grown more sensitive to rounding shows here before users' checks fail."""
+    env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1")
+    out = tmp_path / "check"
+    code = (
+        "import json, sys; from pathlib import Path; from vehicle_demo import regress; "
+        "from vehicle_demo.scenario import builtin; "
+        f"r = regress.check(builtin('sinusoid'), Path({str(REFS / 'sinusoid')!r}), "
+        f"cache=Path({str(tmp_path / 'cache')!r}), plot_dir=Path({str(out)!r}), "
+        "runtime='native'); "
+        "print(json.dumps([r.passed, max(c.max_deviation for c in r.channels)]))"
+    )
+    proc = subprocess.run(
+        [sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=1200
+    )
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    passed, worst = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert passed and worst < 0.5 * (regress.ABS_TOL + regress.REL_TOL * 64e3), worst
 
 
 def _copy(tmp_path):
