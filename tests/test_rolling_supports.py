@@ -183,9 +183,10 @@ def test_far_change_leaves_the_forces_periodic(failed_model):
 def test_native_rolling_fmu_equals_the_python_runtime(failed_model, tmp_path):
     """The native CurvedTrack FMU of the same model file (C runtime,
     ``native/curvetrack_model.c``), driven through fmpy with varying forces and a state
-    saved and restored midway: the displacements, velocities, compliance and support force
-    equal the Python runtime's to 1e-10 of their scale (the same recursion; the C sums in
-    another order, ~1e-15 per step). Built for co-simulation only: the description has no
+    saved and restored midway, at a fixed step and at a step that changes at some calls:
+    the displacements, velocities, compliance and support force equal the Python runtime's
+    to 1e-10 of their scale (the same recursion; the C sums in another order, ~1e-15 per
+    step). Built for co-simulation only: the description has no
     ModelExchange and no directional derivatives, and the runtime refuses both."""
     from fmpy import read_model_description
 
@@ -197,51 +198,56 @@ def test_native_rolling_fmu_equals_the_python_runtime(failed_model, tmp_path):
     fmu = package_track(text, tmp_path / "R.fmu", "native")
     md = read_model_description(str(fmu))
     assert md.modelExchange is None and not md.coSimulation.providesDirectionalDerivative
-    h, n = 2e-5, 60
+    n = 60
     k = np.arange(n)
     forces = np.column_stack([W + 900.0 * np.sin(k * 0.21), 3e3 + 400.0 * np.cos(k * 0.17)])
-    st = track_stepper(model)
-    st.reset(forces[0])
-    expect = []
-    for u in forces:
-        st.set_input(u)
-        y, v = st.outputs()
-        expect.append(np.concatenate([y, v, st.compliance().ravel(), st.support_forces()]))
-        st.step(h)
-    expect = np.array(expect)
+    # A fixed step, and one that changes at some calls and comes back (the runtimes keep
+    # the coefficients of the last step: a stale one would show here).
+    patterns = {"fixed": np.full(n, 2e-5), "changing": 2e-5 * (1.0 + 0.5 * (k % 7 == 3))}
     names = ["disp_vertical_1", "disp_lateral_1", "vel_vertical_1", "vel_lateral_1"]
     names += [f"compliance_{a}__{b}" for a in ("vertical_1", "lateral_1")
               for b in ("vertical_1", "lateral_1")]  # fmt: skip
     names.append("support_force_1_N")
-    with FmuInstance(fmu, "native-failed") as f:
-        s, vr = f.slave, f.vr
-        ins = [vr["force_vertical_1"], vr["force_lateral_1"]]
-        outs = [vr[x] for x in names]
-        s.setupExperiment(startTime=0.0)
-        s.enterInitializationMode()
-        s.setReal(ins, forces[0].tolist())
-        s.exitInitializationMode()
-        got, saved = [], None
-        for j, u in enumerate(forces):
-            if j == n // 2:
-                saved = s.getFMUstate()
-            s.setReal(ins, u.tolist())
-            got.append(s.getReal(outs))
-            s.doStep(currentCommunicationPoint=j * h, communicationStepSize=h)
-        s.setFMUstate(saved)  # back to the middle: the second half again
-        again = []
-        for j, u in enumerate(forces[n // 2 :], start=n // 2):
-            s.setReal(ins, u.tolist())
-            again.append(s.getReal(outs))
-            s.doStep(currentCommunicationPoint=j * h, communicationStepSize=h)
-        s.freeFMUstate(saved)
-        with pytest.raises(Exception):  # noqa: B017 (fmpy raises a bare Exception)
-            s.getDirectionalDerivative([outs[0]], [ins[0]], [1.0])
-    got = np.array(got)
-    scale = np.maximum(np.max(np.abs(expect), axis=0), 1e-300)
-    assert np.max(np.abs(got[:, :-1] - expect[:, :-1]) / scale[:-1]) < 1e-10
-    assert np.allclose(got[:, -1], 0.0, atol=1e-6)  # a failed fastener carries nothing
-    assert np.array_equal(np.array(again), got[n // 2 :])
+    for pattern, steps in patterns.items():
+        times = np.concatenate([[0.0], np.cumsum(steps)])
+        st = track_stepper(model)
+        st.reset(forces[0])
+        expect = []
+        for u, h in zip(forces, steps, strict=True):
+            st.set_input(u)
+            y, v = st.outputs()
+            expect.append(np.concatenate([y, v, st.compliance().ravel(), st.support_forces()]))
+            st.step(h)
+        expect = np.array(expect)
+        with FmuInstance(fmu, "native-failed") as f:
+            s, vr = f.slave, f.vr
+            ins = [vr["force_vertical_1"], vr["force_lateral_1"]]
+            outs = [vr[x] for x in names]
+            s.setupExperiment(startTime=0.0)
+            s.enterInitializationMode()
+            s.setReal(ins, forces[0].tolist())
+            s.exitInitializationMode()
+            got, saved = [], None
+            for j, u in enumerate(forces):
+                if j == n // 2:
+                    saved = s.getFMUstate()
+                s.setReal(ins, u.tolist())
+                got.append(s.getReal(outs))
+                s.doStep(currentCommunicationPoint=times[j], communicationStepSize=steps[j])
+            s.setFMUstate(saved)  # back to the middle: the second half again
+            again = []
+            for j, u in enumerate(forces[n // 2 :], start=n // 2):
+                s.setReal(ins, u.tolist())
+                again.append(s.getReal(outs))
+                s.doStep(currentCommunicationPoint=times[j], communicationStepSize=steps[j])
+            s.freeFMUstate(saved)
+            with pytest.raises(Exception):  # noqa: B017 (fmpy raises a bare Exception)
+                s.getDirectionalDerivative([outs[0]], [ins[0]], [1.0])
+        got = np.array(got)
+        scale = np.maximum(np.max(np.abs(expect), axis=0), 1e-300)
+        assert np.max(np.abs(got[:, :-1] - expect[:, :-1]) / scale[:-1]) < 1e-10, pattern
+        assert np.allclose(got[:, -1], 0.0, atol=1e-6)  # a failed fastener carries nothing
+        assert np.array_equal(np.array(again), got[n // 2 :]), pattern
 
 
 @pytest.mark.slow  # two rolling builds, two co-simulations and two FE runs: about 4 min

@@ -1239,7 +1239,7 @@ static ct_sup_run *sup_run_new(const ct_supports *sp, int m)
     }
     q->sp = sp;
     q->m = m;
-    q->Ar = zeros(4 * Kn + 2 * (size_t)K);
+    q->Ar = zeros(4 * Kn + 8 * (size_t)K);
     q->Rr = zeros(4 * nmK);
     /* f0 Phi uD0 MuD vD0 MvD uC0 MC vC0 MvC dC f uD vD uC vC work */
     q->f0 = zeros((size_t)n * 6 + 4 * nm + 2 * (size_t)m + 2 * nm + (size_t)m * m +
@@ -1253,6 +1253,13 @@ static ct_sup_run *sup_run_new(const ct_supports *sp, int m)
     q->Ci = q->Cr + Kn;
     q->br = q->Ci + Kn;
     q->bi = q->br + K;
+    q->cEr = q->bi + K;
+    q->cEi = q->cEr + K;
+    q->calr = q->cEi + K;
+    q->cali = q->calr + K;
+    q->cbr = q->cali + K;
+    q->cbi = q->cbr + K;
+    q->disc_h = 0.0; /* no step kept */
     q->Ri = q->Rr + nmK;
     q->dRr = q->Ri + nmK;
     q->dRi = q->dRr + nmK;
@@ -1552,6 +1559,30 @@ static int sup_prepare(ct_sup_run *q, const ct_model *md, double t)
     return 0;
 }
 
+/* The modal coefficients E = e^{ph}, alpha and beta of a step h, kept for the last h: a
+   fixed-step host passes the same h at every call, and five transcendental functions per
+   pole cost more than the step itself (local._Modal keeps them likewise). */
+static void sup_modal_coefficients(ct_sup_run *q, double h)
+{
+    const ct_supports *sp = q->sp;
+    int k;
+    if (h == q->disc_h) {
+        return;
+    }
+    for (k = 0; k < sp->K; k++) {
+        const double a = sp->pr[k] * h, b = sp->pi[k] * h, ea = exp(a);
+        double p1r, p1i, p2r, p2i;
+        phi12(a, b, &p1r, &p1i, &p2r, &p2i);
+        q->cEr[k] = ea * cos(b);
+        q->cEi[k] = ea * sin(b);
+        q->cbr[k] = h * p2r;
+        q->cbi[k] = h * p2i;
+        q->calr[k] = h * p1r - q->cbr[k];
+        q->cali[k] = h * p1i - q->cbi[k];
+    }
+    q->disc_h = h;
+}
+
 /* Advance the modal states by h (local._Modal.step): x <- E (x + beta g) + alpha g, with
    g = R F (A) or f (C) at the point. */
 static void sup_step_modal(ct_sup_run *q, double h)
@@ -1559,15 +1590,10 @@ static void sup_step_modal(ct_sup_run *q, double h)
     const ct_supports *sp = q->sp;
     const int n = sp->n, m = q->m, K = sp->K;
     int i, j, k;
+    sup_modal_coefficients(q, h);
     for (k = 0; k < K; k++) {
-        const double a = sp->pr[k] * h, b = sp->pi[k] * h, ea = exp(a);
-        const double Er = ea * cos(b), Ei = ea * sin(b);
-        double p1r, p1i, p2r, p2i, br, bi, alr, ali;
-        phi12(a, b, &p1r, &p1i, &p2r, &p2i);
-        br = h * p2r;
-        bi = h * p2i;
-        alr = h * p1r - br;
-        ali = h * p1i - bi;
+        const double Er = q->cEr[k], Ei = q->cEi[k];
+        const double br = q->cbr[k], bi = q->cbi[k], alr = q->calr[k], ali = q->cali[k];
         for (i = 0; i < n; i++) {
             double gr = 0.0, gi = 0.0, xr, xi;
             for (j = 0; j < m; j++) {

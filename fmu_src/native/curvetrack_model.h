@@ -156,6 +156,8 @@ typedef struct {
     int m;
     double *Ar, *Ai, *Cr, *Ci;  /* K x n modal states, without the pending end-point term */
     double *br, *bi;            /* the pending interval's beta, K */
+    double disc_h;              /* step of the kept modal coefficients below (0: none) */
+    double *cEr, *cEi, *calr, *cali, *cbr, *cbi; /* e^{ph}, alpha, beta of disc_h, K */
     ct_stepper G, S, Snew;
     double F[CT_MAX_CHANNELS];
     int inside;                 /* a contact is inside the window */
