@@ -795,23 +795,34 @@ static void disc_feedthrough(const ct_stepper *s, ct_disc *d, double h)
 }
 
 /* The exact coefficients of the first-order hold for step h (module docstring of
-   fmu_src/track_runtime/stepper.py). */
-static void exact_coefficients(const ct_model *md, ct_disc *d, double h)
+   fmu_src/track_runtime/stepper.py) for K poles pr + i pi: E = e^{ph}, alpha, beta and,
+   when a1r is not NULL, alpha + beta = (e^{ph} - 1)/p. */
+static void hold_coefficients(const double *pr, const double *pi, int K, double h, double *Er,
+                              double *Ei, double *ar, double *ai, double *br, double *bi,
+                              double *a1r, double *a1i)
 {
     int k;
-    for (k = 0; k < md->K; k++) {
-        const double a = md->pr[k] * h, b = md->pi[k] * h, ea = exp(a);
+    for (k = 0; k < K; k++) {
+        const double a = pr[k] * h, b = pi[k] * h, ea = exp(a);
         double p1r, p1i, p2r, p2i;
         phi12(a, b, &p1r, &p1i, &p2r, &p2i);
-        d->Er[k] = ea * cos(b);
-        d->Ei[k] = ea * sin(b);
-        d->br[k] = h * p2r;
-        d->bi[k] = h * p2i;
-        d->ar[k] = h * p1r - d->br[k];
-        d->ai[k] = h * p1i - d->bi[k];
-        d->a1r[k] = h * p1r;
-        d->a1i[k] = h * p1i;
+        Er[k] = ea * cos(b);
+        Ei[k] = ea * sin(b);
+        br[k] = h * p2r;
+        bi[k] = h * p2i;
+        ar[k] = h * p1r - br[k];
+        ai[k] = h * p1i - bi[k];
+        if (a1r != NULL) {
+            a1r[k] = h * p1r;
+            a1i[k] = h * p1i;
+        }
     }
+}
+
+static void exact_coefficients(const ct_model *md, ct_disc *d, double h)
+{
+    hold_coefficients(md->pr, md->pi, md->K, h, d->Er, d->Ei, d->ar, d->ai, d->br, d->bi,
+                      d->a1r, d->a1i);
     d->gen = 0;
 }
 
@@ -1560,27 +1571,16 @@ static int sup_prepare(ct_sup_run *q, const ct_model *md, double t)
 }
 
 /* The modal coefficients E = e^{ph}, alpha and beta of a step h, kept for the last h: a
-   fixed-step host passes the same h at every call, and five transcendental functions per
-   pole cost more than the step itself (local._Modal keeps them likewise). */
+   fixed-step host passes the same h at every call, and the five transcendental functions
+   per pole need not be taken again (local._Modal keeps them likewise). */
 static void sup_modal_coefficients(ct_sup_run *q, double h)
 {
     const ct_supports *sp = q->sp;
-    int k;
-    if (h == q->disc_h) {
-        return;
+    if (h != q->disc_h) {
+        hold_coefficients(sp->pr, sp->pi, sp->K, h, q->cEr, q->cEi, q->calr, q->cali, q->cbr,
+                          q->cbi, NULL, NULL);
+        q->disc_h = h;
     }
-    for (k = 0; k < sp->K; k++) {
-        const double a = sp->pr[k] * h, b = sp->pi[k] * h, ea = exp(a);
-        double p1r, p1i, p2r, p2i;
-        phi12(a, b, &p1r, &p1i, &p2r, &p2i);
-        q->cEr[k] = ea * cos(b);
-        q->cEi[k] = ea * sin(b);
-        q->cbr[k] = h * p2r;
-        q->cbi[k] = h * p2i;
-        q->calr[k] = h * p1r - q->cbr[k];
-        q->cali[k] = h * p1i - q->cbi[k];
-    }
-    q->disc_h = h;
 }
 
 /* Advance the modal states by h (local._Modal.step): x <- E (x + beta g) + alpha g, with
