@@ -660,15 +660,19 @@ def _harmonics_all(wF, v, z, harmonics, planes, kmax, rtol):
 
     def integrand(omega: np.ndarray, kappa: np.ndarray) -> np.ndarray:
         out = np.zeros((kappa.size, *shape), dtype=complex)
+        # The same array as [f, k, i, a, j, b] (channel 2i + a, 2j + b): each plane's
+        # values are added through it, with no transposed copy.
+        split = out.reshape(kappa.size, harmonics.size, nc, 2, nc, 2)
         for op, vecs in planes:
             for s in range(0, kappa.size, 2048):
                 sl = slice(s, s + 2048)
                 vals = moving_pairs(
                     op, omega[sl], kappa[sl], harmonics, pairs, left=vecs, right=vecs
                 )  # (F, P, K, 2, 2), pair p = (i, j) as above
-                # [f, j, i, k, a, b] -> [f, k, (i, a), (j, b)]: channel 2i + a, 2j + b.
-                vals = vals.reshape(-1, nc, nc, harmonics.size, 2, 2).transpose(0, 3, 2, 4, 1, 5)
-                out[sl] += vals.reshape(-1, *shape)
+                # [f, j, i, k, a, b] -> [f, k, i, a, j, b].
+                split[sl] += vals.reshape(-1, nc, nc, harmonics.size, 2, 2).transpose(
+                    0, 3, 2, 4, 1, 5
+                )
         return out
 
     F = wF.size
