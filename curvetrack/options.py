@@ -242,9 +242,9 @@ def freq_grid(args: argparse.Namespace) -> np.ndarray:
     """``--n`` log-spaced frequencies from ``--fmin`` to ``--fmax`` (Hz)."""
     if args.n < 1:
         raise CliError(f"--n must be >= 1, got {args.n}")
-    if not (args.fmin > 0 and args.fmax >= args.fmin):
+    if not (0 < args.fmin <= args.fmax < math.inf):
         raise CliError(
-            f"frequency range must satisfy 0 < fmin <= fmax Hz, got {args.fmin}..{args.fmax}"
+            f"frequency range must satisfy 0 < fmin <= fmax < inf Hz, got {args.fmin}..{args.fmax}"
         )
     return check_freqs(np.geomspace(args.fmin, args.fmax, args.n))
 

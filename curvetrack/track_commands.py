@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 import time
 from pathlib import Path
 
@@ -75,8 +76,10 @@ def cmd_receptance(args: argparse.Namespace) -> int:
 
 def cmd_decay(args: argparse.Namespace) -> int:
     track = track_from_args(args)
-    if not (args.fmin > 0 and args.fmax >= args.fmin):
-        raise CliError(f"band range must satisfy 0 < fmin <= fmax Hz, got {args.fmin}..{args.fmax}")
+    if not (0 < args.fmin <= args.fmax < math.inf):
+        raise CliError(
+            f"band range must satisfy 0 < fmin <= fmax < inf Hz, got {args.fmin}..{args.fmax}"
+        )
     d = decay_rate(
         track,
         direction=args.direction,

@@ -228,6 +228,21 @@ def test_cli_outputs_checked_before_work(tmp_path, capsys):
         assert expect in capsys.readouterr().err, argv
 
 
+@pytest.mark.parametrize("command", ["receptance", "decay"])
+@pytest.mark.parametrize("bounds", [("10", "inf"), ("nan", "100"), ("100", "10")])
+def test_cli_frequency_range_refused_before_any_numpy_work(tmp_path, capsys, command, bounds):
+    """A non-finite or reversed --fmin/--fmax: exit 2 naming the range, before numpy sees
+    it (an infinite --fmax used to reach np.geomspace and leak a RuntimeWarning)."""
+    import warnings
+
+    argv = [command, "--fmin", bounds[0], "--fmax", bounds[1]]
+    argv += ["-o", str(tmp_path / "out.csv")] if command == "receptance" else []
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert _cli(*argv) == 2
+    assert "fmin <= fmax < inf" in capsys.readouterr().err
+
+
 @pytest.mark.parametrize("step", ["0", "-1", "1", "nan"])
 def test_check_fmu_step_is_validated(track_fmu, step, capsys):
     """check-fmu --step outside 1e-7..1e-4 s: exit 2 naming the step (it used to divide by
