@@ -238,14 +238,20 @@ def position(text: str, track: Track) -> float:
     return value
 
 
+def check_freq_range(args: argparse.Namespace, what: str) -> None:
+    """``--fmin``/``--fmax`` (Hz) finite, positive and in order, checked before numpy sees
+    them; CliError naming ``what`` otherwise."""
+    if not (0 < args.fmin <= args.fmax < math.inf):
+        raise CliError(
+            f"{what} must satisfy 0 < fmin <= fmax < inf Hz, got {args.fmin}..{args.fmax}"
+        )
+
+
 def freq_grid(args: argparse.Namespace) -> np.ndarray:
     """``--n`` log-spaced frequencies from ``--fmin`` to ``--fmax`` (Hz)."""
     if args.n < 1:
         raise CliError(f"--n must be >= 1, got {args.n}")
-    if not (0 < args.fmin <= args.fmax < math.inf):
-        raise CliError(
-            f"frequency range must satisfy 0 < fmin <= fmax < inf Hz, got {args.fmin}..{args.fmax}"
-        )
+    check_freq_range(args, "frequency range")
     return check_freqs(np.geomspace(args.fmin, args.fmax, args.n))
 
 

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import math
 import time
 from pathlib import Path
 
@@ -20,6 +19,7 @@ from .options import (
     add_plot_option,
     add_support_changes_option,
     add_track_options,
+    check_freq_range,
     count,
     freq_grid,
     output_dir,
@@ -76,10 +76,7 @@ def cmd_receptance(args: argparse.Namespace) -> int:
 
 def cmd_decay(args: argparse.Namespace) -> int:
     track = track_from_args(args)
-    if not (0 < args.fmin <= args.fmax < math.inf):
-        raise CliError(
-            f"band range must satisfy 0 < fmin <= fmax < inf Hz, got {args.fmin}..{args.fmax}"
-        )
+    check_freq_range(args, "band range")
     d = decay_rate(
         track,
         direction=args.direction,

@@ -15,6 +15,8 @@ from vehicle_demo import fmu_cache, regress
 from vehicle_demo.scenario import builtin, builtin_names, load
 
 REFS = Path(regress.__file__).resolve().parent / "references"
+#: Half the check's band on a 64 kN wheel (N): the bound for rounding-only differences.
+HALF_BAND = 0.5 * (regress.ABS_TOL + regress.REL_TOL * 64e3)
 
 
 @pytest.fixture(scope="module")
@@ -54,7 +56,7 @@ def test_shipped_references_pass(name, runtime, cache, tmp_path):
     assert res.excitation_max_deviation < 1e-12
     # Recorded with a multithreaded OpenBLAS: 2 and 4 threads give the same forces (to
     # 5e-4 N, measured), one thread another n = 0 fit (0.38 N, the single-thread test).
-    limit = 0.01 if _blas_threads() > 1 else 0.5 * (regress.ABS_TOL + regress.REL_TOL * 64e3)
+    limit = 0.01 if _blas_threads() > 1 else HALF_BAND
     assert all(c.max_deviation < limit for c in res.channels), res.table()
     assert res.plot is not None and res.plot.exists()
 
@@ -147,7 +149,7 @@ def test_a_single_threaded_blas_build_stays_inside_the_band(tmp_path):
     )
     assert proc.returncode == 0, proc.stderr[-2000:]
     passed, worst = json.loads(proc.stdout.strip().splitlines()[-1])
-    assert passed and worst < 0.5 * (regress.ABS_TOL + regress.REL_TOL * 64e3), worst
+    assert passed and worst < HALF_BAND, worst
 
 
 def _copy(tmp_path):
