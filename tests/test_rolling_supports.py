@@ -145,6 +145,57 @@ def test_model_file_and_state_round_trip(failed_model):
         read_model(sealed(body))
 
 
+def test_window_rows_are_the_grid_interpolated_through_a_whole_pass(failed_model):
+    """The transfer weights ``R_k(t)`` that the runtime gathers (once per cell entered,
+    `local.SupportedRollingStepper._window`) and their rates ``v ∂R_k/∂x`` equal a direct
+    linear interpolation of the fit's grid (``np.interp`` per pole, zero outside the
+    window) at every point of a pass of one contact through the whole window: entering,
+    crossing every cell, leaving. The step, 1/√3 of a cell's crossing time, puts the
+    points anywhere in the cells (the rates, which jump at a grid point, are compared
+    away from one). Tolerance 1e-12 of the largest weight or rate: the same
+    interpolation with other roundings (ξ in seconds of travel, the slope per cell)."""
+    from fmu_src.track_runtime.local import track_stepper
+
+    model, _ = failed_model
+    sup = model["changed_supports"]
+    (xi0, dxi), Wg = sup["grid"], sup["transfer_weights"][:, 0]  # (K, 2 directions, X)
+    X = Wg.shape[-1]
+    start = xi0 - 3.0 * dxi  # the changed DOF is at z = 0
+    passing = copy.deepcopy(model)
+    passing["contacts_m"] = [start]
+    st = track_stepper(passing)
+    st.reset(np.array([W, 0.0]))
+    per_cell = 3.0**0.5  # steps
+    h = dxi / SPEED / per_cell
+    grid = xi0 + dxi * np.arange(X)
+    slope = np.diff(Wg, axis=-1) / dxi
+    scale = np.abs(Wg).max()
+    K = Wg.shape[0]
+    n_steps = int((X + 6) * per_cell)
+    seen = set()
+    for _ in range(n_steps):
+        xi = start + SPEED * st.t
+        inside = xi0 <= xi < grid[-1]
+        if inside:
+            seen.add(int((xi - xi0) // dxi))
+        q = (xi - xi0) / dxi
+        cell = min(max(int(np.floor(q)), 0), X - 2)
+        at_grid_point = abs(q - round(q)) < 1e-6
+        for d in range(2):  # channel 0 vertical, 1 lateral (one contact, one DOF)
+            expect = np.array(
+                [np.interp(xi, grid, Wg[k, d].real) + 1j * np.interp(xi, grid, Wg[k, d].imag)
+                 for k in range(K)]
+            ) if inside else np.zeros(K)  # fmt: skip
+            rate = SPEED * slope[:, d, cell] if inside else np.zeros(K)
+            assert np.max(np.abs(st._Q[d, :K] - expect)) < 1e-12 * scale, (xi, d)
+            if not at_grid_point:
+                assert np.max(np.abs(st._Q[2 + d, :K] - rate)) < 1e-12 * scale * SPEED / dxi
+        st.set_input(np.array([W, 0.0]))
+        st.step(h)
+    assert start + SPEED * st.t > grid[-1] + dxi  # the contact has left the window
+    assert len(seen) > 0.55 * X  # and stood in most cells on its way
+
+
 def _run(model, duration, h=2e-5):
     """The rolling model ``model`` under tests/test_rolling.py's linear wheel (710 kg on
     1.22 GN/m under 64.1 kN) through the co-simulation master: the contact force (N)."""

@@ -1220,9 +1220,10 @@ void ct_stepper_set_state(ct_stepper *s, const double *buf)
 }
 
 /* ------------------------------------------------------------------ changed supports */
-/* fmu_src/track_runtime/local.py, the same arithmetic: the modal states contacts ->
-   supports (A) and supports -> contacts (C) with per-pole inputs linear over a step, the
-   fixed <-> fixed receptance G and the sleeper poles S as steppers, the loop
+/* fmu_src/track_runtime/local.py, the same model (the Python runtime arranges it as a
+   few stacked products; here it is loops): the modal states contacts -> supports (A) and
+   supports -> contacts (C) with per-pole inputs linear over a step, the fixed <-> fixed
+   receptance G and the sleeper poles S as steppers, the loop
    f = -(a0 + S) u_D - a1 du_D/dt solved at every point. Complex numbers as (re, im)
    pairs of arrays. */
 
@@ -1379,7 +1380,7 @@ static int solve_in_place(double *A, double *B, int n, int c)
     return 0;
 }
 
-/* R_k and its x slope at the contacts' positions at time t (local._residues). */
+/* R_k and its x slope at the contacts' positions at time t (local.SupportedRollingStepper._window). */
 static void sup_residues(ct_sup_run *q, const ct_model *md, double t)
 {
     const ct_supports *sp = q->sp;
@@ -1572,7 +1573,7 @@ static int sup_prepare(ct_sup_run *q, const ct_model *md, double t)
 
 /* The modal coefficients E = e^{ph}, alpha and beta of a step h, kept for the last h: a
    fixed-step host passes the same h at every call, and the five transcendental functions
-   per pole need not be taken again (local._Modal keeps them likewise). */
+   per pole need not be taken again (local.SupportedRollingStepper keeps them by step). */
 static void sup_modal_coefficients(ct_sup_run *q, double h)
 {
     const ct_supports *sp = q->sp;
@@ -1583,8 +1584,8 @@ static void sup_modal_coefficients(ct_sup_run *q, double h)
     }
 }
 
-/* Advance the modal states by h (local._Modal.step): x <- E (x + beta g) + alpha g, with
-   g = R F (A) or f (C) at the point. */
+/* Advance the modal states by h (local.SupportedRollingStepper.step):
+   x <- E (x + beta g) + alpha g, with g = R F (A) or f (C) at the point. */
 static void sup_step_modal(ct_sup_run *q, double h)
 {
     const ct_supports *sp = q->sp;
