@@ -86,6 +86,23 @@ def count(option: str, low: int, high: int):
     return parse
 
 
+def positive(option: str, unit: str):
+    """An argparse type: a finite number > 0 (in ``unit``), refused naming ``option``."""
+
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            value = math.nan
+        if not (math.isfinite(value) and value > 0):
+            raise argparse.ArgumentTypeError(
+                f"{option} must be a finite number > 0 {unit}, got {text!r}"
+            )
+        return value
+
+    return parse
+
+
 def add_contacts_option(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--contacts",

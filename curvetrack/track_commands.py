@@ -25,6 +25,7 @@ from .options import (
     output_dir,
     parse_speed,
     position,
+    positive,
     support_changes_from_args,
     track_from_args,
 )
@@ -242,7 +243,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     mv.add_argument(
         "--t-span",
-        type=float,
+        type=positive("--t-span", "s"),
         default=None,
         help="length of the history, s, centred on the passage (default 12 m/v)",
     )

@@ -243,6 +243,22 @@ def test_cli_frequency_range_refused_before_any_numpy_work(tmp_path, capsys, com
     assert "fmin <= fmax < inf" in capsys.readouterr().err
 
 
+@pytest.mark.parametrize("span", ["0", "-1", "nan", "inf", "1e"])
+def test_moving_history_span_is_validated(tmp_path, capsys, span):
+    """moving --t-span that is not a finite time > 0: exit 2 naming the option and the
+    range, before any work (an infinite or NaN span reached np.linspace, leaked a
+    RuntimeWarning and was refused as "times" without naming the option; zero and
+    negative spans were taken silently)."""
+    import warnings
+
+    with warnings.catch_warnings(), pytest.raises(SystemExit) as info:
+        warnings.simplefilter("error")
+        _cli("moving", "--t-span", span, "-o", str(tmp_path / "mv"))
+    assert info.value.code == 2
+    assert "--t-span must be a finite number > 0 s" in capsys.readouterr().err
+    assert not (tmp_path / "mv").exists()
+
+
 @pytest.mark.parametrize("step", ["0", "-1", "1", "nan"])
 def test_check_fmu_step_is_validated(track_fmu, step, capsys):
     """check-fmu --step outside 1e-7..1e-4 s: exit 2 naming the step (it used to divide by

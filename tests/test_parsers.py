@@ -4,7 +4,9 @@ refused with a message naming the file and line, under AddressSanitizer and UBSa
 
 from __future__ import annotations
 
+import shutil
 import subprocess
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -40,9 +42,9 @@ HARNESSES = Path(__file__).resolve().parent / "native"
 VEHICLE_NATIVE = Path(__file__).resolve().parent.parent / "vehicle_demo" / "native"
 
 
-def _harness(tmp_path, which: str = "model"):
-    """The fuzz harness ``fuzz_<which>.c`` compiled with the sanitizers."""
-    exe = tmp_path / f"fuzz_{which}"
+def _compile_harness(folder, which: str):
+    """The fuzz harness ``fuzz_<which>.c`` compiled with the sanitizers into ``folder``."""
+    exe = folder / f"fuzz_{which}"
     if which == "model":
         src = [NATIVE / "curvetrack_model.c", NATIVE / "sealed_file.c"]
     else:
@@ -51,6 +53,20 @@ def _harness(tmp_path, which: str = "model"):
     cmd += [str(HARNESSES / f"fuzz_{which}.c"), *map(str, src), "-o", str(exe), "-lm"]
     subprocess.run(cmd, check=True, capture_output=True, text=True)
     return exe
+
+
+@pytest.fixture(scope="module")
+def harness(tmp_path_factory):
+    """``harness(which)``: the sanitized harness of ``which`` ("model" or "vehicle"),
+    compiled once per module (about 5 s each)."""
+    built = {}
+
+    def get(which: str = "model"):
+        if which not in built:
+            built[which] = _compile_harness(tmp_path_factory.mktemp(f"fuzz_{which}"), which)
+        return built[which]
+
+    return get
 
 
 def mutate(lines: list[str], rng: np.random.Generator) -> list[str]:
@@ -87,24 +103,19 @@ def mutate(lines: list[str], rng: np.random.Generator) -> list[str]:
     return out
 
 
-def _fuzz(seed_texts: list[str], n: int, tmp_path, seed: int, which: str = "model") -> list[str]:
-    exe = _harness(tmp_path, which)
+def _fuzz(exe, seed_texts: list[str], n: int, tmp_path, seed: int) -> list[str]:
+    """The harness's verdict on ``n`` mutations of ``seed_texts`` (in order), in batches of
+    500 files: the next batch is written while the harness reads the previous ones (two
+    at a time), each batch's folder removed once read."""
     rng = np.random.default_rng(seed)
     bodies = [t.rstrip("\n").split("\n")[:-1] for t in seed_texts]
-    folder = tmp_path / "cases"
-    folder.mkdir()
-    results: list[str] = []
     batch = 500
-    for start in range(0, n, batch):
-        paths = []
-        for k in range(start, min(n, start + batch)):
-            body = bodies[k % len(bodies)]
-            p = folder / f"case{k - start}.txt"
-            p.write_text(sealed(mutate(body, rng)), encoding="ascii", errors="replace")
-            paths.append(str(p))
+
+    def run(folder: Path, paths: list[str]) -> list[str]:
         res = subprocess.run(
             [str(exe), *paths], capture_output=True, text=True, env=sanitizer_env(), timeout=600
         )
+        shutil.rmtree(folder)
         assert (
             res.returncode == 0
             and "ERROR: AddressSanitizer" not in res.stderr
@@ -112,8 +123,23 @@ def _fuzz(seed_texts: list[str], n: int, tmp_path, seed: int, which: str = "mode
         ), res.stderr[-3000:]
         lines = res.stdout.splitlines()
         assert len(lines) == len(paths), res.stderr[-2000:]
-        results += lines
-    return results
+        return lines
+
+    futures = []
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        for b, first in enumerate(range(0, n, batch)):
+            if len(futures) >= 2:
+                futures[-2].result()  # at most two batches on disk and in flight
+            folder = tmp_path / f"batch{b}"
+            folder.mkdir()
+            paths = []
+            for k in range(first, min(n, first + batch)):
+                p = folder / f"case{k - first}.txt"
+                text = sealed(mutate(bodies[k % len(bodies)], rng))
+                p.write_text(text, encoding="ascii", errors="replace")
+                paths.append(str(p))
+            futures.append(pool.submit(run, folder, paths))
+        return [line for f in futures for line in f.result()]
 
 
 @pytest.fixture(scope="module")
@@ -129,14 +155,14 @@ def model_texts(native_fmu, rolling_native_fmu):
     return texts
 
 
-def test_mutated_model_files_are_refused_not_crashed(model_texts, tmp_path):
-    """4,000 mutated model files (stationary and rolling; numbers replaced by NaN, inf,
+def test_mutated_model_files_are_refused_not_crashed(harness, model_texts, tmp_path):
+    """2,000 mutated model files (stationary and rolling; numbers replaced by NaN, inf,
     huge or negative values and absurd counts, lines deleted, repeated, cut, swapped, the
     file truncated), each resealed with a valid CRC-32: the reader and the track built on
     what it accepts run under ASan and UBSan with no report, and every refusal names the
     file and the line (or the end of the file, or its schema line). (The slow suite runs
     10⁵.)"""
-    results = _fuzz(model_texts, 4000, tmp_path, seed=1)
+    results = _fuzz(harness("model"), model_texts, 2000, tmp_path, seed=1)
     refused = [r for r in results if r.startswith("refused")]
     assert len(refused) > len(results) // 2  # the mutations mostly break the file
     where = ("line", "at its end", "schema")
@@ -149,9 +175,9 @@ def test_mutated_model_files_are_refused_not_crashed(model_texts, tmp_path):
 
 
 @pytest.mark.slow
-def test_mutated_model_files_are_refused_not_crashed_1e5(model_texts, tmp_path):
+def test_mutated_model_files_are_refused_not_crashed_1e5(harness, model_texts, tmp_path):
     """The same with 10⁵ mutated files (slow suite)."""
-    _fuzz(model_texts, 100_000, tmp_path, seed=2)
+    _fuzz(harness("model"), model_texts, 100_000, tmp_path, seed=2)
 
 
 @pytest.mark.parametrize(
@@ -164,7 +190,7 @@ def test_mutated_model_files_are_refused_not_crashed_1e5(model_texts, tmp_path):
     ],
     ids=["channels16-extra-contacts", "second-channels", "radius-nan", "negative-spacing"],
 )
-def test_crafted_model_files_are_refused(model_texts, tmp_path, edit, expect):
+def test_crafted_model_files_are_refused(harness, model_texts, tmp_path, edit, expect):
     """The malformed files reported against the reader (a second contacts record with
     channels raised to 16, which crashed the host; a second channels record, which would
     outgrow every array sized by the first; a NaN radius, which was accepted; a negative
@@ -181,7 +207,7 @@ def test_crafted_model_files_are_refused(model_texts, tmp_path, edit, expect):
     path = tmp_path / "crafted.txt"
     path.write_text(sealed(body), encoding="ascii")
     res = subprocess.run(
-        [str(_harness(tmp_path)), str(path)], capture_output=True, text=True, env=sanitizer_env()
+        [str(harness("model")), str(path)], capture_output=True, text=True, env=sanitizer_env()
     )
     assert res.returncode == 0 and res.stdout.startswith("refused"), res.stdout + res.stderr
     assert expect in res.stdout and "crafted.txt" in res.stdout
@@ -201,10 +227,21 @@ def vehicle_texts():
     return texts
 
 
-def test_mutated_vehicle_configurations_are_refused_not_crashed(vehicle_texts, tmp_path):
-    """4,000 mutated vehicle configurations (every roughness type, one and two rails),
+def test_mutated_vehicle_configurations_are_refused_not_crashed(harness, vehicle_texts, tmp_path):
+    """2,000 mutated vehicle configurations (every roughness type, one and two rails),
     resealed: the reader and the vehicle built on what it accepts run under ASan and UBSan
-    with no report, and every refusal names the file."""
-    results = _fuzz(vehicle_texts, 4000, tmp_path, seed=3, which="vehicle")
+    with no report, and every refusal names the file. (The slow suite runs 10⁵.)"""
+    _check_vehicle_fuzz(_fuzz(harness("vehicle"), vehicle_texts, 2000, tmp_path, seed=3))
+
+
+@pytest.mark.slow
+def test_mutated_vehicle_configurations_are_refused_not_crashed_1e5(
+    harness, vehicle_texts, tmp_path
+):
+    """The same with 10⁵ mutated configurations (slow suite)."""
+    _check_vehicle_fuzz(_fuzz(harness("vehicle"), vehicle_texts, 100_000, tmp_path, seed=4))
+
+
+def _check_vehicle_fuzz(results: list[str]) -> None:
     refused = [r for r in results if r.startswith("refused")]
     assert refused and all("case" in r for r in refused if "out of memory" not in r)

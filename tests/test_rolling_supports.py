@@ -138,6 +138,11 @@ def test_model_file_and_state_round_trip(failed_model):
     with pytest.raises(ValueError, match="state does not match"):
         st.set_state(bad)
     assert st.get_state() == before  # a refused restore changes nothing
+    split = copy.deepcopy(state)  # A and C step together: one pending interval
+    split["C"]["beta_re"][0] += 1e-9
+    with pytest.raises(ValueError, match="state does not match"):
+        st.set_state(split)
+    assert st.get_state() == before
     body = text.rpartition("crc32 ")[0].splitlines()
     at = next(i for i, ln in enumerate(body) if ln.startswith("support_channel "))
     body[at] = body[at].replace(" vertical ", " vertical 1.0 ")

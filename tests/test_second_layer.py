@@ -125,7 +125,16 @@ def _richardson(track, load, load_z, z):
     return {d: (w_f * res[24][d] - w_c * res[16][d]) / (w_f - w_c) for d in res[24]}
 
 
-@pytest.fixture(scope="module", params=list(TRACKS), ids=list(TRACKS))
+# The curved tracks in the default suite; their straight limits (8 and 17 s) in the slow.
+_CURVED = ("ballasted R=150", "slab R=300")
+
+
+@pytest.fixture(
+    scope="module",
+    params=[name if name in _CURVED else pytest.param(name, marks=pytest.mark.slow)
+            for name in TRACKS],
+    ids=list(TRACKS),
+)  # fmt: skip
 def layered_reference(request):
     track = TRACKS[request.param]
     L = track.L

@@ -23,7 +23,14 @@ from curvetrack_core.periodic import floquet_multipliers
 
 FREQS = np.geomspace(20.0, 3000.0, 120)
 TOL = 0.005
-RADII = [np.inf, 300.0, 20.0]
+# The default suite checks the paper's radius; the straight limit and the tightest curve
+# (about 26 s each: two direct models per load) run in the slow suite, and the Floquet
+# multipliers below check every curvature cheaply.
+RADII = [
+    pytest.param(np.inf, marks=pytest.mark.slow),
+    300.0,
+    pytest.param(20.0, marks=pytest.mark.slow),
+]
 
 
 def _richardson(track, load, load_z, z):
