@@ -79,6 +79,7 @@ class SupportedRollingStepper:
         pG = np.asarray(G["poles"], dtype=complex).reshape(-1)
         WG = np.asarray(G["weights"], dtype=complex)
         self._DG = np.asarray(G["D"], dtype=float)
+        self._DG_any = bool(self._DG.any())  # G's D u̇ term, absent from most fits
         if WG.shape != (pG.size, n, n) or self._DG.shape != (n, n):
             raise ValueError("changed supports: receptance arrays have inconsistent shapes")
         if np.any(pG.real >= 0):
@@ -258,7 +259,7 @@ class SupportedRollingStepper:
         BV = self._BV
         FG, Dh = self._feedthrough()
         np.add(Y[-2:, 2:], Yc[2 * m :].T, out=self._BV_0)
-        if self._hG > 0 and Dh.any():
+        if self._hG > 0 and self._DG_any:
             self._BV_0[1] -= Dh @ self._f_prev  # G's D u̇ over the pending interval
         self._BV_F[...] = Y[:nm, :2].reshape(m, n, 2).T  # ∂u_D^A/∂F, ∂u̇_D^A/∂F
         # Supports -> contacts (reciprocity: C has A's poles and steps, so its output
