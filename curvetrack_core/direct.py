@@ -328,6 +328,39 @@ class DirectRail:
 
 
 
+def richardson_receptances(
+    track: Track,
+    freqs: np.ndarray,
+    *,
+    load: str,
+    load_z: object,
+    z: object,
+    meshes: tuple[int, int] = (16, 24),
+    support_changes: object = None,
+) -> dict[str, np.ndarray]:
+    """`DirectRail.receptances` (m/N, same keys and shapes) with the mesh error removed.
+
+    The quadratic elements' error falls as h⁴, so the receptances ``H_c`` and ``H_f`` of
+    ``meshes`` = (coarse, fine) elements per span combine to
+    ``(n_f⁴ H_f − n_c⁴ H_c) / (n_f⁴ − n_c⁴)`` (Richardson extrapolation), the reference the
+    validation tests compare the periodic solver with. ``support_changes`` as in
+    `DirectRail`.
+    """
+    coarse, fine = (int(n) for n in meshes)
+    if not 0 < coarse < fine:
+        raise ValueError(
+            f"meshes must be (coarse, fine) elements per span, 0 < coarse < fine; got {meshes!r}"
+        )
+    res = {
+        ne: DirectRail(track, elements_per_span=ne, support_changes=support_changes).receptances(
+            freqs, load=load, load_z=load_z, z=z
+        )
+        for ne in (coarse, fine)
+    }
+    w_f, w_c = fine**4, coarse**4
+    return {d: (w_f * res[fine][d] - w_c * res[coarse][d]) / (w_f - w_c) for d in res[fine]}
+
+
 def cell_floquet_multipliers(
     track: Track, plane: str, freqs: object, *, elements_per_span: int = 24
 ) -> np.ndarray:

@@ -19,7 +19,7 @@ from curvetrack_core import (
     receptance_matrix,
 )
 from curvetrack_core.beam import plane_operator
-from curvetrack_core.direct import DirectRail
+from curvetrack_core.direct import DirectRail, richardson_receptances
 from curvetrack_core.params import SECOND_LAYER, parse_override
 from curvetrack_core.receptance import static_receptance_matrix
 
@@ -112,19 +112,6 @@ TRACKS = {
 }
 
 
-def _richardson(track, load, load_z, z):
-    """The direct model (sleepers or slab as unknowns of their own) extrapolated from 16 and
-    24 elements per span: its h⁴ mesh error is removed (test_validation_direct)."""
-    res = {
-        ne: DirectRail(track, elements_per_span=ne).receptances(
-            FREQS, load=load, load_z=load_z, z=z
-        )
-        for ne in (16, 24)
-    }
-    w_f, w_c = 24**4, 16**4
-    return {d: (w_f * res[24][d] - w_c * res[16][d]) / (w_f - w_c) for d in res[24]}
-
-
 # The curved tracks in the default suite; their straight limits (8 and 17 s) in the slow.
 _CURVED = ("ballasted R=150", "slab R=300")
 
@@ -139,7 +126,10 @@ def layered_reference(request):
     track = TRACKS[request.param]
     L = track.L
     loads, zs = [L / 2], [L / 2, 0.0, L / 2 + 4 * L]
-    fe = {load: _richardson(track, load, loads, zs) for load in ("vertical", "lateral")}
+    fe = {
+        load: richardson_receptances(track, FREQS, load=load, load_z=loads, z=zs)
+        for load in ("vertical", "lateral")
+    }
     return track, loads, zs, fe
 
 

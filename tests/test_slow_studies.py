@@ -8,7 +8,7 @@ import pytest
 from conftest import outside_bands, sharp_peaks
 
 from curvetrack_core import metro_gb60, receptance
-from curvetrack_core.direct import DirectRail
+from curvetrack_core.direct import richardson_receptances
 
 pytestmark = pytest.mark.slow
 
@@ -22,12 +22,7 @@ def test_dense_direct_comparison_small_radii(R, load):
     track = metro_gb60(R=R)
     f = np.geomspace(20.0, 3000.0, 400)
     mid = track.L / 2
-    res = {}
-    for ne in (16, 24):
-        res[ne] = DirectRail(track, elements_per_span=ne).receptance(
-            f, load=load, load_z=mid, z=[mid], response=load
-        )[:, 0]
-    ref = (24**4 * res[24] - 16**4 * res[16]) / (24**4 - 16**4)
+    ref = richardson_receptances(track, f, load=load, load_z=mid, z=[mid])[load][:, 0, 0]
     H = receptance(track, f, load=load, load_z=mid, z=mid, response=load)[:, 0]
     keep = outside_bands(f, sharp_peaks(f, np.abs(H)), 0.02)
     assert np.max(np.abs(np.abs(H[keep]) / np.abs(ref[keep]) - 1)) < 0.005

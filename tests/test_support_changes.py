@@ -26,7 +26,7 @@ from curvetrack_core import (
     static_receptance_matrix,
 )
 from curvetrack_core.beam import PLANES, plane_operator
-from curvetrack_core.direct import DirectRail
+from curvetrack_core.direct import DirectRail, richardson_receptances
 from curvetrack_core.periodic import floquet_multipliers
 from curvetrack_core.supports import FASTENER_FIELDS, MAX_SUPPORT_CHANGES, MAX_SUPPORT_INDEX
 
@@ -51,20 +51,6 @@ CASES = {
 }
 
 
-def _richardson(track, changes, load, load_z, z):
-    """The direct model's h⁴ mesh error removed by Richardson extrapolation of 16 and 24
-    elements per span (as in tests/test_validation_direct.py)."""
-    fine, coarse = 24, 16
-    res = {
-        ne: DirectRail(track, elements_per_span=ne, support_changes=changes).receptances(
-            FREQS, load=load, load_z=load_z, z=z
-        )
-        for ne in (coarse, fine)
-    }
-    w_f, w_c = fine**4, coarse**4
-    return {d: (w_f * res[fine][d] - w_c * res[coarse][d]) / (w_f - w_c) for d in res[fine]}
-
-
 @pytest.fixture(scope="module", params=list(CASES))
 def case(request):
     make_track, make_changes = CASES[request.param]
@@ -73,7 +59,12 @@ def case(request):
     L = track.L
     loads = [0.0, L / 2]  # on the changed support (or the zone's centre) and mid-span
     zs = [0.0, L / 2, L / 2 + 4 * L, -2.5 * L]
-    fe = {d: _richardson(track, changes, d, loads, zs) for d in ("vertical", "lateral")}
+    fe = {
+        d: richardson_receptances(
+            track, FREQS, load=d, load_z=loads, z=zs, support_changes=changes
+        )
+        for d in ("vertical", "lateral")
+    }
     return request.param, track, changes, loads, zs, fe
 
 

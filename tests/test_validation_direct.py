@@ -18,7 +18,7 @@ from conftest import outside_bands, sharp_peaks
 
 from curvetrack_core import ballasted_60e1, kostovasilis, metro_gb60, receptance
 from curvetrack_core.beam import plane_operator
-from curvetrack_core.direct import DirectRail, cell_floquet_multipliers
+from curvetrack_core.direct import DirectRail, cell_floquet_multipliers, richardson_receptances
 from curvetrack_core.periodic import floquet_multipliers
 
 FREQS = np.geomspace(20.0, 3000.0, 120)
@@ -33,28 +33,16 @@ RADII = [
 ]
 
 
-def _richardson(track, load, load_z, z):
-    fine, coarse = 24, 16
-    out = {}
-    res = {
-        ne: DirectRail(track, elements_per_span=ne).receptances(
-            FREQS, load=load, load_z=load_z, z=z
-        )
-        for ne in (coarse, fine)
-    }
-    w_f, w_c = fine**4, coarse**4
-    for d in res[fine]:
-        out[d] = (w_f * res[fine][d] - w_c * res[coarse][d]) / (w_f - w_c)
-    return out
-
-
 @pytest.fixture(scope="module", params=RADII, ids=lambda r: f"R={r:g}")
 def reference(request, gb60):
     track = gb60.replace(R=request.param)
     L = track.L
     loads = [L / 2, 0.0]
     zs = [L / 2, 0.0, L / 2 + 4 * L]
-    fe = {load: _richardson(track, load, loads, zs) for load in ("vertical", "lateral")}
+    fe = {
+        load: richardson_receptances(track, FREQS, load=load, load_z=loads, z=zs)
+        for load in ("vertical", "lateral")
+    }
     return track, loads, zs, fe
 
 
@@ -138,3 +126,11 @@ def test_floquet_multipliers_match_the_finite_element_cell(track, plane):
     assert e_fine < e_coarse / 8
     assert np.abs((16 * fine - coarse) / 15 - ours).max() < 1e-4
     assert np.all(np.abs(ours) < 1.0)
+
+
+@pytest.mark.parametrize("meshes", [(24, 16), (0, 24), (16, 16)])
+def test_richardson_meshes_are_checked(gb60, meshes):
+    """The extrapolation needs a coarse and a finer mesh: anything else is refused naming
+    ``meshes`` and the rule, before a direct model is built."""
+    with pytest.raises(ValueError, match=r"meshes must be \(coarse, fine\).*0 < coarse < fine"):
+        richardson_receptances(gb60, [100.0], load="vertical", load_z=0.3, z=[0.3], meshes=meshes)
