@@ -146,3 +146,29 @@ def test_cosimulation_accuracy_per_step(native_fmu, tmp_path):
     assert 2e-4 < max_contact_step(sc.vehicle) < 1e-3
     with pytest.raises(ValueError, match="does not resolve the wheel-rail contact"):
         from_mapping(dict(base, step=1e-3))
+
+
+def test_hold_coefficients_of_a_new_size_are_the_whole_array_formula_bit_for_bit():
+    """A new step size sums the small-|ph| series only at the poles that need it, in
+    Python numbers (a new size at every call cost 6.4x a fixed step in the Python runtime;
+    the series at all poles was most of it). The coefficients must be those of the
+    whole-array form (both branches everywhere, then chosen) to the last bit: a wheel–rail
+    force moves by about 1e-9 N per 1e-16 of relative displacement, and users keep force
+    histories as regression references. Checked over |z| from 1e-9 to 10 (both sides of
+    the 1e-2 threshold, any phase) and array lengths from 1 to 500."""
+    from fmu_src.track_runtime import stepper
+
+    def whole_array(z):
+        small = np.abs(z) < 1e-2
+        zs = np.where(small, 1.0, z)
+        em1 = np.expm1(zs)
+        phi1 = np.where(small, 1 + z / 2 + z**2 / 6 + z**3 / 24, em1 / zs)
+        phi2 = np.where(small, 0.5 + z / 6 + z**2 / 24 + z**3 / 120, (em1 - zs) / zs**2)
+        return phi1, phi2
+
+    rng = np.random.default_rng(11)
+    for n in (1, 2, 5, 72, 224, 500):
+        for _ in range(40):
+            z = 10 ** rng.uniform(-9, 1, n) * np.exp(1j * rng.uniform(0, 2 * np.pi, n))
+            for got, want in zip(stepper._phi(z), whole_array(z), strict=True):
+                assert np.array_equal(got, want), n

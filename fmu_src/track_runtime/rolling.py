@@ -92,26 +92,27 @@ class RollingStepper:
         self.reset()
 
     # ----------------------------------------------------------------- discretisation
-    def _coefficients(self, h: float) -> tuple[np.ndarray, np.ndarray]:
-        """``(F, β)`` of a step ``h`` (s): each harmonic's feedthrough of the input at the
-        step's end, ``[Σ W β; Σ W p β + Σ W]`` (parts, 2m, m), and the poles' β (K,)."""
+    def _coefficients(self, h: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``(F, β, E, α)`` of a step ``h`` (s): each harmonic's feedthrough of the input at
+        the step's end, ``[Σ W β; Σ W p β + Σ W]`` (parts, 2m, m), and the poles'
+        coefficients (K,) of `stepper.hold_coefficients`, computed once per size."""
         c = self._cache.get(h)
         if c is None:
-            beta = hold_coefficients(self._p, h)[2]
+            E, alpha, beta = hold_coefficients(self._p, h)
             F = np.array(
                 [
-                    np.vstack(
-                        [
+                    np.concatenate(
+                        (
                             np.einsum("ikj,k->ij", Ck, beta[sl]),
                             np.einsum("ikj,k->ij", Cpk, beta[sl]) + Ws,
-                        ]
+                        )
                     )
                     for Ck, Cpk, Ws, sl in zip(
                         self._Ck, self._Cpk, self._Wsum, self._slices, strict=True
                     )
                 ]
             )
-            c = (F, beta)
+            c = (F, beta, E, alpha)
             self._cache.remember(h, c)
         return c
 
@@ -121,7 +122,7 @@ class RollingStepper:
         key = (self._h, h)
         c = self._cache.get(key)
         if c is None:
-            E, alpha, _ = hold_coefficients(self._p, h)
+            _, _, E, alpha = self._coefficients(h)
             gamma = alpha + (E * self._coefficients(self._h)[1] if self._h > 0 else 0.0)
             c = (E[:, None], gamma[:, None])
             self._cache.remember(key, c)
@@ -199,7 +200,6 @@ class RollingStepper:
         if not (h > 0 and math.isfinite(h)):
             raise ValueError(f"step size must be finite and > 0 s, got {h!r}")
         kept = self._cache.kept_step(float(h))
-        self._coefficients(kept)
         E, gamma = self._transition(kept)
         self._x *= E
         self._x += gamma * self._u

@@ -21,6 +21,7 @@ few sizes are kept.
 
 from __future__ import annotations
 
+import bisect
 import math
 
 import numpy as np
@@ -38,13 +39,42 @@ CACHE_SIZE = 32
 STEP_RTOL = 1e-8
 
 
+#: |z| below which `_phi` sums its series. The native runtime's `phi12` uses the same
+#: threshold and series, so both runtimes give the same coefficients.
+_SERIES_Z = 1e-2
+
+
+def _series(w: complex) -> tuple[complex, complex]:
+    """``1 + w/2 + w²/6 + w³/24`` and ``1/2 + w/6 + w²/24 + w³/120`` in Python's complex
+    arithmetic, with numpy's operations on complex arrays (a quotient by a real ``c`` is a
+    product with ``1/c``, ``w³ = w · w²``), so that the sums equal numpy's to the bit
+    (`tests/test_step_sizes.py` checks it)."""
+    w2 = w * w
+    w3 = w * w2
+    return (
+        1 + w * 0.5 + w2 * (1 / 6) + w3 * (1 / 24),
+        0.5 + w * (1 / 6) + w2 * (1 / 24) + w3 * (1 / 120),
+    )
+
+
 def _phi(z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``(e^z − 1)/z`` and ``(e^z − 1 − z)/z²`` without cancellation for small |z|."""
-    small = np.abs(z) < 1e-2
-    zs = np.where(small, 1.0, z)
-    em1 = np.expm1(zs)
-    phi1 = np.where(small, 1 + z / 2 + z**2 / 6 + z**3 / 24, em1 / zs)
-    phi2 = np.where(small, 0.5 + z / 6 + z**2 / 24 + z**3 / 120, (em1 - zs) / zs**2)
+    """``(e^z − 1)/z`` and ``(e^z − 1 − z)/z²`` without cancellation for small |z|.
+
+    A new step size costs one call of this. The series is summed only at the poles that
+    need it (at h = 2e-5 s, one of the default track's 72) and as Python numbers, cheaper
+    than array operations on a few elements; the result is that of evaluating both
+    branches on the whole array and choosing, to the last bit, so that the forces of a
+    run do not depend on which path computed its coefficients."""
+    small = (np.abs(z) < _SERIES_Z).nonzero()[0]
+    if small.size:
+        series = [_series(w) for w in z[small].tolist()]
+        z = z.copy()
+        z[small] = 1.0  # no division by a tiny z; these entries are the series'
+    em1 = np.expm1(z)
+    phi1 = em1 / z
+    phi2 = (em1 - z) / z**2
+    if small.size:
+        phi1[small], phi2[small] = zip(*series, strict=True)
     return phi1, phi2
 
 
@@ -63,7 +93,7 @@ class DiscretisationCache(dict):
 
     def __init__(self) -> None:
         super().__init__()
-        self._steps: list[float] = []  # the float keys, for `kept_step`
+        self._steps: list[float] = []  # the float keys in increasing order, for `kept_step`
 
     def remember(self, key, value) -> None:
         if len(self) >= CACHE_SIZE:
@@ -73,12 +103,14 @@ class DiscretisationCache(dict):
                 self._steps.remove(oldest)
         self[key] = value
         if isinstance(key, float):
-            self._steps.append(key)
+            bisect.insort(self._steps, key)
 
     def kept_step(self, h: float) -> float:
         """The kept step size nearest to ``h`` within `STEP_RTOL`, or ``h``."""
+        steps = self._steps
+        i = bisect.bisect_left(steps, h)
         best, dist = h, STEP_RTOL * h
-        for key in self._steps:
+        for key in steps[max(i - 1, 0) : i + 1]:  # the neighbours: the nearest is one
             if abs(key - h) <= dist:
                 best, dist = key, abs(key - h)
         return best
@@ -118,6 +150,7 @@ class Stepper:
         self._CC = np.vstack([self._C, self._Cp])  # displacement and velocity in one product
         self._F0 = np.vstack([D, self._Csum])  # feedthrough before the first step
         self._D = D
+        self._D0 = np.concatenate((np.zeros((m, m)), D))  # a velocity's D/h term is [0; D]/h
         self._cache = DiscretisationCache()
         self.reset()
 
@@ -129,12 +162,13 @@ class Stepper:
             E, alpha, beta = (c[:, None] for c in hold_coefficients(self._p, h))
             # Feedthrough of the input at the end of the step, for y and for v.
             G = self._part(np.einsum("ikj,k->ij", self._C.reshape(m, -1, m), beta[:, 0])) + self._D
+            Dv = self._D0 / h  # [0; D/h]
             Gv = (
                 self._part(np.einsum("ikj,k->ij", self._Cp.reshape(m, -1, m), beta[:, 0]))
                 + self._Csum
-                + self._D / h
+                + Dv[m:]
             )
-            c = (E, alpha, beta, np.vstack([G, Gv]), self._D / h)
+            c = (E, alpha, beta, np.concatenate((G, Gv)), Dv)
             self._cache.remember(h, c)
         return c
 
@@ -149,8 +183,8 @@ class Stepper:
         m = self.m
         base = self._part(self._CC @ self._x.ravel())
         if self._h > 0:
-            _, _, _, F, Dh = self._coefficients(self._h)
-            base[m:] -= Dh @ self._u_prev
+            _, _, _, F, Dv = self._coefficients(self._h)
+            base[m:] -= Dv[m:] @ self._u_prev
         else:
             F = self._F0
         self._base, self._F = base, F
@@ -205,10 +239,9 @@ class Stepper:
         key = (self._h, h)
         c = self._cache.get(key)
         if c is None:
-            E, alpha, _, _, Dh = self._coefficients(h)
+            E, alpha, _, F, Dv = self._coefficients(h)
             gamma = alpha + (E * self._coefficients(self._h)[2] if self._h > 0 else 0.0)
-            Dv = np.vstack([np.zeros((self.m, self.m)), Dh])
-            c = (E, gamma, Dv, self._coefficients(h)[3])
+            c = (E, gamma, Dv, F)
             self._cache.remember(key, c)
         return c
 
