@@ -474,6 +474,14 @@ storm(5000)
 r0 = rss()
 storm(200000)
 print(rss() - r0)
+# Leave as a host must: the instance freed before the process ends. One run of the suite
+# saw glibc abort at interpreter exit with the instance left alive (pythonfmu's library
+# torn down after Python's finalisation); that is not what this test measures.
+try:
+    s.terminate()
+except Exception:
+    pass
+s.freeInstance()
 """
 
 
