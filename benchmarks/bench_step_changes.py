@@ -16,7 +16,8 @@ FMUs run). Step patterns around h = 2e-5 s (the host's last argument):
   most 2× fixed; the native runtime derives each new size from the nearest kept one,
   ``CT_DERIVE_W`` in ``native/curvetrack_model.h``, the Python runtime computes it).
 
-Each time is the best of ``--repeat`` runs of ``--steps`` steps.
+Each time is the best of ``--repeat`` runs of ``--steps`` steps, the patterns taking
+turns within each repeat.
 """
 
 from __future__ import annotations
@@ -119,9 +120,15 @@ def main() -> None:
     }
     with tempfile.TemporaryDirectory(prefix="curvetrack_bench_") as tmp:
         for name, fmu in fmus.items():
-            c = {p: c_host_step(fmu, Path(tmp), p, args.steps, args.repeat) for p in PATTERNS}
             model = read_fmu_model(fmu)
-            py = {p: python_step(model, p, args.python_steps, args.repeat) for p in PATTERNS}
+            # The patterns take turns within each repeat: a slow spell of this machine
+            # (±30 % between runs) then costs every pattern alike rather than one ratio.
+            c = dict.fromkeys(PATTERNS, math.inf)
+            py = dict.fromkeys(PATTERNS, math.inf)
+            for _ in range(args.repeat):
+                for p in PATTERNS:
+                    c[p] = min(c[p], c_host_step(fmu, Path(tmp), p, args.steps, 1))
+                    py[p] = min(py[p], python_step(model, p, args.python_steps, 1))
             for p in PATTERNS:
                 print(
                     f"{name:10s} {p:7s} native {1e6 * c[p]:8.2f} µs/step "
