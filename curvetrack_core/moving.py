@@ -659,20 +659,24 @@ def _harmonics_all(wF, v, z, harmonics, planes, kmax, rtol):
     shape = (harmonics.size, m, m)
 
     def integrand(omega: np.ndarray, kappa: np.ndarray) -> np.ndarray:
-        out = np.zeros((kappa.size, *shape), dtype=complex)
-        # The same array as [f, k, i, a, j, b] (channel 2i + a, 2j + b): each plane's
-        # values are added through it, with no transposed copy.
+        out = np.empty((kappa.size, *shape), dtype=complex)
+        # The same array as [f, k, i, a, j, b] (channel 2i + a, 2j + b): the planes' sum
+        # is written through it once per chunk, one strided pass where adding each plane
+        # to a zeroed array took three. The planes are summed in their own (contiguous)
+        # layout, the same additions in the same order, so the table is the same to the
+        # last bit (the default rolling model file compared whole).
         split = out.reshape(kappa.size, harmonics.size, nc, 2, nc, 2)
-        for op, vecs in planes:
-            for s in range(0, kappa.size, 2048):
-                sl = slice(s, s + 2048)
-                vals = moving_pairs(
-                    op, omega[sl], kappa[sl], harmonics, pairs, left=vecs, right=vecs
-                )  # (F, P, K, 2, 2), pair p = (i, j) as above
-                # [f, j, i, k, a, b] -> [f, k, i, a, j, b].
-                split[sl] += vals.reshape(-1, nc, nc, harmonics.size, 2, 2).transpose(
-                    0, 3, 2, 4, 1, 5
-                )
+        for s in range(0, kappa.size, 2048):
+            sl = slice(s, s + 2048)
+            vals = None
+            for op, vecs in planes:
+                v = moving_pairs(op, omega[sl], kappa[sl], harmonics, pairs, left=vecs, right=vecs)
+                if vals is None:
+                    vals = v  # (F, P, K, 2, 2), pair p = (i, j) as above
+                else:
+                    vals += v
+            # [f, j, i, k, a, b] -> [f, k, i, a, j, b].
+            split[sl] = vals.reshape(-1, nc, nc, harmonics.size, 2, 2).transpose(0, 3, 2, 4, 1, 5)
         return out
 
     F = wF.size
