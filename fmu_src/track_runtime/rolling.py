@@ -28,7 +28,7 @@ import math
 
 import numpy as np
 
-from .stepper import DiscretisationCache, hold_coefficients
+from .stepper import DiscretisationCache, feedthrough_weights, hold_coefficients
 
 
 class RollingStepper:
@@ -71,13 +71,12 @@ class RollingStepper:
         self._sizes = [q.size for q in poles]
         edges = np.cumsum([0, *self._sizes])
         self._slices = [slice(a, b) for a, b in zip(edges[:-1], edges[1:], strict=True)]
-        self._CC, self._Ck, self._Cpk = [], [], []
+        self._CC = []
         for q, W in zip(poles, weights, strict=True):
             C = np.ascontiguousarray(np.transpose(W, (1, 0, 2)).reshape(m, -1))
             Cp = np.ascontiguousarray(np.transpose(W * q[:, None, None], (1, 0, 2)).reshape(m, -1))
             self._CC.append(np.vstack([C, Cp]))  # displacement and velocity, y = CC x
-            self._Ck.append(C.reshape(m, -1, m))  # (i, k, j), for the feedthrough
-            self._Cpk.append(Cp.reshape(m, -1, m))
+        self._CCk = [feedthrough_weights(CC, m) for CC in self._CC]  # (2m, m, K_n)
         self._Wsum = [W.sum(axis=0) for W in weights]  # Σ_k W_k: the u term of a velocity
         self._F0 = np.array([np.vstack([np.zeros((m, m)), Ws]) for Ws in self._Wsum])
         n_parts = np.array(orders, dtype=float)
@@ -99,19 +98,11 @@ class RollingStepper:
         c = self._cache.get(h)
         if c is None:
             E, alpha, beta = hold_coefficients(self._p, h)
-            F = np.array(
-                [
-                    np.concatenate(
-                        (
-                            np.einsum("ikj,k->ij", Ck, beta[sl]),
-                            np.einsum("ikj,k->ij", Cpk, beta[sl]) + Ws,
-                        )
-                    )
-                    for Ck, Cpk, Ws, sl in zip(
-                        self._Ck, self._Cpk, self._Wsum, self._slices, strict=True
-                    )
-                ]
-            )
+            m = self.m
+            F = np.empty((len(self._CCk), 2 * m, m), dtype=complex)
+            for Fn, CCk, Ws, sl in zip(F, self._CCk, self._Wsum, self._slices, strict=True):
+                np.einsum("ijk,k->ij", CCk, beta[sl], out=Fn)  # Σ W β; Σ W p β
+                Fn[m:] += Ws
             c = (F, beta, E, alpha)
             self._cache.remember(h, c)
         return c

@@ -87,6 +87,16 @@ def hold_coefficients(p: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray, 
     return np.exp(z), h * phi1 - beta, beta
 
 
+def feedthrough_weights(CC: np.ndarray, m: int) -> np.ndarray:
+    """The output rows ``CC`` (R, K·m), columns (pole k, channel j), as (R, m, K): the
+    layout in which ``einsum("ijk,k->ij", ·, β)`` gives a step's feedthrough ``Σ_k W_k β_k``
+    (per output row and channel) with the poles contiguous. einsum sums each entry over
+    k in order whatever the layout, so the feedthrough is that of the rows as they are,
+    to the last bit, in half the time."""
+    R = CC.shape[0]
+    return np.ascontiguousarray(CC.reshape(R, -1, m).transpose(0, 2, 1))
+
+
 class DiscretisationCache(dict):
     """Discretisations by step size (float keys) and step-size pair (tuple keys), at most
     `CACHE_SIZE` of them, oldest first out: a variable-step master keeps constant memory."""
@@ -148,6 +158,7 @@ class Stepper:
         )
         self._Csum = self._part(W.sum(axis=0))  # Re Σ_k W_k: the u term of the velocity
         self._CC = np.vstack([self._C, self._Cp])  # displacement and velocity in one product
+        self._CCk = feedthrough_weights(self._CC, m)
         self._F0 = np.vstack([D, self._Csum])  # feedthrough before the first step
         self._D = D
         self._D0 = np.concatenate((np.zeros((m, m)), D))  # a velocity's D/h term is [0; D]/h
@@ -161,14 +172,11 @@ class Stepper:
             m = self.m
             E, alpha, beta = (c[:, None] for c in hold_coefficients(self._p, h))
             # Feedthrough of the input at the end of the step, for y and for v.
-            G = self._part(np.einsum("ikj,k->ij", self._C.reshape(m, -1, m), beta[:, 0])) + self._D
+            # [Σ W β + D; Σ W p β + Σ W + D/h], added in that order.
+            F = self._part(np.einsum("ijk,k->ij", self._CCk, beta[:, 0])) + self._F0
             Dv = self._D0 / h  # [0; D/h]
-            Gv = (
-                self._part(np.einsum("ikj,k->ij", self._Cp.reshape(m, -1, m), beta[:, 0]))
-                + self._Csum
-                + Dv[m:]
-            )
-            c = (E, alpha, beta, np.concatenate((G, Gv)), Dv)
+            F[m:] += Dv[m:]
+            c = (E, alpha, beta, F, Dv)
             self._cache.remember(h, c)
         return c
 
