@@ -172,3 +172,32 @@ def test_hold_coefficients_of_a_new_size_are_the_whole_array_formula_bit_for_bit
             z = 10 ** rng.uniform(-9, 1, n) * np.exp(1j * rng.uniform(0, 2 * np.pi, n))
             for got, want in zip(stepper._phi(z), whole_array(z), strict=True):
                 assert np.array_equal(got, want), n
+
+
+def test_feedthrough_of_a_step_is_the_per_row_sum_bit_for_bit():
+    """The feedthrough of a new step size is taken with the poles contiguous
+    (`stepper.feedthrough_weights`, half the time of the (row, pole, channel) layout) and
+    for displacement and velocity in one sum. Each entry must still be the sum over the
+    poles in order of the (row, pole, channel) form, ``Re Σ_k W_k β_k + D`` and
+    ``Re Σ_k W_k p_k β_k + Re Σ_k W_k + D/h``, to the last bit, for the reason of the test
+    above (forces of regression references). Random 4-channel model, 72 poles, several
+    step sizes."""
+    from fmu_src.track_runtime.stepper import Stepper, hold_coefficients
+
+    rng = np.random.default_rng(5)
+    K, m = 72, 4
+    p = -10 ** rng.uniform(1, 4, K) + 1j * 10 ** rng.uniform(1, 5, K)
+    W = rng.standard_normal((K, m, m)) + 1j * rng.standard_normal((K, m, m))
+    D = rng.standard_normal((m, m)) * 1e-10
+    st = Stepper({"poles": p, "weights": W, "D": D})
+    C = np.transpose(W, (1, 0, 2))  # (i, k, j)
+    Cp = np.transpose(W * p[:, None, None], (1, 0, 2))
+    for h in (2e-5, 3.3e-5, 1e-3, 0.7):
+        beta = hold_coefficients(p, h)[2]
+        want = np.concatenate(
+            (
+                np.real(np.einsum("ikj,k->ij", C, beta)) + D,
+                np.real(np.einsum("ikj,k->ij", Cp, beta)) + np.real(W.sum(axis=0)) + D / h,
+            )
+        )
+        assert np.array_equal(st._coefficients(h)[3], want), h
