@@ -668,13 +668,13 @@ def _harmonics_all(wF, v, z, harmonics, planes, kmax, rtol):
         split = out.reshape(kappa.size, harmonics.size, nc, 2, nc, 2)
         for s in range(0, kappa.size, 2048):
             sl = slice(s, s + 2048)
-            vals = None
-            for op, vecs in planes:
-                v = moving_pairs(op, omega[sl], kappa[sl], harmonics, pairs, left=vecs, right=vecs)
-                if vals is None:
-                    vals = v  # (F, P, K, 2, 2), pair p = (i, j) as above
-                else:
-                    vals += v
+            each = (
+                moving_pairs(op, omega[sl], kappa[sl], harmonics, pairs, left=vecs, right=vecs)
+                for op, vecs in planes
+            )
+            vals = next(each)  # (F, P, K, 2, 2), pair p = (i, j) as above
+            for v in each:
+                vals += v
             # [f, j, i, k, a, b] -> [f, k, i, a, j, b].
             split[sl] = vals.reshape(-1, nc, nc, harmonics.size, 2, 2).transpose(0, 3, 2, 4, 1, 5)
         return out
