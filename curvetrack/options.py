@@ -269,6 +269,9 @@ def freq_grid(args: argparse.Namespace) -> np.ndarray:
     if args.n < 1:
         raise CliError(f"--n must be >= 1, got {args.n}")
     check_freq_range(args, "frequency range")
+    # The ends in the allowed band before numpy spaces them: geomspace up to the largest
+    # float overflows in its power and warns before the range check could refuse it.
+    check_freqs(np.array([args.fmin, args.fmax]), name="--fmin..--fmax")
     return check_freqs(np.geomspace(args.fmin, args.fmax, args.n))
 
 

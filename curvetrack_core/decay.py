@@ -27,7 +27,7 @@ from .csvfile import track_lines, write_csv
 from .params import Track
 from .periodic import DEFAULT_RTOL
 from .railhead import check_direction
-from .receptance import check_freqs, finite_result, mobility
+from .receptance import F_MAX_HZ, F_MIN_HZ, check_freqs, finite_result, mobility
 from .supports import refuse_support_changes
 
 #: Measurement positions of EN 15461, in fastener spacings from the excitation point.
@@ -73,8 +73,13 @@ def third_octave_centres(fmin: float = 100.0, fmax: float = 5000.0) -> np.ndarra
     ``f_c = 1000 · 10^{n/10}``; nominal labels are the usual rounded values (100, 125, ...).
     A band is included when its centre is within half a band of the range.
     """
-    if not (np.isfinite(fmin) and np.isfinite(fmax) and 0 < fmin <= fmax):
-        raise ValueError(f"band range must satisfy 0 < fmin <= fmax, got {fmin}, {fmax}")
+    if not (np.isfinite(fmin) and np.isfinite(fmax) and F_MIN_HZ <= fmin <= fmax <= F_MAX_HZ):
+        # The solver's band, checked here: a centre beyond the largest float overflowed
+        # (a RuntimeWarning, then "NaN or infinite" bands) before the solver refused it.
+        raise ValueError(
+            f"band range must satisfy {F_MIN_HZ:g} <= fmin <= fmax <= {F_MAX_HZ:g} Hz, "
+            f"got {fmin}, {fmax}"
+        )
     # A band is included when its nominal centre lies in the range: half a band of slack
     # keeps 5 kHz (exact centre 5011.9 Hz) in the default 100 Hz–5 kHz.
     n = np.arange(

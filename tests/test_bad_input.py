@@ -259,6 +259,29 @@ def test_moving_history_span_is_validated(tmp_path, capsys, span):
     assert not (tmp_path / "mv").exists()
 
 
+@pytest.mark.parametrize("fmax", ["1.7976931348623157e308", "2e6"])
+@pytest.mark.parametrize(
+    "command, message",
+    [("receptance", "--fmin..--fmax spans 1 to"), ("decay", "band range must satisfy 0.001")],
+)
+def test_frequency_range_beyond_the_band_is_refused_without_a_warning(
+    tmp_path, capsys, fmax, command, message
+):
+    """--fmax beyond the solver's band (up to the largest float), receptance and decay:
+    exit 2 naming the range and the band, with no RuntimeWarning. The property test of the
+    CLI found numpy's geomspace overflowing in its power before the range check refused
+    the grid; decay's third-octave centres overflowed likewise and were then refused as
+    "NaN or infinite" bands."""
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        status = _cli(command, "--fmin", "1", "--fmax", fmax, "-o", str(tmp_path / "r.csv"))
+    assert status == 2
+    assert message in capsys.readouterr().err
+    assert not (tmp_path / "r.csv").exists()
+
+
 @pytest.mark.parametrize("step", ["0", "-1", "1", "nan"])
 def test_check_fmu_step_is_validated(track_fmu, step, capsys):
     """check-fmu --step outside 1e-7..1e-4 s: exit 2 naming the step (it used to divide by

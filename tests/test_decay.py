@@ -49,6 +49,8 @@ def test_third_octave_centres():
     assert np.allclose(np.diff(np.log10(c)), 0.1)
     with pytest.raises(ValueError, match="fmin"):
         third_octave_centres(0.0, 100.0)
+    with pytest.raises(ValueError, match=r"fmax <= 1e\+06 Hz"):
+        third_octave_centres(100.0, 1.7976931348623157e308)
 
 
 @pytest.mark.parametrize("direction", ["vertical", "lateral"])
