@@ -37,6 +37,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .arguments import count
 from .channels import channel_names
 from .csvfile import csv_text, track_lines, write_atomic
 from .params import Track
@@ -70,9 +71,11 @@ def default_freqs(
 
     `build_table` refines this grid around the resonance peaks.
     """
-    if not (0 < fmin < fmax and np.isfinite(fmax)):
-        raise ValueError(f"table range must satisfy 0 < fmin < fmax Hz, got {fmin}, {fmax}")
-    n = int(np.ceil(points_per_decade * np.log10(fmax / fmin))) + 1
+    ends = check_freqs([fmin, fmax], name="table range")  # in the solver's band, finite
+    if not ends[0] < ends[1]:
+        raise ValueError(f"table range must satisfy fmin < fmax Hz, got {fmin}, {fmax}")
+    per_decade = count(points_per_decade, "points_per_decade", 1, 10_000)
+    n = int(np.ceil(per_decade * np.log10(fmax / fmin))) + 1
     return np.geomspace(fmin, fmax, n)
 
 

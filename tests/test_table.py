@@ -119,3 +119,27 @@ def test_build_table_rejects_bad_contacts(gb60):
         build_table(gb60, [np.nan], freqs=[100.0, 200.0])
     with pytest.raises(ValueError, match="increasing"):
         build_table(gb60, [0.3], freqs=[200.0, 100.0])
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        ((1.0, 1.7976931348623157e308), "table range spans"),  # overflowed in geomspace
+        ((1e-320, 1e5), "table range spans"),  # OverflowError from the point count
+        ((float("nan"), 100.0), "table range contains NaN"),
+        ((100.0, 10.0), "fmin < fmax"),
+        ((10.0, 100.0, 0), "points_per_decade must be an integer from 1"),
+    ],
+)
+def test_default_freqs_refuses_bad_ranges_naming_them(args, message):
+    """`default_freqs` refuses ends outside the solver's band and a point density that is
+    not a positive integer with a ValueError naming them (the ends beyond it gave numpy's
+    overflow warning or an OverflowError), and no warning."""
+    import warnings
+
+    from curvetrack_core.table import default_freqs
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(ValueError, match=message):
+            default_freqs(*args)
