@@ -34,6 +34,10 @@ from .supports import (
 #: a beam model of a rail is not meaningful there anyway).
 F_MIN_HZ = 1e-3
 F_MAX_HZ = 1e6
+#: Positions along the track (m from the fastener at z = 0) are taken within ±this: far
+#: beyond any transfer of interest (the response 1 km away is below 1e-120 of the point
+#: receptance at 2 kHz), and the cell counts of positions near 1e20 m overflow.
+MAX_POSITION_M = 1e6
 
 
 def as_float_array(value: object, name: str, what: str) -> np.ndarray:
@@ -79,6 +83,11 @@ def check_positions(z: object, *, name: str) -> np.ndarray:
         raise ValueError(f"{name} must be a position or a non-empty 1-D array of positions (m)")
     if not np.all(np.isfinite(arr)):
         raise ValueError(f"{name} must be finite (m)")
+    if np.any(np.abs(arr) > MAX_POSITION_M):
+        raise ValueError(
+            f"{name} must be within ±{MAX_POSITION_M:g} m of the fastener at z = 0, "
+            f"got {arr[np.argmax(np.abs(arr))]:g} m"
+        )
     return arr
 
 

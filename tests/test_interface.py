@@ -23,6 +23,11 @@ from curvetrack_core import centroid_response, mobility, receptance
         (dict(response="up"), "response must be one of"),
         (dict(z=[np.inf]), "z must be finite"),
         (dict(load_z=np.nan), "load_z must be finite"),
+        # Positions far beyond any transfer of interest: near 1e20 m the cell counts
+        # overflowed and the error blamed the track's parameters (found by the property
+        # test with load_z = 2.9e25 m).
+        (dict(load_z=2.9e25), "load_z must be within ±1e\\+06 m"),
+        (dict(z=[0.0, -1.5e6]), "z must be within ±1e\\+06 m .* got -1.5e\\+06 m"),
         (dict(n_harmonics=0), "n_harmonics"),
         (dict(rtol=0.5), "rtol"),
         (dict(method="residues"), "method must be one of"),

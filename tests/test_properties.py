@@ -234,7 +234,11 @@ def test_cli_exit_statuses(tmp_path_factory, options):
     if "--n" not in argv:
         argv += ["--n", "5"]
     n = argv[argv.index("--n") + 1]
-    if n.lstrip("-").isdigit() and int(n) > 50:
+    try:
+        long_run = int(n) > 50  # int() as the parser reads it: "--0" is not a number
+    except ValueError:
+        long_run = False
+    if long_run:
         return  # a legal but long run; the sizes the parser refuses are tested elsewhere
     try:
         status = main(argv)
