@@ -231,15 +231,16 @@ def test_cli_exit_statuses(tmp_path_factory, options):
         if opt == "--set":
             value = f"kv={value}"
         argv += [opt, value]
-    if "--n" not in argv:
+    n_values = [value for opt, value in options if opt == "--n"]  # the last one counts
+    if not n_values:
         argv += ["--n", "5"]
-    n = argv[argv.index("--n") + 1]
-    try:
-        long_run = int(n) > 50  # int() as the parser reads it: "--0" is not a number
-    except ValueError:
-        long_run = False
-    if long_run:
-        return  # a legal but long run; the sizes the parser refuses are tested elsewhere
+    else:
+        try:
+            long_run = int(n_values[-1]) > 50  # as the parser reads it: "--0" is no number
+        except ValueError:
+            long_run = False
+        if long_run:
+            return  # a legal but long run; the sizes the parser refuses are tested elsewhere
     try:
         status = main(argv)
     except SystemExit as exc:  # argparse refusing an option value
