@@ -5,8 +5,13 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
+import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -17,8 +22,16 @@ from vehicle_demo.scenario import FIELDS, builtin, from_mapping, load
 
 BASE = metro_gb60()
 FIELD_NAMES = [f.name for f in dataclasses.fields(Track)]
-# Small example counts: every receptance example is a full periodic solve (~10 ms).
-SETTINGS = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+#: Examples per property. Small in `make test` (every receptance example is a full periodic
+#: solve, ~10 ms); `test_properties_with_many_examples` (slow) reruns this module with
+#: MANY_EXAMPLES through the environment variable.
+EXAMPLES_VARIABLE = "CURVETRACK_PROPERTY_EXAMPLES"
+MANY_EXAMPLES = 4000
+SETTINGS = settings(
+    max_examples=int(os.environ.get(EXAMPLES_VARIABLE, "60")),
+    deadline=None,
+    suppress_health_check=[HealthCheck.too_slow],
+)
 
 any_value = st.one_of(
     st.floats(allow_nan=True, allow_infinity=True),
@@ -246,3 +259,21 @@ def test_cli_exit_statuses(tmp_path_factory, options):
     except SystemExit as exc:  # argparse refusing an option value
         status = exc.code
     assert status in (0, 2)
+
+
+@pytest.mark.slow
+def test_properties_with_many_examples():
+    """Every property of this module with `MANY_EXAMPLES` examples (about 8 minutes) and
+    RuntimeWarnings as errors, in a child pytest. The default 60 examples missed what 4000
+    found at once: an overflow warning from a frequency grid up to the largest float, bands
+    that overflowed into NaN, positions near 1e20 m blamed on the track."""
+    env = dict(os.environ, **{EXAMPLES_VARIABLE: str(MANY_EXAMPLES)})
+    res = subprocess.run(
+        [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "-m", "not slow"]
+        + ["-W", "error::RuntimeWarning", str(Path(__file__))],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=3600,
+    )
+    assert res.returncode == 0, res.stdout[-3000:]
