@@ -59,8 +59,8 @@ def steps_of(pattern: str, n: int) -> list[float]:
     return list(H * (1.0 + 0.25 * np.sin(0.7 * k)))
 
 
-def c_host_step(fmu: Path, tmp: Path, pattern: str, steps: int, repeat: int) -> float:
-    """Seconds per step of the native FMU in the plain C host, best of ``repeat``."""
+def c_host_step(fmu: Path, tmp: Path, pattern: str, steps: int) -> float:
+    """Seconds per step of the native FMU in the plain C host, one run."""
     exe = tmp / "host"
     if not exe.exists():
         subprocess.run(
@@ -75,34 +75,28 @@ def c_host_step(fmu: Path, tmp: Path, pattern: str, steps: int, repeat: int) -> 
     plat, ext = native_build.platform_dir()
     lib = unzip / "binaries" / plat / f"{native_build.MODEL_IDENTIFIER}{ext}"
     guid = read_model_description(fmu).guid
-    best = math.inf
-    for _ in range(repeat):
-        out = subprocess.run(
-            [str(exe), str(lib), (unzip / "resources").as_uri(), guid, str(steps)]
-            + [str(steps + 1), "time", "1", pattern],
-            check=True,
-            capture_output=True,
-            text=True,
-        ).stdout
-        best = min(best, float(re.search(r"step_s (\S+)", out).group(1)))
-    return best
+    out = subprocess.run(
+        [str(exe), str(lib), (unzip / "resources").as_uri(), guid, str(steps)]
+        + [str(steps + 1), "time", "1", pattern],
+        check=True,
+        capture_output=True,
+        text=True,
+    ).stdout
+    return float(re.search(r"step_s (\S+)", out).group(1))
 
 
-def python_step(model: dict, pattern: str, steps: int, repeat: int) -> float:
-    """Seconds per step (set forces, outputs, step) of the Python runtime."""
+def python_step(model: dict, pattern: str, steps: int) -> float:
+    """Seconds per step (set forces, outputs, step) of the Python runtime, one run."""
     hs = steps_of(pattern, steps)
     u = 5e4 + 1e3 * np.sin(np.arange(steps) * 0.01)
-    best = math.inf
-    for _ in range(repeat):
-        st = RollingStepper.from_model(model) if "harmonics" in model else Stepper(model)
-        st.reset(np.array([5e4, 0.0, 5e4, 0.0]))
-        t0 = time.perf_counter()
-        for k in range(steps):
-            st.set_input(np.array([u[k], 0.0, u[k], 0.0]))
-            st.outputs()
-            st.step(hs[k])
-        best = min(best, (time.perf_counter() - t0) / steps)
-    return best
+    st = RollingStepper.from_model(model) if "harmonics" in model else Stepper(model)
+    st.reset(np.array([5e4, 0.0, 5e4, 0.0]))
+    t0 = time.perf_counter()
+    for k in range(steps):
+        st.set_input(np.array([u[k], 0.0, u[k], 0.0]))
+        st.outputs()
+        st.step(hs[k])
+    return (time.perf_counter() - t0) / steps
 
 
 def main() -> None:
@@ -127,8 +121,8 @@ def main() -> None:
             py = dict.fromkeys(PATTERNS, math.inf)
             for _ in range(args.repeat):
                 for p in PATTERNS:
-                    c[p] = min(c[p], c_host_step(fmu, Path(tmp), p, args.steps, 1))
-                    py[p] = min(py[p], python_step(model, p, args.python_steps, 1))
+                    c[p] = min(c[p], c_host_step(fmu, Path(tmp), p, args.steps))
+                    py[p] = min(py[p], python_step(model, p, args.python_steps))
             for p in PATTERNS:
                 print(
                     f"{name:10s} {p:7s} native {1e6 * c[p]:8.2f} µs/step "

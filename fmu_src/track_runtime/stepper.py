@@ -153,11 +153,9 @@ class Stepper:
         self._p = p
         # y = Re(C · x.ravel()) with C[i, (k, j)] = W_k[i, j].
         self._C = np.ascontiguousarray(np.transpose(W, (1, 0, 2)).reshape(m, -1))
-        self._Cp = np.ascontiguousarray(
-            np.transpose(W * p[:, None, None], (1, 0, 2)).reshape(m, -1)
-        )
+        Cp = np.ascontiguousarray(np.transpose(W * p[:, None, None], (1, 0, 2)).reshape(m, -1))
         self._Csum = self._part(W.sum(axis=0))  # Re Σ_k W_k: the u term of the velocity
-        self._CC = np.vstack([self._C, self._Cp])  # displacement and velocity in one product
+        self._CC = np.vstack([self._C, Cp])  # displacement and velocity in one product
         self._CCk = feedthrough_weights(self._CC, m)
         self._F0 = np.vstack([D, self._Csum])  # feedthrough before the first step
         self._D = D
@@ -170,13 +168,13 @@ class Stepper:
         c = self._cache.get(h)
         if c is None:
             m = self.m
-            E, alpha, beta = (c[:, None] for c in hold_coefficients(self._p, h))
+            E, alpha, beta = hold_coefficients(self._p, h)
             # Feedthrough of the input at the end of the step, for y and for v.
             # [Σ W β + D; Σ W p β + Σ W + D/h], added in that order.
-            F = self._part(np.einsum("ijk,k->ij", self._CCk, beta[:, 0])) + self._F0
+            F = self._part(np.einsum("ijk,k->ij", self._CCk, beta)) + self._F0
             Dv = self._D0 / h  # [0; D/h]
             F[m:] += Dv[m:]
-            c = (E, alpha, beta, F, Dv)
+            c = (E[:, None], alpha[:, None], beta[:, None], F, Dv)
             self._cache.remember(h, c)
         return c
 
