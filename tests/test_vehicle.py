@@ -395,3 +395,50 @@ def test_dipped_joint_is_met_by_the_leading_wheel_first(rolling_native_fmu, vehi
     assert abs(t[peaks[1]] - t[peaks[0]] - a / v) <= 2e-4
     rise = [fv[p, i] - W for i, p in enumerate(peaks)]
     assert rise[0] > 0.2 * W and abs(rise[1] / rise[0] - 1) < 0.05
+
+
+def test_state_rate_is_the_equations_of_motion_bit_for_bit():
+    """`VehicleModel.rate` (four calls per Runge-Kutta step, written for speed) is the
+    module's equations of motion with the Hertz law of `hertz_force`, operation for
+    operation: equal to the bit (array_equal, not a tolerance, since a changed rounding
+    moves the regression forces of a 1 s run by about 1e-9 N), with the wheel in contact,
+    out of contact (no force) and a NaN compression propagating as `hertz_force` does."""
+    import math
+
+    from vehicle_demo.vehicle_runtime.vehicle import G_ACC, VehicleModel, VehicleParams, hertz_force
+
+    p = VehicleParams()
+    m = VehicleModel(p, 22.222, 1.1e4)
+    m.y0 = [1.3e-5, -0.7e-5]
+    rng = np.random.default_rng(3)
+    a, J, Ms, mw = m.a, m.J, 2 * p.sprung_mass, p.unsprung_mass
+
+    def written_out(x, u, r):
+        zc, th, z1, z2, y1, y2, vzc, vth, vz1, vz2, vy1, vy2, c1, c2 = x
+        s1 = p.kz * (z1 - zc - a * th) + p.cz * (vz1 - vzc - a * vth)
+        s2 = p.kz * (z2 - zc + a * th) + p.cz * (vz2 - vzc + a * vth)
+        f1 = hertz_force(m.C_H, z1 - u[0] - r[0])[0]
+        f2 = hertz_force(m.C_H, z2 - u[2] - r[1])[0]
+        e1 = p.k_lateral_contact * (y1 - u[1] - c1)
+        e2 = p.k_lateral_contact * (y2 - u[3] - c2)
+        return [
+            vzc, vth, vz1, vz2, vy1, vy2,
+            G_ACC + (s1 + s2) / Ms,
+            a * (s1 - s2) / J,
+            G_ACC - (s1 + f1) / mw,
+            G_ACC - (s2 + f2) / mw,
+            (-p.ky * (y1 - m.y0[0]) - p.cy * vy1 - e1) / mw,
+            (-p.ky * (y2 - m.y0[1]) - p.cy * vy2 - e2) / mw,
+            e1 / m.c_yc,
+            e2 / m.c_yc,
+        ]  # fmt: skip
+
+    for case in range(200):
+        x = list(rng.normal(0, 1e-3, 14))
+        u = list(rng.normal(0, 1e-3, 4))
+        r = list(rng.normal(0, 1e-4, 2))
+        if case == 0:
+            r[0] = math.nan
+        got, want = m.rate(x, u, r), written_out(x, u, r)
+        assert np.array_equal(got, want, equal_nan=True), case
+    assert math.isnan(m.rate([0.0] * 14, [0.0] * 4, [math.nan, 0.0])[8])

@@ -84,9 +84,16 @@ class RollingStepper:
         # Modulation orders: the parts' then the corrections'; a velocity adds i n Ω y.
         self._n = np.concatenate([n_parts, n_corr])
         self._double = np.where(self._n == 0, 1.0, 2.0)  # c_0 = 1, c_n = 2 e^{inΩt}
+        # The phase is taken as ((i n) Ω) t (the native runtime's order): (i n) Ω is fixed.
+        self._phase = 1j * self._n * self.Omega
         self._w = (1j * n_parts * self.Omega)[:, None]
-        self._rows_y = np.empty((self._n.size, m))  # see `_update_point`
-        self._rows_v = np.empty((self._n.size, m))
+        # Rows of the modulated sums, displacement then velocity terms (see `outputs`), and
+        # each harmonic's state term and outputs: filled in place at every point, since a
+        # Python step is mostly numpy's per-call cost.
+        P = len(self._sizes)
+        self._rows = np.empty((self._n.size, 2 * m))
+        self._base = np.empty((P, 2 * m), dtype=complex)
+        self._yv = np.empty((P, 2 * m), dtype=complex)
         self._cache = DiscretisationCache()
         self.reset()
 
@@ -128,35 +135,37 @@ class RollingStepper:
     def _update_point(self) -> None:
         """What the point's outputs need besides the forces: each harmonic's state term
         ``CC x`` (parts, 2m), its feedthrough and the modulation factors."""
-        x = self._x
-        self._base = np.array(
-            [CC @ x[sl].ravel() for CC, sl in zip(self._CC, self._slices, strict=True)]
-        )
+        for CC, xn, out in zip(self._CC, self._xn, self._base, strict=True):
+            np.matmul(CC, xn, out=out)
         self._F = self._coefficients(self._h)[0] if self._h > 0 else self._F0
-        # The phase as ((i n) Ω) t: its rounding grows with t; the native runtime's order.
-        c = (self._double * np.exp(1j * self._n * self.Omega * self.t))[:, None]
+        c = (self._double * np.exp(self._phase * self.t))[:, None]
         P = len(self._sizes)
-        self._c = c
         self._cp = c[:P]
         # Rows of the modulated sums: the parts' are filled by each `outputs` call, the
         # corrections' (which do not depend on the forces) here.
-        self._rows_y[P:] = (c[P:] * self._yc).real
-        self._rows_v[P:] = (c[P:] * self._vc).real
+        self._rows[P:] = (c[P:] * self._yvc).real
+
+    def _set_states(self, x: np.ndarray) -> None:
+        """Take ``x`` (K, m) as the stack of states; `step` updates it in place, so each
+        harmonic's flattened view (what its ``CC`` multiplies) stays valid."""
+        self._x = x
+        self._xn = [x[sl].reshape(-1) for sl in self._slices]
 
     def _set_reference(self, u_ref: np.ndarray) -> None:
         # The corrections act on the constant u_ref: their products are fixed until the
         # next reset, so the outputs only modulate them.
         self.u_ref = u_ref
         m = self.m
-        self._yc = np.array([C @ u_ref for _, C in self._corrections]).reshape(-1, m)
-        self._vc = (1j * self._n[len(self._sizes) :] * self.Omega)[:, None] * self._yc
+        yc = np.array([C @ u_ref for _, C in self._corrections]).reshape(-1, m)
+        vc = (1j * self._n[len(self._sizes) :] * self.Omega)[:, None] * yc
+        self._yvc = np.hstack([yc, vc])  # displacement and velocity terms, (corrections, 2m)
 
     # ---------------------------------------------------------------------- protocol
     def reset(self, u0: np.ndarray | None = None) -> None:
         """Zero state, or each harmonic in equilibrium under the constant forces ``u0`` (N);
         time back to 0 (the contacts at their initial positions)."""
         u = np.zeros(self.m) if u0 is None else np.asarray(u0, dtype=float).copy()
-        self._x = -u[None, :] / self._p[:, None]
+        self._set_states(-u[None, :] / self._p[:, None])
         self._u = u
         self._u_prev = u.copy()
         self._h = 0.0  # no pending interval: the state is at the current time
@@ -171,12 +180,15 @@ class RollingStepper:
     def outputs(self) -> tuple[np.ndarray, np.ndarray]:
         """Rail displacements (m) and velocities (m/s) under the moving contacts."""
         m, P = self.m, len(self._sizes)
-        yv = self._base + self._F @ self._u  # each harmonic's y_n and v_n, (parts, 2m)
+        yv = self._yv  # each harmonic's y_n and v_n, (parts, 2m)
+        np.matmul(self._F, self._u, out=yv)
+        yv += self._base
         y = yv[:, :m]
-        ry, rv = self._rows_y, self._rows_v
-        ry[:P] = (self._cp * y).real
-        rv[:P] = (self._cp * (yv[:, m:] + self._w * y)).real
-        return ry.sum(axis=0), rv.sum(axis=0)
+        rows = self._rows
+        rows[:P, :m] = (self._cp * y).real
+        rows[:P, m:] = (self._cp * (yv[:, m:] + self._w * y)).real
+        s = rows.sum(axis=0)
+        return s[:m], s[m:]
 
     def compliance(self) -> np.ndarray:
         """One-step compliance ∂u/∂F (m/N) at the current point, modulation included."""
@@ -244,7 +256,7 @@ class RollingStepper:
                 raise ValueError
         except (KeyError, TypeError, ValueError, IndexError):
             raise ValueError("state does not match this model") from None
-        self._x = np.concatenate(xs)
+        self._set_states(np.concatenate(xs))
         self._u, self._u_prev, self._h, self.t = u, u_prev, h, t
         self._set_reference(u_ref)
         self._update_point()

@@ -126,15 +126,14 @@ class VehicleSimulator:
             else [0.0] * self.n
         )
         u0 = list(self.u)
-        m = self.model
+        rate, roughness = self.model.rate, self.roughness
 
         def f(x, tau):
-            u = [a + b * tau for a, b in zip(u0, vr, strict=True)]
-            return m.rate(x, u, self.roughness(t + tau))
+            return rate(x, [a + b * tau for a, b in zip(u0, vr, strict=True)], roughness(t + tau))
 
         n_sub = substeps(h, self.substep_rate)
         x = _rk4(f, self.x, n_sub, h / n_sub)
-        if not all(math.isfinite(v) for v in x):
+        if not all(map(math.isfinite, x)):
             raise ValueError("the vehicle state became non-finite")
         self.x = x
         self._u_prev = u0
@@ -169,13 +168,14 @@ class VehicleSimulator:
 def _rk4(f, x, n: int, dt: float) -> list[float]:
     """n classical Runge–Kutta steps of size dt from time offset 0."""
     tau = 0.0
+    half, sixth = 0.5 * dt, dt / 6  # the factors as the textbook formula rounds them
     for _ in range(n):
         k1 = f(x, tau)
-        k2 = f([a + 0.5 * dt * b for a, b in zip(x, k1, strict=True)], tau + 0.5 * dt)
-        k3 = f([a + 0.5 * dt * b for a, b in zip(x, k2, strict=True)], tau + 0.5 * dt)
+        k2 = f([a + half * b for a, b in zip(x, k1, strict=True)], tau + half)
+        k3 = f([a + half * b for a, b in zip(x, k2, strict=True)], tau + half)
         k4 = f([a + dt * b for a, b in zip(x, k3, strict=True)], tau + dt)
         x = [
-            a + dt / 6 * (b + 2 * c + 2 * d + e)
+            a + sixth * (b + 2 * c + 2 * d + e)
             for a, b, c, d, e in zip(x, k1, k2, k3, k4, strict=True)
         ]
         tau += dt

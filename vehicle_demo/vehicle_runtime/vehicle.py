@@ -137,6 +137,11 @@ class VehicleModel:
         # Pitch inertia of the sprung mass: its two shares sit over the two axles.
         self.J = 2 * params.sprung_mass * self.a**2
         self.y0 = [0.0, 0.0]  # unloaded lateral position of the primary springs (m)
+        p = params
+        self._rate_constants = (
+            p.kz, p.cz, p.ky, p.cy, p.k_lateral_contact, self.C_H, self.a,
+            2 * p.sprung_mass, p.unsprung_mass, self.J, self.c_yc,
+        )  # fmt: skip
 
     # ------------------------------------------------------------------ contact
     def normal_force(self, z_w: float, z_r: float, r: float) -> tuple[float, float]:
@@ -170,33 +175,7 @@ class VehicleModel:
         self, x: list[float], zr1: float, zr2: float, yr1: float, yr2: float, r1: float, r2: float
     ) -> list[float]:
         """State rate for the rail displacements and roughness (m) at one instant."""
-        p = self.p
-        zc, th, z1, z2, y1, y2, vzc, vth, vz1, vz2, vy1, vy2, c1, c2 = x
-        a = self.a
-        s1 = p.kz * (z1 - zc - a * th) + p.cz * (vz1 - vzc - a * vth)
-        s2 = p.kz * (z2 - zc + a * th) + p.cz * (vz2 - vzc + a * vth)
-        f1 = hertz_force(self.C_H, z1 - zr1 - r1)[0]
-        f2 = hertz_force(self.C_H, z2 - zr2 - r2)[0]
-        kc = p.k_lateral_contact
-        e1 = kc * (y1 - yr1 - c1)  # dynamic part of the lateral contact force
-        e2 = kc * (y2 - yr2 - c2)
-        Ms, mw = 2 * p.sprung_mass, p.unsprung_mass
-        return [
-            vzc,
-            vth,
-            vz1,
-            vz2,
-            vy1,
-            vy2,
-            G_ACC + (s1 + s2) / Ms,
-            a * (s1 - s2) / self.J,
-            G_ACC - (s1 + f1) / mw,
-            G_ACC - (s2 + f2) / mw,
-            (-p.ky * (y1 - self.y0[0]) - p.cy * vy1 - e1) / mw,
-            (-p.ky * (y2 - self.y0[1]) - p.cy * vy2 - e2) / mw,
-            e1 / self.c_yc,
-            e2 / self.c_yc,
-        ]
+        return self.rate(x, [zr1, yr1, zr2, yr2], [r1, r2])
 
     # ------------------------------------------------- interface shared with TwoRailModel
     # Both vehicle models expose ``n_channels`` (force channels in `curvetrack_core.channels`
@@ -225,7 +204,35 @@ class VehicleModel:
         return [f1, l1, f2, l2], [df1, dl, df2, dl], [x[2], x[3]]
 
     def rate(self, x: list[float], u: list[float], r: list[float]) -> list[float]:
-        return self.derivative(x, u[0], u[2], u[1], u[3], r[0], r[1])
+        # Four calls per Runge-Kutta step: the parameters are read from one tuple and the
+        # Hertz law is written out (the same operations as `hertz_force`, so the same bits).
+        zc, th, z1, z2, y1, y2, vzc, vth, vz1, vz2, vy1, vy2, c1, c2 = x
+        kz, cz, ky, cy, kc, C_H, a, Ms, mw, J, c_yc = self._rate_constants
+        s1 = kz * (z1 - zc - a * th) + cz * (vz1 - vzc - a * vth)
+        s2 = kz * (z2 - zc + a * th) + cz * (vz2 - vzc + a * vth)
+        d1 = z1 - u[0] - r[0]
+        d2 = z2 - u[2] - r[1]
+        f1 = 0.0 if d1 <= 0.0 else C_H * d1 * math.sqrt(d1)
+        f2 = 0.0 if d2 <= 0.0 else C_H * d2 * math.sqrt(d2)
+        e1 = kc * (y1 - u[1] - c1)  # dynamic part of the lateral contact force
+        e2 = kc * (y2 - u[3] - c2)
+        y0 = self.y0
+        return [
+            vzc,
+            vth,
+            vz1,
+            vz2,
+            vy1,
+            vy2,
+            G_ACC + (s1 + s2) / Ms,
+            a * (s1 - s2) / J,
+            G_ACC - (s1 + f1) / mw,
+            G_ACC - (s2 + f2) / mw,
+            (-ky * (y1 - y0[0]) - cy * vy1 - e1) / mw,
+            (-ky * (y2 - y0[1]) - cy * vy2 - e2) / mw,
+            e1 / c_yc,
+            e2 / c_yc,
+        ]
 
 
 def linear_receptances(params: VehicleParams, speed: float, omega: float):
