@@ -8,7 +8,9 @@ random roughness):
 1. the co-simulation of the CurvedTrack and TwoAxleVehicle FMUs through fmpy (target: the
    1 s scenario in under 10 s on 2 cores, and at most 3× the overhead floor);
 2. the overhead floor: the same master driving two trivial pythonfmu FMUs with the same
-   interfaces that do no work;
+   interfaces that do no work (the vehicle's constant forces converge in one contact
+   iteration); [2b] the same with the trivial vehicle's forces missed by the master's
+   predictor, so that it makes the real pair's calls (two iterations a step);
 3. the monolithic reference: the same master on the same models in one process, no FMUs;
 4. the co-simulation of the native CurvedTrack and native TwoAxleVehicle (what ``curvetrack
    demo --runtime native`` runs; target: under half the time of [1]);
@@ -39,10 +41,12 @@ from vehicle_demo.scenario import builtin, load
 HERE = Path(__file__).resolve().parent
 
 
-def _floor_run(sc, track: Path, vehicle: Path) -> dict:
+def _floor_run(sc, track: Path, vehicle: Path, misses: bool = False) -> dict:
     """The master on the two empty FMUs: not CurvedTrack builds, so `cosim.run_fmus`
-    (which checks the track FMU against the scenario) would refuse them."""
+    (which checks the track FMU against the scenario) would refuse them. ``misses``: the
+    vehicle's forces change so that the contact loop takes two iterations a step."""
     t, v = participants.FmuTrack(track), participants.FmuVehicle(vehicle)
+    v.slave.setBoolean([v.vr["predictor_misses"]], [misses])
     try:
         return master.run(sc, t, v)
     finally:
@@ -88,6 +92,10 @@ def main() -> None:
         ]  # fmt: skip
         t_co, res = min((p[0] for p in pairs), key=lambda r: r[0])
         t_floor, res_f = min((p[1] for p in pairs), key=lambda r: r[0])
+        t_floor2, res_f2 = min(
+            (timed(lambda: _floor_run(sc, Path(ft), Path(fv), misses=True)) for _ in range(3)),
+            key=lambda r: r[0],
+        )
         t_nat, res_n = min(
             (timed(lambda: cosim.run_fmus(sc, n_fmu, nv_fmu)) for _ in range(3)),
             key=lambda r: r[0],
@@ -114,6 +122,11 @@ def main() -> None:
         f"[2] overhead floor (2 empty FMUs) {t_floor * per:6.2f} s per simulated s "
         f"(mean {res_f['iterations'].mean():.2f} iterations) -> co-simulation = "
         f"{t_co / t_floor:.2f}x floor (target <= 3x: {'met' if t_co <= 3 * t_floor else 'NOT met'})"
+    )
+    print(
+        f"[2b] floor, two iterations        {t_floor2 * per:6.2f} s per simulated s "
+        f"(mean {res_f2['iterations'].mean():.2f} iterations, as [1]) -> co-simulation = "
+        f"{t_co / t_floor2:.2f}x this floor"
     )
     print(
         f"[3] monolithic reference          {t_mono * per:6.2f} s per simulated s -> FMUs cost "

@@ -1,7 +1,12 @@
 """A trivial pythonfmu slave with the TwoAxleVehicle interface that does no work: half of the
-overhead floor of the co-simulation (bench_cosim.py)."""
+overhead floor of the co-simulation (bench_cosim.py).
 
-from pythonfmu import Fmi2Causality, Fmi2Slave, Real
+Its forces are constant, so the master's contact loop converges in one iteration where the
+real pair needs two. With the parameter ``predictor_misses`` set, the first force changes by
+1 N at every step, which the master's linear predictor misses: two iterations a step, the
+real pair's calls (still no work)."""
+
+from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Real
 
 CH = [f"{d}_{i}" for i in (1, 2) for d in ("vertical", "lateral")]
 LOADS = {"vertical": 64108.35, "lateral": 11256.637006266670}
@@ -26,5 +31,18 @@ class FloorVehicle(Fmi2Slave):
             setattr(self, f"wheel_disp_vertical_{i}", 0.0)
             self.register_variable(Real(f"wheel_disp_vertical_{i}", causality=Fmi2Causality.output))
 
+        self.predictor_misses = False
+        self.register_variable(
+            Boolean(
+                "predictor_misses",
+                causality=Fmi2Causality.parameter,
+                variability=Fmi2Variability.fixed,
+            )
+        )
+        self._steps = 0
+
     def do_step(self, current_time, step_size):
+        if self.predictor_misses:
+            self._steps += 1
+            self.force_vertical_1 = LOADS["vertical"] + self._steps % 2
         return True

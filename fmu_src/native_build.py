@@ -86,20 +86,51 @@ def platform_dir() -> tuple[str, str]:
     return platform, sharedLibraryExtension
 
 
+def c_compiler(purpose: str = "") -> str:
+    """The C compiler (``$CC``, else ``cc``); RuntimeError naming ``purpose`` if it is not
+    on PATH."""
+    cc = os.environ.get("CC", "cc")
+    if shutil.which(cc) is None:
+        raise RuntimeError(f"{purpose} needs a C compiler: {cc!r} is not on PATH (set CC)")
+    return cc
+
+
 def compile_runtime(
     out: Path, runtime: NativeRuntime = TRACK_RUNTIME, *, extra_flags: list[str] | None = None
 ) -> Path:
     """Compile ``runtime`` into the shared library ``out``; raises RuntimeError with the
     compiler's message when no compiler is found or compilation fails."""
-    cc = os.environ.get("CC", "cc")
-    if shutil.which(cc) is None:
-        raise RuntimeError(f"the native runtime needs a C compiler: {cc!r} is not on PATH (set CC)")
+    cc = c_compiler("the native runtime")
     dirs = sorted({str(p.parent) for p in runtime.all_headers})
     cmd = [cc, *CFLAGS, *(extra_flags or []), f"-I{fmi_headers_dir()}", *(f"-I{d}" for d in dirs)]
     cmd += [str(s) for s in runtime.all_sources] + ["-o", str(out), "-lm"]
     res = subprocess.run(cmd, capture_output=True, text=True)
     if res.returncode != 0:
         raise RuntimeError(f"compiling the native runtime failed:\n{res.stderr}")
+    return out
+
+
+#: The GUID check placed in front of pythonfmu's binary in the pythonfmu FMUs (`packaging`).
+GUID_GUARD_SOURCE = NATIVE / "pythonfmu_guid.c"
+
+
+def compile_guid_guard(
+    out: Path, *, guid: str, target_file: str, extra_flags: list[str] | None = None
+) -> Path:
+    """Compile `GUID_GUARD_SOURCE` into ``out`` for the FMU of GUID ``guid`` whose
+    pythonfmu binary is the file ``target_file`` beside it (``extra_flags`` added, as
+    `compile_runtime`'s); RuntimeError as `compile_runtime`'s (no compiler, failed
+    compilation)."""
+    cc = c_compiler("the GUID check")
+    for name, value in (("guid", guid), ("target_file", target_file)):
+        if not value or any(ch in value for ch in '"\\\n'):
+            raise ValueError(f"{name} {value!r} cannot be compiled into the GUID check")
+    cmd = [cc, *CFLAGS, *(extra_flags or []), f"-I{fmi_headers_dir()}"]
+    cmd += [f'-DCT_EXPECTED_GUID="{guid}"']
+    cmd += [f'-DCT_TARGET_FILE="{target_file}"', str(GUID_GUARD_SOURCE), "-o", str(out)]
+    res = subprocess.run(cmd + ["-ldl", "-lpthread"], capture_output=True, text=True)
+    if res.returncode != 0:
+        raise RuntimeError(f"compiling the GUID check failed:\n{res.stderr}")
     return out
 
 

@@ -86,10 +86,83 @@ def runtime_modules(folder: Path) -> list[Path]:
 
 
 def _complete_description(src: Path, dst: Path, *, step_size: float, stop_time: float) -> None:
-    """Copy the FMU ``src`` to ``dst`` with its modelDescription.xml completed."""
+    """Copy the FMU ``src`` to ``dst`` with its modelDescription.xml completed, pythonfmu's
+    binaries taken from the installed distribution (`pythonfmu_binaries`) and, on Linux,
+    the GUID check in front of pythonfmu's binary (`guid_guard`)."""
+    import xml.etree.ElementTree as ET
+
     with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dst, "w", zipfile.ZIP_DEFLATED) as zout:
+        description = complete(zin.read("modelDescription.xml"), step_size=step_size,
+                               stop_time=stop_time)  # fmt: skip
+        ident = ET.fromstring(description).find("CoSimulation").get("modelIdentifier")
         for item in zin.infolist():
-            data = zin.read(item)
-            if item.filename == "modelDescription.xml":
-                data = complete(data, step_size=step_size, stop_time=stop_time)
+            if item.filename.startswith("binaries/"):
+                continue  # taken from the installed pythonfmu below
+            data = description if item.filename == "modelDescription.xml" else zin.read(item)
             zout.writestr(item, data)
+        guarded = guid_guard(description)
+        for name, data in pythonfmu_binaries(ident).items():
+            if guarded is not None and name == guarded[0]:
+                # pythonfmu's binary moves beside the check that takes its name.
+                zout.writestr(guarded[1], data)
+                data = guarded[2]
+            zout.writestr(name, data)
+
+
+def pythonfmu_binaries(ident: str) -> dict[str, bytes]:
+    """pythonfmu's prebuilt binaries named for the model ``ident``, as pythonfmu's builder
+    places them (``binaries/<platform>/<ident>.<so|dll|dylib>``), read from the installed
+    pythonfmu distribution.
+
+    Not from the module that builds: every pythonfmu FMU carries a copy of pythonfmu's
+    Python modules, without the binaries, in its resources folder, and pythonfmu puts that
+    folder first on ``sys.path`` when it loads the FMU. A process that has loaded one, and
+    any worker process it starts, may then import that copy and build FMUs with no binary
+    at all. RuntimeError if the distribution has no binary for this machine's platform."""
+    from importlib.metadata import distribution
+
+    from .native_build import platform_dir
+
+    folder = Path(distribution("pythonfmu").locate_file("pythonfmu/resources/binaries"))
+    found = sorted(f for f in folder.rglob("*") if f.suffix in (".so", ".dll", ".dylib"))
+    out = {f"binaries/{f.parent.name}/{ident}{f.suffix}": f.read_bytes() for f in found}
+    plat, ext = platform_dir()
+    if f"binaries/{plat}/{ident}{ext}" not in out:
+        raise RuntimeError(f"the installed pythonfmu ({folder}) has no binary for {plat}")
+    return out
+
+
+#: FMI platform folder on which the GUID check is built (it uses dlopen and dladdr).
+GUARDED_PLATFORM = "linux64"
+
+
+def guid_guard(description: bytes) -> tuple[str, str, bytes] | None:
+    """The GUID check of a pythonfmu FMU with this ``description`` (modelDescription.xml):
+    ``(binary, moved, library)``: pythonfmu's binary ``binaries/linux64/<id>.so`` is stored
+    as ``moved`` (``<id>_pythonfmu.so``) and ``library`` (``native/pythonfmu_guid.c``
+    compiled for this GUID) takes its place, so that fmi2Instantiate refuses another
+    build's GUID as FMI 2.0 asks (pythonfmu 0.7 ignores it). None, with a message on
+    stderr, on a machine other than Linux or without a C compiler: the FMU then runs
+    pythonfmu's binary directly and does not check the GUID."""
+    import sys
+    import xml.etree.ElementTree as ET
+
+    from .native_build import c_compiler, compile_guid_guard, platform_dir
+
+    plat, ext = platform_dir()
+    if plat != GUARDED_PLATFORM:
+        return None  # pythonfmu's binaries only, as before: the check is built for Linux
+    root = ET.fromstring(description)
+    guid = root.get("guid")
+    ident = root.find("CoSimulation").get("modelIdentifier")
+    binary = f"binaries/{plat}/{ident}{ext}"
+    moved = f"binaries/{plat}/{ident}_pythonfmu{ext}"
+    try:
+        c_compiler("the GUID check")
+    except RuntimeError as exc:
+        print(f"curvetrack: {ident}: built without its GUID check ({exc})", file=sys.stderr)
+        return None
+    with tempfile.TemporaryDirectory(prefix="curvetrack_guid_") as tmp:
+        lib = Path(tmp) / f"{ident}{ext}"
+        compile_guid_guard(lib, guid=guid, target_file=Path(moved).name)
+        return binary, moved, lib.read_bytes()

@@ -608,3 +608,108 @@ def test_hostile_state_restores_change_nothing(either_fmu):
     finally:
         for tr in (a, clean, other):
             tr.close()
+
+
+@pytest.fixture(scope="module")
+def vehicle_fmu(tmp_path_factory):
+    """The pythonfmu TwoAxleVehicle of the default scenario."""
+    from vehicle_demo.fmu import build_vehicle_fmu
+    from vehicle_demo.scenario import builtin, load
+
+    return build_vehicle_fmu(load(builtin("default")), tmp_path_factory.mktemp("v") / "V.fmu")
+
+
+def _instantiate(fmu: Path, guid: str | None, unzip: str, logger: bool = True):
+    """fmi2Instantiate of ``fmu`` called directly with ``guid`` (None: a NULL pointer) and
+    the process's callbacks (`fmu_src.fmi.process_callbacks`, instance name "guid"), or
+    no callbacks at all; the component pointer (None: NULL), freed again."""
+    import ctypes
+
+    from fmu_src.fmi import process_callbacks
+
+    md = read_model_description(str(fmu))
+    slave = FMU2Slave(
+        guid=md.guid,
+        unzipDirectory=unzip,
+        modelIdentifier=md.coSimulation.modelIdentifier,
+        instanceName="guid",
+    )
+    fn = slave.dll.fmi2Instantiate
+    fn.restype = ctypes.c_void_p
+    fn.argtypes = [ctypes.c_char_p, ctypes.c_int, ctypes.c_char_p, ctypes.c_char_p,
+                   ctypes.c_void_p, ctypes.c_int, ctypes.c_int]  # fmt: skip
+    cb = process_callbacks(echo=False)
+    uri = (Path(unzip) / "resources").as_uri().encode()
+    got = fn(b"guid", 1, None if guid is None else guid.encode(), uri,
+             ctypes.addressof(cb) if logger else None, 0, 0)  # fmt: skip
+    if got is not None:
+        slave.dll.fmi2FreeInstance.argtypes = [ctypes.c_void_p]
+        slave.dll.fmi2FreeInstance(got)
+    return got
+
+
+@pytest.mark.parametrize("which", ["track", "vehicle"])
+def test_pythonfmu_fmus_refuse_another_builds_guid(track_fmu, vehicle_fmu, tmp_path, which):
+    """FMI 2.0 (section 2.1.5) has fmi2Instantiate refuse a GUID other than the FMU's own.
+    pythonfmu 0.7's binary ignores the GUID, so each pythonfmu FMU holds the check of
+    ``native/pythonfmu_guid.c`` in front of it (`packaging.guid_guard`): another GUID or
+    a NULL one gives NULL and, with a logger, a message naming the GUID given and the
+    FMU's; the check needs no logger to refuse; the FMU's own GUID instantiates. The check
+    exports exactly the fmi2 functions of pythonfmu's binary (nothing else), which it
+    keeps beside it."""
+    from fmu_src.fmi import messages_of
+
+    fmu = track_fmu if which == "track" else vehicle_fmu
+    md = read_model_description(str(fmu))
+    ident = md.coSimulation.modelIdentifier
+    unzip = extract(str(fmu), str(tmp_path / "u"))
+    before = len(messages_of("guid"))
+    assert _instantiate(fmu, "{00000000-0000-0000-0000-000000000000}", unzip) is None
+    text = " ".join(messages_of("guid")[before:])
+    assert "{00000000-0000-0000-0000-000000000000} is not this FMU's" in text
+    assert md.guid in text
+    before = len(messages_of("guid"))
+    assert _instantiate(fmu, None, unzip) is None
+    assert "GUID NULL is not this FMU's" in " ".join(messages_of("guid")[before:])
+    assert _instantiate(fmu, md.guid.upper() + "x", unzip, logger=False) is None
+    assert _instantiate(fmu, md.guid, unzip) is not None
+    lib = Path(unzip) / "binaries" / "linux64"
+
+    def exported(path):
+        res = subprocess.run(["nm", "-D", "--defined-only", str(path)], capture_output=True,
+                             text=True, check=True)  # fmt: skip
+        return sorted(line.split()[-1] for line in res.stdout.splitlines() if " T " in line)
+
+    guard, pythonfmu = lib / f"{ident}.so", lib / f"{ident}_pythonfmu.so"
+    assert exported(guard) == [n for n in exported(pythonfmu) if n.startswith("fmi2")]
+    assert len(exported(guard)) == 34 and all(n.startswith("fmi2") for n in exported(guard))
+    assert guard.read_bytes() != pythonfmu.read_bytes()
+
+
+def test_a_build_after_loading_a_pythonfmu_fmu_still_has_its_binaries(vehicle_fmu, tmp_path):
+    """pythonfmu puts a loaded FMU's resources folder first on ``sys.path``, and that
+    folder holds a copy of pythonfmu's Python modules without its binaries; a process that
+    imports pythonfmu afterwards (a Dask worker inherits the path) gets the copy, whose
+    builder wrote FMUs with no binary at all (seen: a two-worker sweep whose vehicle FMUs
+    could not be loaded). A build in such a process takes the binaries from the installed
+    pythonfmu distribution: the FMU has one for every platform pythonfmu ships, and the
+    GUID check in front of the Linux one."""
+    unzip = extract(str(vehicle_fmu), str(tmp_path / "u"))
+    out = tmp_path / "V.fmu"
+    code = (
+        "import sys\n"
+        f"sys.path.insert(0, {str(Path(unzip) / 'resources')!r})\n"
+        "import pythonfmu\n"
+        "assert 'resources' in pythonfmu.__file__, pythonfmu.__file__  # the FMU's copy\n"
+        "from vehicle_demo.fmu import build_vehicle_fmu\n"
+        "from vehicle_demo.scenario import builtin, load\n"
+        f"build_vehicle_fmu(load(builtin('default')), {str(out)!r})\n"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True)
+    names = set(zipfile.ZipFile(out).namelist())
+    assert {
+        "binaries/linux64/TwoAxleVehicle.so",
+        "binaries/linux64/TwoAxleVehicle_pythonfmu.so",
+        "binaries/win64/TwoAxleVehicle.dll",
+    } <= names
+    assert simulate_fmu(str(out), stop_time=1e-3, output_interval=2e-5)["time"][-1] > 0

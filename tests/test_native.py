@@ -217,6 +217,44 @@ def test_host_under_address_and_undefined_sanitizers(native_fmu, unzipped, tmp_p
         assert "runtime error" not in res.stderr and "AddressSanitizer" not in res.stderr
 
 
+def test_guid_check_in_a_plain_c_host_under_sanitizers(track_fmu, tmp_path):
+    """The GUID check in front of pythonfmu's binary in the pythonfmu FMUs
+    (``native/pythonfmu_guid.c``) is C99 like the runtimes (-Wall -Wextra -pedantic
+    -Werror), and in the plain C host, both built with AddressSanitizer and UBSan, it fails
+    safe with a message and no sanitizer report: another GUID is refused; the FMU's own
+    GUID loads pythonfmu's binary, which a process without the Python runtime cannot load
+    (pythonfmu's binary needs libpython's symbols from its host, with or without the
+    check), refused with the loader's message rather than a crash; a missing pythonfmu
+    binary is named."""
+    from native_host import unpack
+
+    defines = ['-DCT_EXPECTED_GUID="x"', '-DCT_TARGET_FILE="y"']
+    subprocess.run(
+        [CC, "-std=c99", "-Wall", "-Wextra", "-pedantic", "-Werror", "-c", *defines,
+         f"-I{native_build.fmi_headers_dir()}", str(native_build.GUID_GUARD_SOURCE),
+         "-o", str(tmp_path / "guard.o")],
+        check=True,
+    )  # fmt: skip
+    unpacked, guid = unpack(track_fmu, tmp_path / "u")
+    lib = unpacked / "binaries" / "linux64" / "CurvedTrack.so"
+    target = lib.with_name("CurvedTrack_pythonfmu.so")
+    assert target.is_file()
+    native_build.compile_guid_guard(lib, guid=guid, target_file=target.name, extra_flags=SANITIZE)
+    exe = compile_host(tmp_path, SANITIZE)
+    env = sanitizer_env()
+
+    def host(g):
+        res = run_host(exe, lib, unpacked, g, 10, 5, env=env)
+        assert "runtime error" not in res.stderr and "AddressSanitizer" not in res.stderr
+        assert res.returncode == 1 and "check failed" in res.stderr, res.stderr[-2000:]
+        return res.stderr
+
+    assert f"GUID {{bad}} is not this FMU's ({guid})" in host("{bad}")
+    assert f"cannot load {target}" in host(guid) and "undefined symbol" in host(guid)
+    target.unlink()
+    assert f"cannot load {target}" in host(guid)
+
+
 def test_fmpy_cosimulation_and_bad_input(native_fmu):
     """Through fmpy: a NaN force gives fmi2Error with a message naming the input, h <= 0
     gives fmi2Discard, and the instance keeps stepping with the previous forces."""

@@ -1,0 +1,322 @@
+/* The GUID check of the pythonfmu FMUs (CurvedTrack, TwoAxleVehicle built with pythonfmu).
+
+   pythonfmu 0.7's binary does not pass the GUID a host gives fmi2Instantiate on to the
+   Python slave, so a host holding another build's modelDescription.xml would run this
+   build unwarned. This library takes the binary's place in the FMU: fmi2Instantiate
+   refuses (NULL, with a message) a GUID other than the build's, then loads pythonfmu's
+   binary, kept beside it as <modelIdentifier>_pythonfmu.<ext>, and every other function
+   passes its arguments straight through to it. It holds no state of its own, so the FMU
+   behaves exactly as pythonfmu's in all else.
+
+   Compiled by fmu_src/packaging.py at each pythonfmu build, with
+     CT_EXPECTED_GUID  the build's GUID (a string literal), and
+     CT_TARGET_FILE    the file name of pythonfmu's binary (a string literal).
+   POSIX (dlopen, dladdr, pthread_once): built for Linux hosts. C99. */
+
+#define _GNU_SOURCE /* dladdr */
+#include <dlfcn.h>
+#include <pthread.h>
+#include <stdio.h>
+#include <string.h>
+
+#include "fmi2Functions.h"
+
+#ifndef CT_EXPECTED_GUID
+#error "CT_EXPECTED_GUID (the build's GUID) must be defined"
+#endif
+#ifndef CT_TARGET_FILE
+#error "CT_TARGET_FILE (pythonfmu's binary) must be defined"
+#endif
+
+/* The functions pythonfmu's binary exports, besides the two answered here. */
+#define CT_FORWARDED(X)                                                                     \
+    X(fmi2SetDebugLogging)                                                                  \
+    X(fmi2Instantiate)                                                                      \
+    X(fmi2FreeInstance)                                                                     \
+    X(fmi2SetupExperiment)                                                                  \
+    X(fmi2EnterInitializationMode)                                                          \
+    X(fmi2ExitInitializationMode)                                                           \
+    X(fmi2Terminate)                                                                        \
+    X(fmi2Reset)                                                                            \
+    X(fmi2GetReal)                                                                          \
+    X(fmi2GetInteger)                                                                       \
+    X(fmi2GetBoolean)                                                                       \
+    X(fmi2GetString)                                                                        \
+    X(fmi2SetReal)                                                                          \
+    X(fmi2SetInteger)                                                                       \
+    X(fmi2SetBoolean)                                                                       \
+    X(fmi2SetString)                                                                        \
+    X(fmi2GetFMUstate)                                                                      \
+    X(fmi2SetFMUstate)                                                                      \
+    X(fmi2FreeFMUstate)                                                                     \
+    X(fmi2SerializedFMUstateSize)                                                           \
+    X(fmi2SerializeFMUstate)                                                                \
+    X(fmi2DeSerializeFMUstate)                                                              \
+    X(fmi2GetDirectionalDerivative)                                                         \
+    X(fmi2SetRealInputDerivatives)                                                          \
+    X(fmi2GetRealOutputDerivatives)                                                         \
+    X(fmi2DoStep)                                                                           \
+    X(fmi2CancelStep)                                                                       \
+    X(fmi2GetStatus)                                                                        \
+    X(fmi2GetRealStatus)                                                                    \
+    X(fmi2GetIntegerStatus)                                                                 \
+    X(fmi2GetBooleanStatus)                                                                 \
+    X(fmi2GetStringStatus)
+
+#define CT_MEMBER(name) name##TYPE *name;
+static struct {
+    CT_FORWARDED(CT_MEMBER)
+    int loaded;               /* every function above found */
+    char problem[4096 + 256]; /* why not, when not */
+} target;
+
+static pthread_once_t target_once = PTHREAD_ONCE_INIT;
+static const char here = 0; /* an object of this library, for dladdr */
+
+/* The path of pythonfmu's binary: this library's own path with CT_TARGET_FILE as its
+   file name. 0 on success, else the reason is in target.problem. */
+static int target_path(char *path, size_t size)
+{
+    Dl_info info;
+    const char *slash;
+    size_t dir;
+    if (dladdr(&here, &info) == 0 || info.dli_fname == NULL) {
+        snprintf(target.problem, sizeof target.problem, "cannot find the FMU's binary folder");
+        return 1;
+    }
+    slash = strrchr(info.dli_fname, '/');
+    dir = slash == NULL ? 0 : (size_t)(slash - info.dli_fname) + 1;
+    if (dir + strlen(CT_TARGET_FILE) + 1 > size) {
+        snprintf(target.problem, sizeof target.problem, "the FMU's binary folder path is too long");
+        return 1;
+    }
+    memcpy(path, info.dli_fname, dir);
+    strcpy(path + dir, CT_TARGET_FILE);
+    return 0;
+}
+
+static void load_target(void)
+{
+    char path[4096];
+    void *handle, *symbol;
+    if (target_path(path, sizeof path) != 0) {
+        return;
+    }
+    handle = dlopen(path, RTLD_NOW | RTLD_LOCAL);
+    if (handle == NULL) {
+        snprintf(target.problem, sizeof target.problem, "cannot load %s: %s", path, dlerror());
+        return;
+    }
+    /* memcpy: ISO C has no conversion from an object pointer to a function pointer;
+       POSIX guarantees that a dlsym result is one. */
+#define CT_LOAD(name)                                                                        \
+    symbol = dlsym(handle, #name);                                                           \
+    if (symbol == NULL) {                                                                    \
+        snprintf(target.problem, sizeof target.problem, "%s has no %s", path, #name);       \
+        return;                                                                              \
+    }                                                                                        \
+    memcpy(&target.name, &symbol, sizeof target.name);
+    CT_FORWARDED(CT_LOAD)
+#undef CT_LOAD
+    target.loaded = 1;
+}
+
+const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
+
+const char *fmi2GetVersion(void) { return fmi2Version; }
+
+fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID,
+                              fmi2String fmuResourceLocation,
+                              const fmi2CallbackFunctions *functions, fmi2Boolean visible,
+                              fmi2Boolean loggingOn)
+{
+    const int logs = functions != NULL && functions->logger != NULL;
+    if (fmuGUID == NULL || strcmp(fmuGUID, CT_EXPECTED_GUID) != 0) {
+        if (logs) {
+            functions->logger(functions->componentEnvironment, instanceName, fmi2Error, "error",
+                              "fmi2Instantiate: GUID %s is not this FMU's (%s): the host's "
+                              "modelDescription.xml belongs to another build; instance refused",
+                              fmuGUID == NULL ? "NULL" : fmuGUID, CT_EXPECTED_GUID);
+        }
+        return NULL;
+    }
+    pthread_once(&target_once, load_target);
+    if (!target.loaded) {
+        if (logs) {
+            functions->logger(functions->componentEnvironment, instanceName, fmi2Error, "error",
+                              "fmi2Instantiate: %s", target.problem);
+        }
+        return NULL;
+    }
+    return target.fmi2Instantiate(instanceName, fmuType, fmuGUID, fmuResourceLocation, functions,
+                                  visible, loggingOn);
+}
+
+/* Every other function takes an instance, which only fmi2Instantiate (after loading the
+   target) gives: without the target, no instance exists and the call is an error. */
+#define CT_CALL(name, args)                                                                  \
+    if (!target.loaded) {                                                                    \
+        return fmi2Error;                                                                    \
+    }                                                                                        \
+    return target.name args;
+
+void fmi2FreeInstance(fmi2Component c)
+{
+    if (target.loaded) {
+        target.fmi2FreeInstance(c);
+    }
+}
+
+fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nCategories,
+                               const fmi2String categories[])
+{
+    CT_CALL(fmi2SetDebugLogging, (c, loggingOn, nCategories, categories))
+}
+
+fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fmi2Real tolerance,
+                               fmi2Real startTime, fmi2Boolean stopTimeDefined, fmi2Real stopTime)
+{
+    CT_CALL(fmi2SetupExperiment,
+            (c, toleranceDefined, tolerance, startTime, stopTimeDefined, stopTime))
+}
+
+fmi2Status fmi2EnterInitializationMode(fmi2Component c) { CT_CALL(fmi2EnterInitializationMode, (c)) }
+
+fmi2Status fmi2ExitInitializationMode(fmi2Component c) { CT_CALL(fmi2ExitInitializationMode, (c)) }
+
+fmi2Status fmi2Terminate(fmi2Component c) { CT_CALL(fmi2Terminate, (c)) }
+
+fmi2Status fmi2Reset(fmi2Component c) { CT_CALL(fmi2Reset, (c)) }
+
+fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[])
+{
+    CT_CALL(fmi2GetReal, (c, vr, nvr, value))
+}
+
+fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                          fmi2Integer value[])
+{
+    CT_CALL(fmi2GetInteger, (c, vr, nvr, value))
+}
+
+fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                          fmi2Boolean value[])
+{
+    CT_CALL(fmi2GetBoolean, (c, vr, nvr, value))
+}
+
+fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                         fmi2String value[])
+{
+    CT_CALL(fmi2GetString, (c, vr, nvr, value))
+}
+
+fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                       const fmi2Real value[])
+{
+    CT_CALL(fmi2SetReal, (c, vr, nvr, value))
+}
+
+fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                          const fmi2Integer value[])
+{
+    CT_CALL(fmi2SetInteger, (c, vr, nvr, value))
+}
+
+fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                          const fmi2Boolean value[])
+{
+    CT_CALL(fmi2SetBoolean, (c, vr, nvr, value))
+}
+
+fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                         const fmi2String value[])
+{
+    CT_CALL(fmi2SetString, (c, vr, nvr, value))
+}
+
+fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *state)
+{
+    CT_CALL(fmi2GetFMUstate, (c, state))
+}
+
+fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate state)
+{
+    CT_CALL(fmi2SetFMUstate, (c, state))
+}
+
+fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *state)
+{
+    CT_CALL(fmi2FreeFMUstate, (c, state))
+}
+
+fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate state, size_t *size)
+{
+    CT_CALL(fmi2SerializedFMUstateSize, (c, state, size))
+}
+
+fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate state, fmi2Byte bytes[],
+                                 size_t size)
+{
+    CT_CALL(fmi2SerializeFMUstate, (c, state, bytes, size))
+}
+
+fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte bytes[], size_t size,
+                                   fmi2FMUstate *state)
+{
+    CT_CALL(fmi2DeSerializeFMUstate, (c, bytes, size, state))
+}
+
+fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference vUnknown[],
+                                        size_t nUnknown, const fmi2ValueReference vKnown[],
+                                        size_t nKnown, const fmi2Real dvKnown[],
+                                        fmi2Real dvUnknown[])
+{
+    CT_CALL(fmi2GetDirectionalDerivative, (c, vUnknown, nUnknown, vKnown, nKnown, dvKnown, dvUnknown))
+}
+
+fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                                       const fmi2Integer order[], const fmi2Real value[])
+{
+    CT_CALL(fmi2SetRealInputDerivatives, (c, vr, nvr, order, value))
+}
+
+fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[],
+                                        size_t nvr, const fmi2Integer order[], fmi2Real value[])
+{
+    CT_CALL(fmi2GetRealOutputDerivatives, (c, vr, nvr, order, value))
+}
+
+fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
+                      fmi2Real communicationStepSize, fmi2Boolean noSetFMUStatePriorToCurrentPoint)
+{
+    CT_CALL(fmi2DoStep,
+            (c, currentCommunicationPoint, communicationStepSize, noSetFMUStatePriorToCurrentPoint))
+}
+
+fmi2Status fmi2CancelStep(fmi2Component c) { CT_CALL(fmi2CancelStep, (c)) }
+
+fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *value)
+{
+    CT_CALL(fmi2GetStatus, (c, s, value))
+}
+
+fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *value)
+{
+    CT_CALL(fmi2GetRealStatus, (c, s, value))
+}
+
+fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Integer *value)
+{
+    CT_CALL(fmi2GetIntegerStatus, (c, s, value))
+}
+
+fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *value)
+{
+    CT_CALL(fmi2GetBooleanStatus, (c, s, value))
+}
+
+fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2String *value)
+{
+    CT_CALL(fmi2GetStringStatus, (c, s, value))
+}
