@@ -141,9 +141,9 @@ def guid_guard(description: bytes) -> tuple[str, str, bytes] | None:
     ``(binary, moved, library)``: pythonfmu's binary ``binaries/linux64/<id>.so`` is stored
     as ``moved`` (``<id>_pythonfmu.so``) and ``library`` (``native/pythonfmu_guid.c``
     compiled for this GUID) takes its place, so that fmi2Instantiate refuses another
-    build's GUID as FMI 2.0 asks (pythonfmu 0.7 ignores it). None, with a message on
-    stderr, on a machine other than Linux or without a C compiler: the FMU then runs
-    pythonfmu's binary directly and does not check the GUID."""
+    build's GUID as FMI 2.0 asks (pythonfmu 0.7 ignores it). None on a machine other
+    than Linux, and (with a message on stderr) on one without a C compiler: the FMU then
+    runs pythonfmu's binary directly and does not check the GUID."""
     import sys
     import xml.etree.ElementTree as ET
 

@@ -225,16 +225,16 @@ def test_guid_check_in_a_plain_c_host_under_sanitizers(track_fmu, tmp_path):
     GUID loads pythonfmu's binary, which a process without the Python runtime cannot load
     (pythonfmu's binary needs libpython's symbols from its host, with or without the
     check), refused with the loader's message rather than a crash; a missing pythonfmu
-    binary is named."""
+    binary is named; compiled without a GUID it refuses every instance."""
     from native_host import unpack
 
-    defines = ['-DCT_EXPECTED_GUID="x"', '-DCT_TARGET_FILE="y"']
-    subprocess.run(
-        [CC, "-std=c99", "-Wall", "-Wextra", "-pedantic", "-Werror", "-c", *defines,
-         f"-I{native_build.fmi_headers_dir()}", str(native_build.GUID_GUARD_SOURCE),
-         "-o", str(tmp_path / "guard.o")],
-        check=True,
-    )  # fmt: skip
+    for defines in (['-DCT_EXPECTED_GUID="x"', '-DCT_TARGET_FILE="y"'], []):
+        subprocess.run(
+            [CC, "-std=c99", "-Wall", "-Wextra", "-pedantic", "-Werror", "-c", *defines,
+             f"-I{native_build.fmi_headers_dir()}", str(native_build.GUID_GUARD_SOURCE),
+             "-o", str(tmp_path / "guard.o")],
+            check=True,
+        )  # fmt: skip
     unpacked, guid = unpack(track_fmu, tmp_path / "u")
     lib = unpacked / "binaries" / "linux64" / "CurvedTrack.so"
     target = lib.with_name("CurvedTrack_pythonfmu.so")
@@ -253,6 +253,13 @@ def test_guid_check_in_a_plain_c_host_under_sanitizers(track_fmu, tmp_path):
     assert f"cannot load {target}" in host(guid) and "undefined symbol" in host(guid)
     target.unlink()
     assert f"cannot load {target}" in host(guid)
+    # Compiled without a GUID (CT_EXPECTED_GUID undefined), it refuses every instance.
+    subprocess.run(
+        [CC, *native_build.CFLAGS, *SANITIZE, f"-I{native_build.fmi_headers_dir()}",
+         str(native_build.GUID_GUARD_SOURCE), "-o", str(lib), "-ldl", "-lpthread"],
+        check=True,
+    )  # fmt: skip
+    assert "compiled without the FMU's GUID" in host(guid)
 
 
 def test_fmpy_cosimulation_and_bad_input(native_fmu):

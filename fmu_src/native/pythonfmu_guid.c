@@ -9,7 +9,8 @@
    behaves exactly as pythonfmu's in all else.
 
    Compiled by fmu_src/packaging.py at each pythonfmu build, with
-     CT_EXPECTED_GUID  the build's GUID (a string literal), and
+     CT_EXPECTED_GUID  the build's GUID (a string literal; without it every instance is
+                       refused), and
      CT_TARGET_FILE    the file name of pythonfmu's binary (a string literal).
    POSIX (dlopen, dladdr, pthread_once): built for Linux hosts. C99. */
 
@@ -21,11 +22,13 @@
 
 #include "fmi2Functions.h"
 
-#ifndef CT_EXPECTED_GUID
-#error "CT_EXPECTED_GUID (the build's GUID) must be defined"
+#ifdef CT_EXPECTED_GUID
+static const char *const expected_guid = CT_EXPECTED_GUID;
+#else
+static const char *const expected_guid = NULL; /* compiled without a GUID: refuses all */
 #endif
 #ifndef CT_TARGET_FILE
-#error "CT_TARGET_FILE (pythonfmu's binary) must be defined"
+#define CT_TARGET_FILE "(not configured)"
 #endif
 
 /* The functions pythonfmu's binary exports, besides the two answered here. */
@@ -131,12 +134,20 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
                               fmi2Boolean loggingOn)
 {
     const int logs = functions != NULL && functions->logger != NULL;
-    if (fmuGUID == NULL || strcmp(fmuGUID, CT_EXPECTED_GUID) != 0) {
+    if (expected_guid == NULL) {
+        if (logs) {
+            functions->logger(functions->componentEnvironment, instanceName, fmi2Error, "error",
+                              "fmi2Instantiate: this GUID check was compiled without the "
+                              "FMU's GUID; instance refused");
+        }
+        return NULL;
+    }
+    if (fmuGUID == NULL || strcmp(fmuGUID, expected_guid) != 0) {
         if (logs) {
             functions->logger(functions->componentEnvironment, instanceName, fmi2Error, "error",
                               "fmi2Instantiate: GUID %s is not this FMU's (%s): the host's "
                               "modelDescription.xml belongs to another build; instance refused",
-                              fmuGUID == NULL ? "NULL" : fmuGUID, CT_EXPECTED_GUID);
+                              fmuGUID == NULL ? "NULL" : fmuGUID, expected_guid);
         }
         return NULL;
     }
