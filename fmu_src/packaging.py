@@ -94,13 +94,14 @@ def _complete_description(src: Path, dst: Path, *, step_size: float, stop_time: 
     with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dst, "w", zipfile.ZIP_DEFLATED) as zout:
         description = complete(zin.read("modelDescription.xml"), step_size=step_size,
                                stop_time=stop_time)  # fmt: skip
-        ident = ET.fromstring(description).find("CoSimulation").get("modelIdentifier")
+        root = ET.fromstring(description)
+        ident = root.find("CoSimulation").get("modelIdentifier")
         for item in zin.infolist():
             if item.filename.startswith("binaries/"):
                 continue  # taken from the installed pythonfmu below
             data = description if item.filename == "modelDescription.xml" else zin.read(item)
             zout.writestr(item, data)
-        guarded = guid_guard(description)
+        guarded = guid_guard(root.get("guid"), ident)
         for name, data in pythonfmu_binaries(ident).items():
             if guarded is not None and name == guarded[0]:
                 # pythonfmu's binary moves beside the check that takes its name.
@@ -136,8 +137,8 @@ def pythonfmu_binaries(ident: str) -> dict[str, bytes]:
 GUARDED_PLATFORM = "linux64"
 
 
-def guid_guard(description: bytes) -> tuple[str, str, bytes] | None:
-    """The GUID check of a pythonfmu FMU with this ``description`` (modelDescription.xml):
+def guid_guard(guid: str, ident: str) -> tuple[str, str, bytes] | None:
+    """The GUID check of the pythonfmu FMU of GUID ``guid`` and model identifier ``ident``:
     ``(binary, moved, library)``: pythonfmu's binary ``binaries/linux64/<id>.so`` is stored
     as ``moved`` (``<id>_pythonfmu.so``) and ``library`` (``native/pythonfmu_guid.c``
     compiled for this GUID) takes its place, so that fmi2Instantiate refuses another
@@ -145,16 +146,12 @@ def guid_guard(description: bytes) -> tuple[str, str, bytes] | None:
     than Linux, and (with a message on stderr) on one without a C compiler: the FMU then
     runs pythonfmu's binary directly and does not check the GUID."""
     import sys
-    import xml.etree.ElementTree as ET
 
     from .native_build import c_compiler, compile_guid_guard, platform_dir
 
     plat, ext = platform_dir()
     if plat != GUARDED_PLATFORM:
         return None  # pythonfmu's binaries only, as before: the check is built for Linux
-    root = ET.fromstring(description)
-    guid = root.get("guid")
-    ident = root.find("CoSimulation").get("modelIdentifier")
     binary = f"binaries/{plat}/{ident}{ext}"
     moved = f"binaries/{plat}/{ident}_pythonfmu{ext}"
     try:

@@ -619,35 +619,6 @@ def vehicle_fmu(tmp_path_factory):
     return build_vehicle_fmu(load(builtin("default")), tmp_path_factory.mktemp("v") / "V.fmu")
 
 
-def _instantiate(fmu: Path, guid: str | None, unzip: str, logger: bool = True):
-    """fmi2Instantiate of ``fmu`` called directly with ``guid`` (None: a NULL pointer) and
-    the process's callbacks (`fmu_src.fmi.process_callbacks`, instance name "guid"), or
-    no callbacks at all; the component pointer (None: NULL), freed again."""
-    import ctypes
-
-    from fmu_src.fmi import process_callbacks
-
-    md = read_model_description(str(fmu))
-    slave = FMU2Slave(
-        guid=md.guid,
-        unzipDirectory=unzip,
-        modelIdentifier=md.coSimulation.modelIdentifier,
-        instanceName="guid",
-    )
-    fn = slave.dll.fmi2Instantiate
-    fn.restype = ctypes.c_void_p
-    fn.argtypes = [ctypes.c_char_p, ctypes.c_int, ctypes.c_char_p, ctypes.c_char_p,
-                   ctypes.c_void_p, ctypes.c_int, ctypes.c_int]  # fmt: skip
-    cb = process_callbacks(echo=False)
-    uri = (Path(unzip) / "resources").as_uri().encode()
-    got = fn(b"guid", 1, None if guid is None else guid.encode(), uri,
-             ctypes.addressof(cb) if logger else None, 0, 0)  # fmt: skip
-    if got is not None:
-        slave.dll.fmi2FreeInstance.argtypes = [ctypes.c_void_p]
-        slave.dll.fmi2FreeInstance(got)
-    return got
-
-
 @pytest.mark.parametrize("which", ["track", "vehicle"])
 def test_pythonfmu_fmus_refuse_another_builds_guid(track_fmu, vehicle_fmu, tmp_path, which):
     """FMI 2.0 (section 2.1.5) has fmi2Instantiate refuse a GUID other than the FMU's own.
@@ -657,22 +628,25 @@ def test_pythonfmu_fmus_refuse_another_builds_guid(track_fmu, vehicle_fmu, tmp_p
     FMU's; the check needs no logger to refuse; the FMU's own GUID instantiates. The check
     exports exactly the fmi2 functions of pythonfmu's binary (nothing else), which it
     keeps beside it."""
+    from raw_fmi import instantiate
+
     from fmu_src.fmi import messages_of
 
     fmu = track_fmu if which == "track" else vehicle_fmu
     md = read_model_description(str(fmu))
     ident = md.coSimulation.modelIdentifier
     unzip = extract(str(fmu), str(tmp_path / "u"))
+    other = "{00000000-0000-0000-0000-000000000000}"
     before = len(messages_of("guid"))
-    assert _instantiate(fmu, "{00000000-0000-0000-0000-000000000000}", unzip) is None
+    assert instantiate(fmu, unzip, guid=other, name="guid") is None
     text = " ".join(messages_of("guid")[before:])
-    assert "{00000000-0000-0000-0000-000000000000} is not this FMU's" in text
+    assert f"{other} is not this FMU's" in text
     assert md.guid in text
     before = len(messages_of("guid"))
-    assert _instantiate(fmu, None, unzip) is None
+    assert instantiate(fmu, unzip, guid=None, name="guid") is None
     assert "GUID NULL is not this FMU's" in " ".join(messages_of("guid")[before:])
-    assert _instantiate(fmu, md.guid.upper() + "x", unzip, logger=False) is None
-    assert _instantiate(fmu, md.guid, unzip) is not None
+    assert instantiate(fmu, unzip, guid=md.guid.upper() + "x", name="guid", logger=False) is None
+    assert instantiate(fmu, unzip, guid=md.guid, name="guid") is not None
     lib = Path(unzip) / "binaries" / "linux64"
 
     def exported(path):

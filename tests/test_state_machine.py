@@ -216,37 +216,12 @@ def test_every_function_in_every_state(native_fmu, tmp_path, kind):
 def test_instance_name_is_required(native_fmu, tmp_path, name):
     """fmi2Instantiate with a NULL or empty instance name (FMI 2.0 requires one) returns
     NULL with a message, rather than an instance named after the model."""
+    from raw_fmi import instantiate
+
     md = read_model_description(str(native_fmu))
     unzip = extract(str(native_fmu), str(tmp_path / "u"))
-    s = FMU2Slave(
-        guid=md.guid,
-        unzipDirectory=unzip,
-        modelIdentifier=md.coSimulation.modelIdentifier,
-        instanceName="x",
-    )
-    fn = s.dll.fmi2Instantiate
-    fn.restype = ctypes.c_void_p
-    fn.argtypes = [
-        ctypes.c_char_p,
-        ctypes.c_int,
-        ctypes.c_char_p,
-        ctypes.c_char_p,
-        ctypes.c_void_p,
-        ctypes.c_int,
-        ctypes.c_int,
-    ]
-    cb = process_callbacks(echo=False)
     before = len(messages_of(""))
-    uri = (tmp_path / "u" / "resources").as_uri().encode()
-    got = fn(
-        None if name is None else name.encode(),
-        1,
-        md.guid.encode(),
-        uri,
-        ctypes.addressof(cb),
-        0,
-        1,
-    )
+    got = instantiate(native_fmu, unzip, guid=md.guid, name=name, logging_on=True)
     assert got is None
     assert "instanceName must be a non-empty string" in " ".join(messages_of("")[before:])
 

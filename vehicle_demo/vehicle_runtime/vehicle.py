@@ -170,13 +170,6 @@ class VehicleModel:
         self.y0 = [y_r[0], y_r[1]]
         return [z_c, theta, z1, z2, y_r[0], y_r[1]] + [0.0] * 8
 
-    # ----------------------------------------------------------------- dynamics
-    def derivative(
-        self, x: list[float], zr1: float, zr2: float, yr1: float, yr2: float, r1: float, r2: float
-    ) -> list[float]:
-        """State rate for the rail displacements and roughness (m) at one instant."""
-        return self.rate(x, [zr1, yr1, zr2, yr2], [r1, r2])
-
     # ------------------------------------------------- interface shared with TwoRailModel
     # Both vehicle models expose ``n_channels`` (force channels in `curvetrack_core.channels`
     # order), ``wheel_offsets`` (distance behind wheel 1 of the roughness each wheel sees,
@@ -204,6 +197,8 @@ class VehicleModel:
         return [f1, l1, f2, l2], [df1, dl, df2, dl], [x[2], x[3]]
 
     def rate(self, x: list[float], u: list[float], r: list[float]) -> list[float]:
+        """State rate (module docstring) for the rail displacements ``u`` (m, channel order)
+        and the roughness ``r`` under each wheel (m) at one instant."""
         # Four calls per Runge-Kutta step: the parameters are read from one tuple and the
         # Hertz law is written out (the same operations as `hertz_force`, so the same bits).
         zc, th, z1, z2, y1, y2, vzc, vth, vz1, vz2, vy1, vy2, c1, c2 = x
