@@ -32,7 +32,7 @@ from pathlib import Path
 
 from .description import TRACK_STEP, add_units, set_default_experiment
 from .track_runtime.model_file import read_model
-from .track_variables import track_rows
+from .track_variables import TrackBuild, track_rows
 from .variables import add_model_variables, by_group
 
 NATIVE = Path(__file__).resolve().parent / "native"
@@ -247,14 +247,13 @@ def model_description(text: str) -> bytes:
             ET.SubElement(outs, "Unknown", index=str(index[v.name]), dependencies=feed)
     for v in groups["compliance"] + groups.get("travelled", []):
         ET.SubElement(outs, "Unknown", index=str(index[v.name]), dependencies="")
-    # Each state is driven by its own force channel and (complex poles) its partner part.
+    # Each state is driven by its force channels and (complex poles) its partner part.
     ders = ET.SubElement(ms, "Derivatives")
     force_of = {v.name.removeprefix("force_"): index[v.name] for v in groups["force"]}
+    drives = {name: forces for name, _, forces in TrackBuild(md).states()}
     for der in groups.get("derivative", []):
         name = der.derivative_of
-        base = name.removesuffix("_re").removesuffix("_im")
-        channel = next(c for c in force_of if base.endswith(f"_{c}"))
-        deps = {index[name], force_of[channel]}
+        deps = {index[name]} | {force_of[c] for c in drives[name]}
         for part, other in (("_re", "_im"), ("_im", "_re")):
             if name.endswith(part):
                 deps.add(index[name[: -len(part)] + other])

@@ -15,6 +15,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
+
 from curvetrack_core.channels import channel_names
 from curvetrack_core.fields import track_parameter
 
@@ -36,25 +38,39 @@ class TrackBuild:
     def rolling(self) -> bool:
         return "speed_m_per_s" in self.model
 
-    def states(self) -> list[tuple[str, str]]:
-        """(name, description) of the native model's continuous states, in the runtime's
-        order: harmonic 0's poles, then each harmonic's; per pole each force channel, the
-        real and imaginary part of a complex pole."""
+    def states(self) -> list[tuple[str, str, tuple[str, ...]]]:
+        """(name, description, driving channels) of the native model's continuous states,
+        in the runtime's order: harmonic 0's poles, then each harmonic's; per pole each
+        state (a force channel, or with a state basis each of its rows), the real and
+        imaginary part of a complex pole. The driving channels are the forces its
+        derivative depends on: z' = p z + q u, so the forces with a nonzero real (for the
+        real part) or imaginary (imaginary part) weight in its row q."""
         md = self.model
+        ch = self.channels
         out = []
-        sets = [("", "", md["poles"])] + [
-            (f"harmonic_{h['n']}_", f" of harmonic {h['n']}", h["poles"])
-            for h in md.get("harmonics", [])
+        sets = [("", "", md)] + [
+            (f"harmonic_{h['n']}_", f" of harmonic {h['n']}", h) for h in md.get("harmonics", [])
         ]
-        for prefix, of, p in sets:
+        for prefix, of, part in sets:
+            p, basis = part["poles"], part.get("state_basis")
             for k in range(p.size):
-                for c in self.channels:
-                    parts = ("_re", "_im") if p[k].imag != 0 else ("",)
-                    for part in parts:
+                parts = ("_re", "_im") if p[k].imag != 0 else ("",)
+                if basis is None:  # x' = p x + u_c: only the real part is driven
+                    unit = np.eye(len(ch))
+                    rows = [(c, f"driven by force_{c}", unit[i]) for i, c in enumerate(ch)]
+                else:
+                    rows = [
+                        (str(j + 1), f"row {j + 1} of its state basis (model file)", q)
+                        for j, q in enumerate(basis[k])
+                    ]
+                for tag, how, q in rows:
+                    for part_name in parts:
+                        weights = q.imag if part_name == "_im" else q.real
                         out.append(
                             (
-                                f"{prefix}mode_{k + 1}_{c}{part}",
-                                f"Modal state of pole {k + 1}{of} driven by force_{c} [N.s]",
+                                f"{prefix}mode_{k + 1}_{tag}{part_name}",
+                                f"Modal state of pole {k + 1}{of}, {how} [N.s]",
+                                tuple(c for c, w in zip(ch, weights, strict=True) if w != 0),
                             )
                         )
         return out
@@ -207,11 +223,13 @@ def _start_in_equilibrium(b: TrackBuild) -> list[Element]:
 
 
 def _states(b: TrackBuild) -> list[Element]:
-    return [Element(name, desc) for name, desc in b.states()]
+    return [Element(name, desc) for name, desc, _ in b.states()]
 
 
 def _derivatives(b: TrackBuild) -> list[Element]:
-    return [Element(f"der({name})", f"Time derivative of {name} [N]") for name, _ in b.states()]
+    return [
+        Element(f"der({name})", f"Time derivative of {name} [N]") for name, _, _ in b.states()
+    ]
 
 
 _OUT = dict(causality="output", variability="continuous", initial="calculated")

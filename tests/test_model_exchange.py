@@ -58,34 +58,33 @@ class _Instance:
 
 def _realisation(model: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(A, B, C) of the stationary model file as the README states the realisation: per
-    pole k and channel j the state x = x_re + i x_im (x_re only for a real pole) with
-    dx/dt = p x + u_j, and displacement_i = Re Σ W_k[i, j] x. Built from the model file
-    alone, independently of the C code."""
+    pole k and row q_j of its state basis Q_k (the identity's rows when the file has none)
+    the state z = z_re + i z_im (z_re only for a real pole) with dz/dt = p z + q_j u, and
+    displacement = Re Σ W_k Q_kᴴ z_k. Built from the model file alone, independently of
+    the C code."""
     p = np.asarray(model["poles"])
     W = np.asarray(model["weights"])
     m = W.shape[1]
-    cols = []
+    Q = model.get("state_basis") or [np.eye(m)] * p.size
+    B_rows, C_cols = [], []
+    blocks = []
     for k in range(p.size):
-        for j in range(m):
-            cols.append((k, j, "re"))
+        WQ = W[k] @ Q[k].conj().T
+        for j in range(len(Q[k])):
+            i0 = len(B_rows)
+            B_rows.append(Q[k][j].real)
+            C_cols.append(WQ[:, j].real)
             if p[k].imag != 0:
-                cols.append((k, j, "im"))
-    n = len(cols)
-    A, B, C = np.zeros((n, n)), np.zeros((n, m)), np.zeros((m, n))
-    where = {c: i for i, c in enumerate(cols)}
-    for i, (k, j, part) in enumerate(cols):
-        pr, pi = p[k].real, p[k].imag
-        if part == "re":
-            A[i, i] = pr
-            B[i, j] = 1.0
-            C[:, i] = W[k, :, j].real
-            if pi != 0:
-                A[i, where[(k, j, "im")]] = -pi
-        else:
-            A[i, i] = pr
-            A[i, where[(k, j, "re")]] = pi
-            C[:, i] = -W[k, :, j].imag
-    return A, B, C
+                B_rows.append(Q[k][j].imag)
+                C_cols.append(-WQ[:, j].imag)
+                blocks.append((i0, np.array([[p[k].real, -p[k].imag], [p[k].imag, p[k].real]])))
+            else:
+                blocks.append((i0, np.array([[p[k].real]])))
+    n = len(B_rows)
+    A = np.zeros((n, n))
+    for i0, blk in blocks:
+        A[i0 : i0 + len(blk), i0 : i0 + len(blk)] = blk
+    return A, np.array(B_rows), np.array(C_cols).T
 
 
 def test_directional_derivatives_are_the_realisation(native_fmu):
@@ -212,9 +211,10 @@ def test_state_nominals_are_force_integrals(native_fmu):
     (the states span 0.1 to 1e3 N s); they were all 1."""
     model = read_fmu_model(native_fmu)
     p = np.asarray(model["poles"])
+    ranks = [len(q) for q in model.get("state_basis") or [np.eye(4)] * p.size]
     want = []
-    for pk in p:
-        want += [1e4 / abs(pk)] * (4 * (2 if pk.imag != 0 else 1))
+    for pk, r in zip(p, ranks, strict=True):
+        want += [1e4 / abs(pk)] * (r * (2 if pk.imag != 0 else 1))
     f = _Instance(native_fmu, "me")
     try:
         got = np.zeros(len(want))

@@ -213,6 +213,25 @@ def test_crafted_model_files_are_refused(harness, model_texts, tmp_path, edit, e
     assert expect in res.stdout and "crafted.txt" in res.stdout
 
 
+@pytest.mark.parametrize("how", ["rank-too-high", "not-orthonormal", "real-pole-complex-row",
+                                 "before-weights"])
+def test_bad_state_basis_is_refused_by_the_native_reader(harness, model_texts, tmp_path, how):
+    """The state bases the Python reader refuses (`test_state_basis`), resealed, are
+    refused by the native reader too, naming the record and the file: the C runtime
+    relies on Q Qᴴ = I to realise x = Qᴴ z."""
+    from test_state_basis import _basis_edit
+
+    path = tmp_path / "basis.txt"
+    path.write_text(_basis_edit(model_texts[0], how), encoding="ascii")
+    res = subprocess.run(
+        [str(harness("model")), str(path)], capture_output=True, text=True, env=sanitizer_env()
+    )
+    assert res.returncode == 0 and res.stdout.startswith("refused"), res.stdout + res.stderr
+    assert "basis.txt" in res.stdout and "state_basis" in res.stdout.replace(
+        "state basis", "state_basis"
+    ), res.stdout
+
+
 @pytest.fixture(scope="module")
 def vehicle_texts():
     """The native vehicle's configuration files of every roughness type, on one and two

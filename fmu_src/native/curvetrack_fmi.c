@@ -100,20 +100,26 @@ void fm_reset(fm_model *c)
     c->start_eq = 1;
 }
 
-void fm_exit_initialization(fm_model *c)
+/* The starting state: static equilibrium under the current forces, or zero. In model
+   exchange, the part of it the states represent (the model's state basis), so that the
+   outputs are those of the states a solver reads. */
+static void start(fm_model *c)
 {
     double u[CT_MAX_CHANNELS];
     memcpy(u, c->tr.u, sizeof(double) * (size_t)m_of(c));
     ct_track_reset(&c->tr, c->start_eq ? u : NULL);
+    if (c->type == fmi2ModelExchange) {
+        ct_track_me_project(&c->tr);
+    }
 }
+
+void fm_exit_initialization(fm_model *c) { start(c); }
 
 /* Outputs read during initialisation already show the starting state. */
 static void equilibrium_preview(fm_model *c, fm_phase ph)
 {
     if (ph == FM_INIT || ph == FM_INSTANTIATED) {
-        double u[CT_MAX_CHANNELS];
-        memcpy(u, c->tr.u, sizeof(double) * (size_t)m_of(c));
-        ct_track_reset(&c->tr, c->start_eq ? u : NULL);
+        start(c);
     }
 }
 

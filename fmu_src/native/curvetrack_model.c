@@ -19,14 +19,77 @@
 
 static const char *const SCHEMAS[] = {"curvetrack-model/1", "curvetrack-model/2", NULL};
 
-/* Real continuous states of a pole set: 2 per complex pole, 1 per real pole, times m. */
+/* The model-exchange states of pole k: its rank (m without a state basis). */
+static int rank_of(const ct_model *md, int k)
+{
+    return md->rank != NULL ? md->rank[k] : md->m;
+}
+
+/* Real continuous states of a pole set: 2 per complex pole, 1 per real pole, times its
+   rank. */
 static int count_states(const ct_model *md)
 {
     int k, n = 0;
     for (k = 0; k < md->K; k++) {
-        n += (md->pi[k] != 0.0 ? 2 : 1) * md->m;
+        n += (md->pi[k] != 0.0 ? 2 : 1) * rank_of(md, k);
     }
     return n;
+}
+
+/* The state_basis record of the pole set g (after its poles): per pole a line with its
+   rank r (0..m), then r rows of m complex numbers, orthonormal within 1e-9
+   (BASIS_ORTHONORMAL in model_file.py) and real for a real pole. Returns 0, or -1 with
+   the failing line's number in *bad_line (0: out of memory). */
+static int read_basis(sf_reader *r, ct_model *g, int m, double *tmp, int *bad_line)
+{
+    const size_t mm = (size_t)m * (size_t)m;
+    int k, j, c, i;
+    *bad_line = 0;
+    g->rank = calloc((size_t)g->K, sizeof(int));
+    g->qr = calloc((size_t)g->K * mm, sizeof(double));
+    g->qi = calloc((size_t)g->K * mm, sizeof(double));
+    if (g->rank == NULL || g->qr == NULL || g->qi == NULL) {
+        return -1;
+    }
+    for (k = 0; k < g->K; k++) {
+        double *qr = g->qr + (size_t)k * mm, *qi = g->qi + (size_t)k * mm;
+        char *line = sf_next_line(r);
+        if (line == NULL || sf_numbers(line, tmp, 1) != 0 || !(tmp[0] >= 0 && tmp[0] <= m) ||
+            tmp[0] != floor(tmp[0])) {
+            *bad_line = r->line;
+            return -1;
+        }
+        g->rank[k] = (int)tmp[0];
+        for (j = 0; j < g->rank[k]; j++) {
+            line = sf_next_line(r);
+            if (line == NULL || sf_numbers(line, tmp, 2 * m) != 0) {
+                *bad_line = r->line;
+                return -1;
+            }
+            for (c = 0; c < m; c++) {
+                qr[j * m + c] = tmp[2 * c];
+                qi[j * m + c] = tmp[2 * c + 1];
+                if (g->pi[k] == 0.0 && qi[j * m + c] != 0.0) {
+                    *bad_line = r->line;
+                    return -1;
+                }
+            }
+        }
+        for (i = 0; i < g->rank[k]; i++) { /* Q Q^H = I */
+            for (j = 0; j < g->rank[k]; j++) {
+                double sr = 0.0, si = 0.0;
+                for (c = 0; c < m; c++) {
+                    sr += qr[i * m + c] * qr[j * m + c] + qi[i * m + c] * qi[j * m + c];
+                    si += qi[i * m + c] * qr[j * m + c] - qr[i * m + c] * qi[j * m + c];
+                }
+                if (!(fabs(sr - (i == j)) <= 1e-9 && fabs(si) <= 1e-9)) {
+                    *bad_line = r->line;
+                    return -1;
+                }
+            }
+        }
+    }
+    return 0;
 }
 
 /* A new harmonic's pole set, appended to md; NULL when out of memory. */
@@ -466,6 +529,20 @@ int ct_model_load(const char *path, ct_model *md, char *err, size_t errlen)
                     }
                 }
             }
+        } else if (sf_starts(line, "state_basis")) {
+            int bad;
+            if (cur->wr == NULL || cur->rank != NULL) {
+                FAIL("resource %s is invalid: a state_basis record before its weights, or "
+                     "twice, at line %d", path, r.line);
+            }
+            if (read_basis(&r, cur, md->m, tmp, &bad) != 0) {
+                if (bad == 0) {
+                    FAIL("out of memory reading %s", path);
+                }
+                FAIL("resource %s is invalid: bad state basis at line %d (per pole a rank "
+                     "0..%d, then that many orthonormal rows of %d complex numbers, real "
+                     "for a real pole)", path, bad, md->m, md->m);
+            }
         } else if (cur == md && sf_starts(line, "feedthrough")) {
             if (md->m == 0 || have_D) {
                 FAIL("resource %s is invalid: feedthrough before channels, or twice, at line %d",
@@ -531,6 +608,11 @@ void ct_model_free(ct_model *md)
     free(md->wr);
     free(md->wi);
     free(md->D);
+    free(md->rank);
+    free(md->qr);
+    free(md->qi);
+    md->rank = NULL;
+    md->qr = md->qi = NULL;
     md->harmonics = NULL;
     md->harmonic_n = NULL;
     md->n_harmonics = 0;
@@ -540,6 +622,8 @@ void ct_model_free(ct_model *md)
 }
 
 /* ------------------------------------------------------------------ stepper */
+
+static void basis_sync(ct_stepper *s);
 
 static double *zeros(size_t n)
 {
@@ -589,12 +673,17 @@ int ct_stepper_init(ct_stepper *s, const ct_model *md, int complex_output)
     s->R = R;
     s->xr = zeros(2 * Km);
     s->xi = s->xr ? s->xr + Km : NULL;
+    if (md->rank != NULL) {
+        s->zr = zeros(2 * Km);
+        s->zi = s->zr ? s->zr + Km : NULL;
+    }
     s->u = zeros((size_t)m);
     s->u_prev = zeros((size_t)m);
     s->Ay = zeros((size_t)R * 2 * Km);
     s->Av = zeros((size_t)R * 2 * Km);
     s->F0 = zeros((size_t)2 * R * m);
     s->Wsum = zeros((size_t)R * m);
+    s->Wsum_me = zeros((size_t)R * m);
     s->bprev = zeros((size_t)2 * K);
     s->pbeta = zeros((size_t)2 * K);
     s->pabs = zeros((size_t)K);
@@ -605,8 +694,8 @@ int ct_stepper_init(ct_stepper *s, const ct_model *md, int complex_output)
         s->pabs[k] = hypot(md->pr[k], md->pi[k]);
         s->pmax = s->pabs[k] > s->pmax ? s->pabs[k] : s->pmax;
     }
-    if (!s->xr || !s->u || !s->u_prev || !s->Ay || !s->Av || !s->F0 || !s->Wsum || !s->bprev ||
-        !s->pbeta || !s->pabs) {
+    if (!s->xr || !s->u || !s->u_prev || !s->Ay || !s->Av || !s->F0 || !s->Wsum ||
+        !s->Wsum_me || !s->bprev || !s->pbeta || !s->pabs || (md->rank != NULL && !s->zr)) {
         ct_stepper_free(s);
         return -1;
     }
@@ -629,6 +718,29 @@ int ct_stepper_init(ct_stepper *s, const ct_model *md, int complex_output)
     for (i = 0; i < R * m; i++) {
         s->F0[i] = i < m * m ? md->D[i] : 0.0; /* D is real */
         s->F0[R * m + i] = s->Wsum[i];
+        s->Wsum_me[i] = s->Wsum[i];
+    }
+    if (md->rank != NULL) { /* Re (W_k P_k)[i][j], P_k = Q_k^H Q_k */
+        memset(s->Wsum_me, 0, sizeof(double) * (size_t)R * m);
+        for (i = 0; i < R; i++) {
+            for (k = 0; k < K; k++) {
+                const double *qr = md->qr + (size_t)k * m * m, *qi = md->qi + (size_t)k * m * m;
+                int c, l;
+                for (j = 0; j < m; j++) {
+                    double acc = 0.0;
+                    for (c = 0; c < m; c++) {
+                        double wr, wi, pr = 0.0, pim = 0.0;
+                        row_weight(md, i, k, c, &wr, &wi);
+                        for (l = 0; l < md->rank[k]; l++) { /* P[c][j] = sum_l conj(q_lc) q_lj */
+                            pr += qr[l * m + c] * qr[l * m + j] + qi[l * m + c] * qi[l * m + j];
+                            pim += qr[l * m + c] * qi[l * m + j] - qi[l * m + c] * qr[l * m + j];
+                        }
+                        acc += wr * pr - wi * pim;
+                    }
+                    s->Wsum_me[i * m + j] += acc;
+                }
+            }
+        }
     }
     ct_stepper_reset(s, NULL);
     return 0;
@@ -645,12 +757,14 @@ void ct_stepper_free(ct_stepper *s)
 {
     int c;
     free(s->xr);
+    free(s->zr);
     free(s->u);
     free(s->u_prev);
     free(s->Ay);
     free(s->Av);
     free(s->F0);
     free(s->Wsum);
+    free(s->Wsum_me);
     free(s->bprev);
     free(s->pbeta);
     free(s->pabs);
@@ -676,6 +790,9 @@ void ct_stepper_reset(ct_stepper *s, const double *u0)
             s->xr[k * m + j] = -s->u[j] * pr / a;
             s->xi[k * m + j] = s->u[j] * pi / a;
         }
+    }
+    if (s->zr != NULL) {
+        basis_sync(s);
     }
     s->h = 0.0;
     state_changed(s);
@@ -1124,15 +1241,71 @@ int ct_stepper_step(ct_stepper *s, double h)
 
 /* ------------------------------------------------------------------ model exchange */
 
+/* z_k = Q_k x_k for every pole (a state basis only). */
+static void basis_sync(ct_stepper *s)
+{
+    const ct_model *md = s->model;
+    const int m = md->m;
+    int k, j, c;
+    for (k = 0; k < md->K; k++) {
+        const double *qr = md->qr + (size_t)k * m * m, *qi = md->qi + (size_t)k * m * m;
+        const double *xr = s->xr + (size_t)k * m, *xi = s->xi + (size_t)k * m;
+        for (j = 0; j < md->rank[k]; j++) {
+            double ar = 0.0, ai = 0.0;
+            for (c = 0; c < m; c++) {
+                ar += qr[j * m + c] * xr[c] - qi[j * m + c] * xi[c];
+                ai += qr[j * m + c] * xi[c] + qi[j * m + c] * xr[c];
+            }
+            s->zr[k * m + j] = ar;
+            s->zi[k * m + j] = ai;
+        }
+    }
+}
+
+/* x_k = Q_k^H z_k for every pole (a state basis only). */
+static void basis_expand(ct_stepper *s)
+{
+    const ct_model *md = s->model;
+    const int m = md->m;
+    int k, j, c;
+    for (k = 0; k < md->K; k++) {
+        const double *qr = md->qr + (size_t)k * m * m, *qi = md->qi + (size_t)k * m * m;
+        const double *zr = s->zr + (size_t)k * m, *zi = s->zi + (size_t)k * m;
+        for (c = 0; c < m; c++) {
+            double ar = 0.0, ai = 0.0;
+            for (j = 0; j < md->rank[k]; j++) {
+                ar += qr[j * m + c] * zr[j] + qi[j * m + c] * zi[j];
+                ai += qr[j * m + c] * zi[j] - qi[j * m + c] * zr[j];
+            }
+            s->xr[k * m + c] = ar;
+            s->xi[k * m + c] = ai;
+        }
+    }
+}
+
+void ct_me_project(ct_stepper *s)
+{
+    if (s->model->rank != NULL) {
+        basis_sync(s);
+        basis_expand(s);
+        state_changed(s);
+    }
+}
+
+/* The model-exchange states: z with a state basis, else x. */
+static const double *me_re(const ct_stepper *s) { return s->zr != NULL ? s->zr : s->xr; }
+static const double *me_im(const ct_stepper *s) { return s->zr != NULL ? s->zi : s->xi; }
+
 void ct_me_get_states(const ct_stepper *s, double *x)
 {
     const ct_model *md = s->model;
+    const double *zr = me_re(s), *zi = me_im(s);
     int k, j, n = 0;
     for (k = 0; k < md->K; k++) {
-        for (j = 0; j < md->m; j++) {
-            x[n++] = s->xr[k * md->m + j];
+        for (j = 0; j < rank_of(md, k); j++) {
+            x[n++] = zr[k * md->m + j];
             if (md->pi[k] != 0.0) {
-                x[n++] = s->xi[k * md->m + j];
+                x[n++] = zi[k * md->m + j];
             }
         }
     }
@@ -1141,27 +1314,45 @@ void ct_me_get_states(const ct_stepper *s, double *x)
 void ct_me_set_states(ct_stepper *s, const double *x)
 {
     const ct_model *md = s->model;
+    double *zr = s->zr != NULL ? s->zr : s->xr, *zi = s->zr != NULL ? s->zi : s->xi;
     int k, j, n = 0;
     for (k = 0; k < md->K; k++) {
-        for (j = 0; j < md->m; j++) {
-            s->xr[k * md->m + j] = x[n++];
-            s->xi[k * md->m + j] = md->pi[k] != 0.0 ? x[n++] : 0.0;
+        for (j = 0; j < rank_of(md, k); j++) {
+            zr[k * md->m + j] = x[n++];
+            zi[k * md->m + j] = md->pi[k] != 0.0 ? x[n++] : 0.0;
         }
+    }
+    if (s->zr != NULL) {
+        basis_expand(s);
     }
     state_changed(s);
 }
 
 void ct_me_derivatives(const ct_stepper *s, double *dx)
 {
+    /* dz/dt = p z + Q u (z = x and Q = I without a state basis) */
     const ct_model *md = s->model;
-    int k, j, n = 0;
+    const int m = md->m;
+    const double *zr = me_re(s), *zi = me_im(s);
+    int k, j, c, n = 0;
     for (k = 0; k < md->K; k++) {
         const double pr = md->pr[k], pi = md->pi[k];
-        for (j = 0; j < md->m; j++) {
-            const double xr = s->xr[k * md->m + j], xi = s->xi[k * md->m + j];
-            dx[n++] = pr * xr - pi * xi + s->u[j];
+        for (j = 0; j < rank_of(md, k); j++) {
+            const double a = zr[k * m + j], b = zi[k * m + j];
+            double gr = 0.0, gi = 0.0;
+            if (md->rank != NULL) {
+                const double *qr = md->qr + ((size_t)k * m + j) * m;
+                const double *qi = md->qi + ((size_t)k * m + j) * m;
+                for (c = 0; c < m; c++) {
+                    gr += qr[c] * s->u[c];
+                    gi += qi[c] * s->u[c];
+                }
+            } else {
+                gr = s->u[j];
+            }
+            dx[n++] = pr * a - pi * b + gr;
             if (pi != 0.0) {
-                dx[n++] = pr * xi + pi * xr;
+                dx[n++] = pr * b + pi * a + gi;
             }
         }
     }
@@ -1187,7 +1378,7 @@ void ct_me_outputs(const ct_stepper *s, double *y, double *v)
         rows_times(s->Av, s->xr, n, R, v);
         for (i = 0; i < R; i++) {
             for (j = 0; j < m; j++) {
-                v[i] += s->Wsum[i * m + j] * s->u[j];
+                v[i] += s->Wsum_me[i * m + j] * s->u[j];
             }
         }
     }
@@ -1195,9 +1386,11 @@ void ct_me_outputs(const ct_stepper *s, double *y, double *v)
 
 /* ------------------------------------------------------------------ state */
 
+/* x, u, u_prev, h, then (a state basis) z. */
 size_t ct_stepper_state_size(const ct_stepper *s)
 {
-    return 2 * (size_t)s->model->K * s->model->m + 2 * (size_t)s->model->m + 1;
+    const size_t n = 2 * (size_t)s->model->K * s->model->m;
+    return n + 2 * (size_t)s->model->m + 1 + (s->zr != NULL ? n : 0);
 }
 
 void ct_stepper_get_state(const ct_stepper *s, double *buf)
@@ -1207,6 +1400,9 @@ void ct_stepper_get_state(const ct_stepper *s, double *buf)
     memcpy(buf + n, s->u, sizeof(double) * m);
     memcpy(buf + n + m, s->u_prev, sizeof(double) * m);
     buf[n + 2 * m] = s->h;
+    if (s->zr != NULL) {
+        memcpy(buf + n + 2 * m + 1, s->zr, sizeof(double) * n);
+    }
 }
 
 void ct_stepper_set_state(ct_stepper *s, const double *buf)
@@ -1216,6 +1412,9 @@ void ct_stepper_set_state(ct_stepper *s, const double *buf)
     memcpy(s->u, buf + n, sizeof(double) * m);
     memcpy(s->u_prev, buf + n + m, sizeof(double) * m);
     s->h = buf[n + 2 * m];
+    if (s->zr != NULL) {
+        memcpy(s->zr, buf + n + 2 * m + 1, sizeof(double) * n);
+    }
     state_changed(s);
 }
 
@@ -2011,6 +2210,14 @@ int ct_track_n_states(const ct_track *tr)
     return n;
 }
 
+void ct_track_me_project(ct_track *tr)
+{
+    int p;
+    for (p = 0; p < tr->n_parts; p++) {
+        ct_me_project(&tr->parts[p]);
+    }
+}
+
 void ct_track_me_get_states(const ct_track *tr, double *x)
 {
     int p;
@@ -2045,7 +2252,7 @@ void ct_track_me_nominals(const ct_track *tr, double force, double *x)
         const ct_model *md = tr->parts[p].model;
         for (k = 0; k < md->K; k++) {
             const double nominal = force / hypot(md->pr[k], md->pi[k]);
-            for (j = 0; j < md->m; j++) {
+            for (j = 0; j < rank_of(md, k); j++) {
                 *x++ = nominal;
                 if (md->pi[k] != 0.0) {
                     *x++ = nominal;
@@ -2074,6 +2281,9 @@ void ct_track_zero(ct_track *tr)
     for (p = 0; p < tr->n_parts; p++) {
         ct_stepper *s = &tr->parts[p];
         memset(s->xr, 0, sizeof(double) * 2 * (size_t)s->model->K * m);
+        if (s->zr != NULL) {
+            memset(s->zr, 0, sizeof(double) * 2 * (size_t)s->model->K * m);
+        }
         memset(s->u, 0, sizeof(double) * m);
         memset(s->u_prev, 0, sizeof(double) * m);
         state_changed(s);

@@ -71,7 +71,13 @@ typedef struct ct_model_s {
     double *pr, *pi;    /* poles (rad/s), K each */
     double *wr, *wi;    /* W_k[i][j] at [(k * m + i) * m + j] */
     double *D;          /* m x m, m/N */
-    int n_states;       /* real continuous states: 2 per complex pole, 1 per real, times m */
+    /* Model exchange's state basis (the state_basis record), or NULL: pole k has the
+       rank[k] states z = Q_k x_k, row j of Q_k at [(k * m + j) * m + c] (rows orthonormal;
+       real for a real pole). Without it, rank m and Q_k = I. */
+    int *rank;
+    double *qr, *qi;
+    int n_states;       /* real continuous states: 2 per complex pole, 1 per real, times
+                           the pole's rank */
     unsigned long crc;  /* the model file's CRC-32 */
     /* Rolling contacts (schema 2; rolling == 0 and no harmonics otherwise). */
     int rolling;
@@ -105,12 +111,18 @@ typedef struct {
     int R;               /* output rows: m (real output) or 2m (real parts, then imaginary) */
     double *xr, *xi;     /* state x[k][j] at [k * m + j] (the state at the current point
                             without the contribution of the current input) */
+    double *zr, *zi;     /* model exchange's states z_k = Q_k x_k at [k * m + j], j < rank
+                            (NULL without a state basis): set by a solver or from x at a
+                            reset, and what the derivatives read, so that they are exactly
+                            p z + Q u (x = Q^H z is what the outputs read) */
     double *u;           /* forces at the current point (N) */
     double *u_prev;      /* forces at the previous point */
     double h;            /* pending interval (0: none, before the first step) */
     double *Ay, *Av;     /* output rows: y_i = Ay[i] . [xr; xi], likewise the velocity */
     double *F0;          /* 2R x m feedthrough before the first step: [D; sum W] */
     double *Wsum;        /* R x m: sum_k W_k (real parts, then imaginary) */
+    double *Wsum_me;     /* R x m: sum_k W_k Q_k^H Q_k, model exchange's velocity
+                            feedthrough (= Wsum without a state basis) */
     double *bprev;       /* workspace: gamma after a pending interval of another h, 2K */
     double *pbeta;       /* workspace: p beta of a discretisation, 2K */
     double *pabs;        /* |p_k| (1/s), K */
@@ -139,7 +151,11 @@ void ct_stepper_compliance(ct_stepper *s, double *C);
    CT_STEP_RTOL of it. Returns 0, -1 on no memory. */
 int ct_stepper_step(ct_stepper *s, double h);
 
-/* Model exchange: continuous states (real), derivatives and outputs at a point. */
+/* Model exchange: continuous states (real), derivatives and outputs at a point. The
+   states of pole k are z = Q_k x_k (the model's state basis); setting them sets
+   x_k = Q_k^H z, and ct_me_project keeps only that part of a state set otherwise (a
+   reset), so that the outputs are always those of the states. */
+void ct_me_project(ct_stepper *s);
 void ct_me_get_states(const ct_stepper *s, double *x);
 void ct_me_set_states(ct_stepper *s, const double *x);
 void ct_me_derivatives(const ct_stepper *s, double *dx);
@@ -189,6 +205,7 @@ void ct_track_compliance(ct_track *tr, double *C);
 int ct_track_step(ct_track *tr, double h);
 /* Model exchange at time t since the start (the modulation's phase). */
 int ct_track_n_states(const ct_track *tr);
+void ct_track_me_project(ct_track *tr);
 void ct_track_me_get_states(const ct_track *tr, double *x);
 void ct_track_me_set_states(ct_track *tr, const double *x);
 void ct_track_me_derivatives(const ct_track *tr, double *dx);

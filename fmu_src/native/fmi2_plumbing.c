@@ -30,11 +30,14 @@ typedef struct {
 
 /* An FMU state, also its serialised form: the model's GUID (a state of another model is
    refused; one of another instance of the same FMU is accepted, as FMI 2.0 allows, for
-   rollback across instances), the phase, time and model state, and a CRC-32 of everything
+   rollback across instances), the interface (a co-simulation state is refused by a
+   model-exchange instance and the other way round: their phases differ, and a model may
+   keep other states in each), the phase, time and model state, and a CRC-32 of everything
    before it, so that corrupted or random bytes are refused rather than restored. */
 typedef struct {
     unsigned long magic;
     char guid[128];
+    int type;
     int ph;
     double time;
     size_t n;
@@ -70,6 +73,11 @@ static const char *state_problem(const inst_t *c, const saved_t *s)
     }
     if (s->crc != saved_crc(s)) {
         return "its checksum does not match (corrupted)";
+    }
+    if (s->type != (int)c->type) {
+        return c->type == fmi2ModelExchange
+                   ? "it is a co-simulation instance's state; this instance is model exchange"
+                   : "it is a model-exchange instance's state; this instance is co-simulation";
     }
     if (s->ph < FM_INSTANTIATED || s->ph > FM_TERMINATED || !isfinite(s->time)) {
         return "its phase or time is invalid";
@@ -433,6 +441,7 @@ static saved_t *save(inst_t *c)
     }
     s->magic = STATE_MAGIC;
     memcpy(s->guid, c->guid, sizeof s->guid);
+    s->type = (int)c->type;
     s->ph = (int)c->ph;
     s->time = c->time;
     s->n = n;

@@ -22,10 +22,12 @@
 
 #include "fmi2Functions.h"
 
+/* Compiled without a GUID, the check refuses every instance. An empty string stands for
+   "none" (no GUID of this project is empty), so no path passes NULL to strcmp. */
 #ifdef CT_EXPECTED_GUID
-static const char *const expected_guid = CT_EXPECTED_GUID;
+static const char expected_guid[] = CT_EXPECTED_GUID;
 #else
-static const char *const expected_guid = NULL; /* compiled without a GUID: refuses all */
+static const char expected_guid[] = "";
 #endif
 #ifndef CT_TARGET_FILE
 #define CT_TARGET_FILE "(not configured)"
@@ -134,7 +136,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
                               fmi2Boolean loggingOn)
 {
     const int logs = functions != NULL && functions->logger != NULL;
-    if (expected_guid == NULL) {
+    if (expected_guid[0] == '\0') {
         if (logs) {
             functions->logger(functions->componentEnvironment, instanceName, fmi2Error, "error",
                               "fmi2Instantiate: this GUID check was compiled without the "

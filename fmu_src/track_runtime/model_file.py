@@ -18,12 +18,20 @@ runtime (``native/curvetrack_model.c``) parses the same text. Schema
     poles <K>                             then K lines "<re> <im>" (rad/s)
     weights                               then K·m lines: for pole k, row i: "<re> <im>"
                                           for each column j of W_k[i, j]
+    state_basis                           then per pole k a line "<r_k>" (0..m) and r_k
+                                          lines of m "<re> <im>" pairs: the rows of Q_k
+                                          (`state_basis`; optional, for model exchange)
     feedthrough                           then m lines of m numbers: D (m/N)
     crc32 <8 hex digits>                  CRC-32 (zlib) of every byte before this line
 
 The model is ``H(s) = D + Σ_k W_k/(s − p_k)`` read as ``y = Re Σ_k W_k x_k + D u`` with
 ``ẋ_k = p_k x_k + u``: a complex pole pair of the fit appears once with ``W = 2R``, a real
 pole with ``W = r`` (imaginary parts zero).
+
+Model exchange realises pole k with the ``r_k`` states ``z_k = Q_k x_k`` instead of the
+m of ``x_k``: ``ż_k = p_k z_k + Q_k u`` and ``y = Re Σ_k W_k Q_kᴴ z_k``. Q_k's orthonormal
+rows are W_k's leading right singular vectors, as many as the outputs need
+(`state_basis`); co-simulation steps the full ``x_k``.
 
 Rolling contacts (schema ``curvetrack-model/2``, `rolling_text`): the same records, where
 ``poles``/``weights`` hold harmonic 0 (all its poles, conjugates explicit, so ``Re`` changes
@@ -67,12 +75,104 @@ def runtime_arrays(fit: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return p, W, np.asarray(fit["D"], dtype=float).reshape(m, m)
 
 
+#: Default `state_basis` tolerances: the model-exchange realisation's largest deviation
+#: from the fit over frequency, as a fraction of the fit's point scale (0.3 %: a third of
+#: the fit's own 1 % criterion), and at zero frequency, as a fraction of the largest static
+#: compliance. The static one is tighter because wheel loads are static preloads ~10x the
+#: dynamic forces: 1e-4 of the static deflection is then ~1e-3 of a dynamic response.
+#: Fewer states matter to hosts whose solvers build the Jacobian by finite differences (a
+#: right-hand side per state) and factor it densely, as fmpy's CVode does.
+STATE_BASIS_TOL = 3e-3
+STATE_BASIS_STATIC_TOL = 1e-4
+#: Orthonormality the readers require of a state basis (|Q Qᴴ - I| elementwise).
+BASIS_ORTHONORMAL = 1e-9
+
+
+def _transfer(p: np.ndarray, W: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """``H(iω)`` (n_ω, m, m) of ``y = Re Σ W_k x_k``, ``ẋ_k = p_k x_k + u`` (complex poles
+    once, real poles with real W), at ω (rad/s)."""
+    s = 1j * np.asarray(w, dtype=float)[:, None]
+    cplx = p.imag != 0
+    H = 0.5 * np.einsum("kij,fk->fij", W[cplx], 1.0 / (s - p[cplx]))
+    H += 0.5 * np.einsum("kij,fk->fij", W[cplx].conj(), 1.0 / (s - p[cplx].conj()))
+    return H + np.einsum("kij,fk->fij", W[~cplx].real, 1.0 / (s - p[~cplx].real))
+
+
+def basis_grid(p: np.ndarray) -> np.ndarray:
+    """The frequencies (rad/s) `state_basis` checks: 0, every pole's |Im p|, and 400
+    log-spaced from 1e-2 min |p| to 2 max |p|."""
+    a = np.abs(p)
+    return np.concatenate([[0.0], np.abs(p.imag), np.geomspace(1e-2 * a.min(), 2 * a.max(), 400)])
+
+
+def state_basis(
+    p: np.ndarray,
+    W: np.ndarray,
+    tol: float = STATE_BASIS_TOL,
+    static_tol: float = STATE_BASIS_STATIC_TOL,
+) -> list[np.ndarray]:
+    """Per pole k of a stationary model (``poles`` (K,), ``weights`` (K, m, m) as in the
+    model file), the rows Q_k (r_k, m) of W_k's right singular vectors that model exchange
+    keeps: the realisation ``y = Re Σ W_k Q_kᴴ z_k`` stays within ``tol`` × the full
+    model's point scale (max |H_ii|) on `basis_grid` and within ``static_tol`` × its
+    largest static compliance at zero frequency.
+
+    A singular direction σ v of W_k adds the rank-one term σ u vᴴ/(s − p_k) to the
+    receptance (m/N): at most σ/|Re p_k| in frequency (σ/|p_k| for a real pole) and σ/|p_k|
+    statically. The directions are tried in the order of those bounds over their
+    tolerances, smallest first, and each is dropped if the dropped terms' sum still meets
+    both tolerances. The model is the fit, so a direction whose whole effect is far below
+    the fit's own error (1 % of the point scale) is a state the fit does not need. Real
+    poles get real rows. ``tol`` and ``static_tol`` 0 keep every direction.
+    """
+    p = np.asarray(p, dtype=complex)
+    W = np.asarray(W, dtype=complex)
+    for name, v in (("tol", tol), ("static_tol", static_tol)):
+        if not (np.isfinite(v) and 0 <= v < 1):
+            raise ValueError(f"{name} must be in [0, 1), got {v!r}")
+    K, m, _ = W.shape
+    cplx = p.imag != 0
+    w = basis_grid(p)
+    H = _transfer(p, W, w)
+    limit = tol * np.abs(H[:, np.arange(m), np.arange(m)]).max()
+    static_limit = static_tol * np.abs(H[0]).max()
+    rows, order = [], []
+    for k in range(K):
+        _, sv, Vh = np.linalg.svd(W[k] if cplx[k] else W[k].real)
+        rows.append(Vh)
+        peak = 1.0 / abs(p[k].real) if cplx[k] else 1.0 / abs(p[k])
+        for j in range(m):
+            ratio = max(peak / max(limit, 1e-300), 1.0 / (abs(p[k]) * max(static_limit, 1e-300)))
+            order.append((float(sv[j] * ratio), k, j))
+    order.sort()
+    dropped = np.zeros_like(H)
+    keep = np.ones((K, m), dtype=bool)
+    for _, k, j in order:
+        v = rows[k][j]
+        trial = dropped + _transfer(p[k : k + 1], (W[k] @ np.outer(v.conj(), v))[None], w)
+        if np.abs(trial).max() <= limit and np.abs(trial[0]).max() <= static_limit:
+            dropped = trial
+            keep[k, j] = False
+    return [rows[k][keep[k]] for k in range(K)]
+
+
+def _basis_lines(Q: list[np.ndarray]) -> list[str]:
+    """A ``state_basis`` record: per pole its rank, then its rows."""
+    lines = ["state_basis"]
+    for q in Q:
+        lines.append(str(len(q)))
+        lines += _rows(q) if len(q) else []
+    return lines
+
+
 def model_text(fit: dict, build: dict) -> str:
     """The model file for the fitted model ``fit`` and the build description ``build``
-    (``contacts_m``, ``R_m``, ``L_m``, ``track``)."""
+    (``contacts_m``, ``R_m``, ``L_m``, ``track``), with the model-exchange state basis of
+    the default tolerances (`state_basis`)."""
     p, W, D = runtime_arrays(fit)
     lines = _header(SCHEMA, D.shape[0], build, int(build["order"]))
     lines += _pole_block(p, W)
+    lines += _basis_lines(state_basis(p, W))
     lines.append("feedthrough")
     lines += [" ".join(repr(float(v)) for v in row) for row in D]
     return sealed(lines)
@@ -244,7 +344,8 @@ def read_model(text: str) -> dict:
     """Parse and verify a model file; returns ``channels`` (m), ``contacts_m``,
     ``radius_m``, ``fastener_spacing_m``, ``fit_order``, ``track`` (dict of strings),
     ``support_changes`` (``{"j": {field: value}}``, empty for the periodic track),
-    ``poles`` (K,), ``weights`` (K, m, m) and ``D`` (m, m)."""
+    ``poles`` (K,), ``weights`` (K, m, m), ``D`` (m, m) and, when the file has one,
+    ``state_basis`` (K arrays (r_k, m))."""
     head, sep, tail = text.rpartition("crc32 ")
     if not sep or not head.endswith("\n"):
         raise ModelError("model file has no crc32 line (truncated?)")
@@ -294,6 +395,23 @@ def read_model(text: str) -> dict:
                     out["weights"] = W
                 else:
                     harmonic["weights"] = W
+            elif key == "state_basis":
+                m = out["channels"]
+                target = out if harmonic is None else harmonic
+                if "weights" not in target or "state_basis" in target:
+                    raise ModelError(
+                        "model file: a state_basis record before its weights, or twice"
+                    )
+                basis = []
+                for _ in range(target["poles"].size):
+                    r = int(next(it))
+                    if not 0 <= r <= m:
+                        raise ModelError(f"model file: a state basis rank {r} is not in 0..{m}")
+                    vals = np.array(
+                        [[float(v) for v in next(it).split()] for _ in range(r)], dtype=float
+                    ).reshape(r, 2 * m)
+                    basis.append(vals[:, 0::2] + 1j * vals[:, 1::2])
+                target["state_basis"] = basis
             elif key == "speed_m_per_s" and lines[0] == ROLLING_SCHEMA:
                 out["speed_m_per_s"] = float(rest)
             elif key == "correction" and lines[0] == ROLLING_SCHEMA:
@@ -329,9 +447,24 @@ def read_model(text: str) -> dict:
         raise ModelError("model has poles with Re p >= 0 (unstable)")
     if not math.isfinite(out.get("radius_m", 0.0)):
         raise ModelError("model radius is not finite")
+    for part in [out] + out.get("harmonics", []):
+        if "state_basis" in part:
+            _check_basis(part["poles"], part["state_basis"])
     if lines[0] == ROLLING_SCHEMA:
         _check_rolling(out)
     return out
+
+
+def _check_basis(p: np.ndarray, Q: list[np.ndarray]) -> None:
+    """A state basis as the readers require it: finite orthonormal rows, real for a real
+    pole (its state is real)."""
+    for k, q in enumerate(Q):
+        if not np.all(np.isfinite(q)):
+            raise ModelError(f"model file: the state basis of pole {k + 1} is not finite")
+        if np.abs(q @ q.conj().T - np.eye(len(q))).max(initial=0.0) > BASIS_ORTHONORMAL:
+            raise ModelError(f"model file: the state basis of pole {k + 1} is not orthonormal")
+        if p[k].imag == 0 and np.any(q.imag != 0):
+            raise ModelError(f"model file: the state basis of real pole {k + 1} is not real")
 
 
 def track_parameters(model: dict) -> list[tuple[str, float]]:

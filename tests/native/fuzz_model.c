@@ -1,10 +1,12 @@
 /* Fuzz harness of the CurvedTrack model-file reader: for every file named on the command
  * line, load it (ct_model_load) and, when it is accepted, build the track on it and take a
- * few steps, then free everything. Built with AddressSanitizer and UBSan by
+ * few steps, then use it as model exchange does (the state basis: project, states in
+ * and out, derivatives, outputs), then free everything. Built with AddressSanitizer and UBSan by
  * tests/test_parsers.py, which feeds it mutated model files with valid checksums: any
  * crash or sanitizer report fails the test. Prints one line per file: "ok" or the
  * reader's message. */
 #include <stdio.h>
+#include <stdlib.h>
 #include <string.h>
 
 #include "curvetrack_model.h"
@@ -35,6 +37,19 @@ int main(int argc, char **argv)
             ct_track_outputs(&tr, y, v);
             if (ct_track_step(&tr, 2e-5) != 0) {
                 break;
+            }
+        }
+        {
+            const int n = ct_track_n_states(&tr);
+            double *x = malloc(sizeof(double) * (2 * (size_t)n + 1));
+            if (x != NULL) {
+                ct_track_me_project(&tr);
+                ct_track_me_get_states(&tr, x);
+                ct_track_me_set_states(&tr, x);
+                ct_track_me_derivatives(&tr, x + n);
+                ct_track_me_nominals(&tr, 1e4, x);
+                ct_track_me_outputs(&tr, 1e-3, y, v);
+                free(x);
             }
         }
         printf("ok\n");
