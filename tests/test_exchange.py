@@ -29,7 +29,7 @@ def test_model_exchange_matches_the_implicit_cosimulation(contact, request, tmp_
     """Both native FMUs in model exchange, integrated together by scipy's BDF (on the
     factored Jacobian, the track's blocks from its exact directional derivatives) at the
     default rtol 1e-4, give wheel 1's vertical force of the implicit co-simulation at
-    2e-5 s within 1 % rms of its dynamic part (the issue's bound; measured 0.05 % fixed,
+    2e-5 s within 1 % rms of its dynamic part (the issue's bound; measured 0.08 % fixed,
     0.1 % rolling: the co-simulation's own first-order-hold error of the forces). The
     solver reports its work, and ``iterations`` is zero (no contact loop)."""
     track = request.getfixturevalue("native_fmu" if contact == "fixed" else "rolling_native_fmu")
@@ -84,3 +84,28 @@ def test_interface_me_needs_the_native_runtime_and_one_rail(tmp_path, capsys):
     assert "one rail" in capsys.readouterr().err
     with pytest.raises(ValueError, match="rtol"):
         exchange.run(_joint("fixed"), tmp_path / "t.fmu", tmp_path / "v.fmu", rtol=1.0)
+
+
+def test_the_pair_starts_in_equilibrium(native_fmu, tmp_path):
+    """Before the joint (the rail smooth for 0.5 m) the coupled ODE starts at rest: the
+    vehicle is set on the rail where the track's model-exchange states put it under the
+    static loads. Bounds: the track's state rates (N) within 1e-12 of the largest force
+    (each rate is p z + q u with |p z| ≈ |q u| ≤ |F|: rounding, 2e-15 seen), the
+    vehicle's within 1e-9 of their nominals per second, the contact forces the static
+    loads to 1e-9. The vehicle set on the exact static deflection instead, which the
+    track's state basis reproduces within 1e-4 of the static compliance, started with
+    contact forces 370 N off and track rates of 430 N."""
+    sc = _joint("fixed")
+    vehicle = build_native_vehicle_fmu(sc, tmp_path / "v.fmu")
+    system = exchange._System(sc, native_fmu, vehicle)
+    try:
+        X0 = system.x0()
+        rate = system.rhs(0.0, X0)
+        _, F, _ = system.outputs(0.0, X0)
+        W, Y = sc.vehicle.static_wheel_load, sc.lateral_load
+        nT = system.nT
+        assert np.abs(rate[:nT]).max() <= 1e-12 * max(W, Y)
+        assert np.all(np.abs(rate[nT:]) <= 1e-9 * system.nominals()[nT:])
+        assert np.allclose(F, [W, Y, W, Y], rtol=1e-9, atol=0)
+    finally:
+        system.close()

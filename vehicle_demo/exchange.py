@@ -285,14 +285,22 @@ class _System:
     def __init__(self, sc: Scenario, track_fmu: Path, vehicle_fmu: Path) -> None:
         starts = initial_values(sc)
         self.track = _MEModel(track_fmu, "track_me", starts["track"])
+        self.disp = [self.track.vr[f"disp_{c}"] for c in CH]
+        # The vehicle starts on the rail where the track's model-exchange states put it
+        # under the static loads, as the initialisation of one connected system does: the
+        # track's state basis reproduces the static deflection of `initial_values` only
+        # within its static tolerance (1e-4 of the static compliance), and a wheel set on
+        # the exact deflection would start the pair off equilibrium, ringing for the
+        # whole run.
+        rail = self.track.fmu.getReal(self.disp)
+        start_v = {f"rail_disp_{c}": float(y) for c, y in zip(CH, rail, strict=True)}
         try:
-            self.vehicle = _MEModel(vehicle_fmu, "vehicle_me", starts["vehicle"])
+            self.vehicle = _MEModel(vehicle_fmu, "vehicle_me", start_v)
         except BaseException:
             self.track.close()
             raise
         t, v = self.track, self.vehicle
         self.forces = [t.vr[f"force_{c}"] for c in CH]
-        self.disp = [t.vr[f"disp_{c}"] for c in CH]
         self.rail = [v.vr[f"rail_disp_{c}"] for c in CH]
         self.contact = [v.vr[f"force_{c}"] for c in CH]
         self.dcontact = [v.vr[f"dforce_{c}_ddisp"] for c in CH]
@@ -410,7 +418,7 @@ def run(
     ``method``: ``"BDF"``, scipy's BDF on the factored Jacobian (`StructuredBDF`), or
     ``"BDF-dense"``, the same with dense LUs (`DenseBDF`). ``rtol``: relative tolerance;
     the absolute one is rtol times each state's nominal. At the default 1e-4 the dipped
-    joint's forces are within 0.054 % rms of the dynamic force of the implicit
+    joint's forces are within 0.08 % rms of the dynamic force of the implicit
     co-simulation, as at 1e-6. Steps are at most `max_step`. One rail only (two rails need
     two track FMUs in the ODE). Ctrl-C or a failure raise `CosimInterrupted` or
     `CosimError` with the histories up to the last sampled point, as `master.run`."""
