@@ -203,14 +203,19 @@ def test_a_new_step_size_at_every_call_is_the_exact_discretisation(which, reques
 
 def test_host_under_address_and_undefined_sanitizers(native_fmu, unzipped, tmp_path):
     """Host and runtime built with -fsanitize=address,undefined: bad inputs, state
-    round trips and a second instance run with no sanitizer report; so do 3000 steps of a
-    new size at every call (each derived from a kept size, the cache's slots reused once
-    all 32 are full)."""
+    round trips, a second instance and a model-exchange instance (200 Euler steps through
+    the continuous-state calls with the state basis, directional derivatives, an FMU state
+    round trip, a co-simulation state refused) run with no sanitizer report; so do 3000
+    steps of a new size at every call (each derived from a kept size, the cache's slots
+    reused once all 32 are full)."""
+    from fmpy import read_model_description
+
     exe = compile_host(tmp_path, SANITIZE)
     lib = native_build.compile_runtime(tmp_path / "CurvedTrack_asan.so", extra_flags=SANITIZE)
     env = sanitizer_env()
     guid = _guid(native_fmu)
-    for args in (("exercise",), ("run", 1, "vary")):
+    nx = read_model_description(str(native_fmu)).numberOfContinuousStates
+    for args in (("exercise", 1, "fixed", nx), ("run", 1, "vary")):
         res = run_host(exe, lib, unzipped, guid, 2000 if args[0] == "exercise" else 3000, 500,
                        *args, env=env)  # fmt: skip
         assert res.returncode == 0, res.stderr[-3000:]

@@ -1,7 +1,7 @@
 /* A plain C host for the native FMUs: nothing but libc, libm and libdl.
  *
  * usage: host <binary.so> <resources URI> <GUID> <steps> <every> [run|exercise|time] [scale]
- *             [fixed|jitter|cycle9|vary]
+ *             [fixed|jitter|cycle9|vary] [nx]
  * Both native models have four inputs at value references 0..3 and four outputs at 4..7
  * (CurvedTrack: forces in, displacements out; TwoAxleVehicle: rail displacements in,
  * contact forces out). Steps the co-simulation at h = 2e-5 s with inputs
@@ -15,7 +15,11 @@
  * signal included). The last argument is the pattern of step sizes (default fixed, h):
  * jitter, the steps (k+1)h - kh that fmpy passes (equal to h but in the last bits); cycle9,
  * nine sizes h (1 + 0.1 (k mod 9)) in turn; vary, h (1 + 0.25 sin(0.7 k)), a new size at
- * every call as a variable-step host asks. Exit status 0 on success.
+ * every call as a variable-step host asks. With "exercise" and nx (the number of
+ * continuous states of the modelDescription) it also runs a model-exchange instance: 200
+ * explicit Euler steps of 1e-7 s through the continuous-state calls, directional
+ * derivatives, nominals, an FMU state round trip, and a co-simulation instance's state
+ * refused. Exit status 0 on success.
  */
 #define _POSIX_C_SOURCE 199309L /* clock_gettime */
 #include <dlfcn.h>
@@ -60,6 +64,83 @@ static double now(void)
     struct timespec ts;
     clock_gettime(CLOCK_MONOTONIC, &ts);
     return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
+/* The model-exchange round of "exercise" (see the usage above). */
+static int exercise_model_exchange(void *lib, const fmi2CallbackFunctions *cb, const char *guid,
+                                   const char *uri, size_t nx, fmi2FMUstate cs_state)
+{
+    fmi2ValueReference in[4] = {0, 1, 2, 3}, out[4] = {4, 5, 6, 7};
+    fmi2Real u[4] = {6e4, 1.1e4, 6e4, 1.1e4}, y[4], y2[4], seed = 1.0, dy[4];
+    fmi2Boolean enter_event = fmi2False, terminate = fmi2False;
+    fmi2EventInfo info;
+    fmi2FMUstate s = NULL;
+    fmi2Component c;
+    double *x = malloc(sizeof(double) * nx), *dx = malloc(sizeof(double) * nx);
+    int k;
+    LOAD(fmi2Instantiate)
+    LOAD(fmi2SetupExperiment)
+    LOAD(fmi2EnterInitializationMode)
+    LOAD(fmi2ExitInitializationMode)
+    LOAD(fmi2SetReal)
+    LOAD(fmi2GetReal)
+    LOAD(fmi2NewDiscreteStates)
+    LOAD(fmi2EnterContinuousTimeMode)
+    LOAD(fmi2SetTime)
+    LOAD(fmi2GetContinuousStates)
+    LOAD(fmi2SetContinuousStates)
+    LOAD(fmi2GetDerivatives)
+    LOAD(fmi2GetNominalsOfContinuousStates)
+    LOAD(fmi2CompletedIntegratorStep)
+    LOAD(fmi2GetDirectionalDerivative)
+    LOAD(fmi2GetFMUstate)
+    LOAD(fmi2SetFMUstate)
+    LOAD(fmi2FreeFMUstate)
+    LOAD(fmi2Terminate)
+    LOAD(fmi2FreeInstance)
+    CHECK(x != NULL && dx != NULL);
+    c = fmi2Instantiate("me", fmi2ModelExchange, guid, uri, cb, fmi2False, fmi2False);
+    CHECK(c != NULL);
+    CHECK(fmi2SetupExperiment(c, fmi2False, 0.0, 0.0, fmi2False, 0.0) == fmi2OK);
+    CHECK(fmi2EnterInitializationMode(c) == fmi2OK);
+    CHECK(fmi2SetReal(c, in, 4, u) == fmi2OK);
+    CHECK(fmi2ExitInitializationMode(c) == fmi2OK);
+    memset(&info, 0, sizeof info);
+    CHECK(fmi2NewDiscreteStates(c, &info) == fmi2OK);
+    CHECK(fmi2EnterContinuousTimeMode(c) == fmi2OK);
+    CHECK(fmi2GetNominalsOfContinuousStates(c, x, nx) == fmi2OK);
+    CHECK(fmi2GetContinuousStates(c, x, nx - 1) == fmi2Error); /* a wrong count */
+    for (k = 0; k < 200; k++) {
+        size_t i;
+        u[0] = 6e4 + 5e3 * sin(0.05 * k);
+        CHECK(fmi2SetTime(c, 1e-7 * k) == fmi2OK);
+        CHECK(fmi2SetReal(c, in, 4, u) == fmi2OK);
+        CHECK(fmi2GetContinuousStates(c, x, nx) == fmi2OK);
+        CHECK(fmi2GetDerivatives(c, dx, nx) == fmi2OK);
+        for (i = 0; i < nx; i++) {
+            x[i] += 1e-7 * dx[i];
+        }
+        CHECK(fmi2SetContinuousStates(c, x, nx) == fmi2OK);
+        CHECK(fmi2CompletedIntegratorStep(c, fmi2True, &enter_event, &terminate) == fmi2OK);
+        CHECK(fmi2GetReal(c, out, 4, y) == fmi2OK);
+        CHECK(isfinite(y[0]) && isfinite(y[3]));
+    }
+    CHECK(fmi2GetDirectionalDerivative(c, out, 4, in, 1, &seed, dy) == fmi2OK);
+    CHECK(fmi2GetFMUstate(c, &s) == fmi2OK);
+    x[0] += 1.0;
+    CHECK(fmi2SetContinuousStates(c, x, nx) == fmi2OK);
+    CHECK(fmi2SetFMUstate(c, s) == fmi2OK);
+    CHECK(fmi2GetReal(c, out, 4, y2) == fmi2OK);
+    CHECK(memcmp(y, y2, sizeof y) == 0);
+    CHECK(fmi2SetFMUstate(c, cs_state) == fmi2Error); /* the other interface's state */
+    CHECK(fmi2GetReal(c, out, 4, y2) == fmi2OK);
+    CHECK(memcmp(y, y2, sizeof y) == 0);
+    fmi2FreeFMUstate(c, &s);
+    CHECK(fmi2Terminate(c) == fmi2OK);
+    fmi2FreeInstance(c);
+    free(x);
+    free(dx);
+    return 0;
 }
 
 int main(int argc, char **argv)
@@ -196,6 +277,12 @@ int main(int argc, char **argv)
                 fmi2FreeInstance(c2);
                 CHECK(fmi2Instantiate("bad", fmi2CoSimulation, "{wrong}", argv[2], &cb,
                                       fmi2False, fmi2False) == NULL);
+                if (argc > 9) {
+                    CHECK(fmi2GetFMUstate(c, &s) == fmi2OK);
+                    CHECK(exercise_model_exchange(lib, &cb, argv[3], argv[2],
+                                                  (size_t)atol(argv[9]), s) == 0);
+                    fmi2FreeFMUstate(c, &s);
+                }
             }
             if (strcmp(pattern, "fixed") == 0) {
                 CHECK(fmi2DoStep(c, (double)k * h, h, fmi2True) == fmi2OK);
