@@ -47,6 +47,7 @@ class TrackBuild:
         real part) or imaginary (imaginary part) weight in its row q."""
         md = self.model
         ch = self.channels
+        unit = np.eye(len(ch))
         out = []
         sets = [("", "", md)] + [
             (f"harmonic_{h['n']}_", f" of harmonic {h['n']}", h) for h in md.get("harmonics", [])
@@ -56,7 +57,6 @@ class TrackBuild:
             for k in range(p.size):
                 parts = ("_re", "_im") if p[k].imag != 0 else ("",)
                 if basis is None:  # x' = p x + u_c: only the real part is driven
-                    unit = np.eye(len(ch))
                     rows = [(c, f"driven by force_{c}", unit[i]) for i, c in enumerate(ch)]
                 else:
                     rows = [

@@ -4,23 +4,20 @@ the fit, in the model file, the native runtime and the modelDescription."""
 
 from __future__ import annotations
 
-import shutil
-import tempfile
-
 import numpy as np
 import pytest
-from fmpy import extract, read_model_description
-from fmpy.fmi2 import FMU2Model, FMU2Slave
+from fmpy.fmi1 import FMICallException
+from test_model_exchange import _Instance
 
 from fmu_src.build import read_fmu_model
 from fmu_src.track_runtime.model_file import (
     STATE_BASIS_STATIC_TOL,
     STATE_BASIS_TOL,
     ModelError,
-    _transfer,
     read_model,
     sealed,
     state_basis,
+    transfer,
 )
 
 CH = ("vertical_1", "lateral_1", "vertical_2", "lateral_2")
@@ -35,7 +32,7 @@ def _errors(p, W, Q) -> tuple[float, float]:
     """(largest |H_full − H_reduced| over a dense grid of 20,000 frequencies from 0.01 Hz
     to 2 max|p| / point scale, the same at zero frequency / largest static compliance)."""
     w = np.concatenate([[0.0], np.geomspace(2 * np.pi * 1e-2, 2 * np.abs(p).max(), 20_000)])
-    H, Hr = _transfer(p, W, w), _transfer(p, _reduced(p, W, Q), w)
+    H, Hr = transfer(p, W, w), transfer(p, _reduced(p, W, Q), w)
     m = W.shape[1]
     E = np.abs(H - Hr)
     return E.max() / np.abs(H[:, range(m), range(m)]).max(), E[0].max() / np.abs(H[0]).max()
@@ -144,38 +141,6 @@ def test_bad_state_basis_in_a_model_file_is_refused_by_the_python_reader(native_
         read_model(_basis_edit(text, how))
 
 
-class _Pair:
-    """A model-exchange and a co-simulation instance of one native FMU, initialised under
-    the same forces."""
-
-    def __init__(self, fmu, forces):
-        self.md = read_model_description(fmu)
-        self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
-        self.dirs, self.inst = [], {}
-        for kind, cls in (("me", FMU2Model), ("cs", FMU2Slave)):
-            unzip = extract(fmu, tempfile.mkdtemp(prefix="curvetrack_basis_"))
-            self.dirs.append(unzip)
-            f = cls(
-                guid=self.md.guid,
-                unzipDirectory=unzip,
-                modelIdentifier="CurvedTrack",
-                instanceName=kind,
-            )
-            f.instantiate()
-            f.setupExperiment(startTime=0.0)
-            f.enterInitializationMode()
-            f.setReal([self.vr[f"force_{c}"] for c in CH], list(forces))
-            f.exitInitializationMode()
-            self.inst[kind] = f
-
-    def close(self):
-        for f in self.inst.values():
-            f.terminate()
-            f.freeInstance()
-        for d in self.dirs:
-            shutil.rmtree(d, ignore_errors=True)
-
-
 def test_model_exchange_starts_at_the_static_deflection(native_fmu):
     """Started in equilibrium under wheel loads (60 kN vertical, 10 kN lateral per wheel),
     model exchange's displacement is the co-simulation's (the full fit's static
@@ -184,21 +149,18 @@ def test_model_exchange_starts_at_the_static_deflection(native_fmu):
     equilibrium, to rounding of terms of size |p z| ~ |F|: 1e-9 × 60 kN)."""
     forces = (6e4, 1e4, 6e4, 1e4)
     md = read_fmu_model(native_fmu)
-    H0 = _transfer(md["poles"], md["weights"], np.array([0.0]))[0]
-    pair = _Pair(native_fmu, forces)
+    H0 = transfer(md["poles"], md["weights"], np.array([0.0]))[0]
+    me, cs = _Instance(native_fmu, "me", forces), _Instance(native_fmu, "cs", forces)
     try:
-        disp = [pair.vr[f"disp_{c}"] for c in CH]
-        me = np.array(pair.inst["me"].getReal(disp))
-        cs = np.array(pair.inst["cs"].getReal(disp))
+        y_me, y_cs = np.array(me.fmu.getReal(me.disp)), np.array(cs.fmu.getReal(cs.disp))
         bound = STATE_BASIS_STATIC_TOL * np.abs(H0).max() * sum(forces)
-        assert np.abs(me - cs).max() <= bound
-        assert np.abs(me - H0.real @ np.array(forces)).max() <= bound
-        n = pair.md.numberOfContinuousStates
-        dx = np.zeros(n)
-        pair.inst["me"].getDerivatives(np.ctypeslib.as_ctypes(dx), n)
+        assert np.abs(y_me - y_cs).max() <= bound
+        assert np.abs(y_me - H0.real @ np.array(forces)).max() <= bound
+        dx = np.array(me.fmu.getReal(me.ders))
         assert np.abs(dx).max() <= 1e-9 * max(forces)
     finally:
-        pair.close()
+        me.close()
+        cs.close()
 
 
 def test_declared_derivative_dependencies_are_the_jacobian_pattern(native_fmu):
@@ -207,30 +169,16 @@ def test_declared_derivative_dependencies_are_the_jacobian_pattern(native_fmu):
     nonzero entries for: its own state, its partner part, and the forces its basis row
     weights. Zero is exact here: an entry not in the pattern is a product with a zero
     seed, not a rounding."""
-    md = read_model_description(native_fmu)
-    ders = [d.variable.valueReference for d in md.derivatives]
-    states = [d.variable.derivative.valueReference for d in md.derivatives]
-    forces = [v.valueReference for v in md.modelVariables if v.name.startswith("force_")]
-    unzip = extract(native_fmu, tempfile.mkdtemp(prefix="curvetrack_deps_"))
-    f = FMU2Model(
-        guid=md.guid, unzipDirectory=unzip, modelIdentifier="CurvedTrack", instanceName="deps"
-    )
+    f = _Instance(native_fmu, "me")
     try:
-        f.instantiate()
-        f.setupExperiment(startTime=0.0)
-        f.enterInitializationMode()
-        f.exitInitializationMode()
-        f.enterContinuousTimeMode()
-        known = states + forces
-        J = np.array([f.getDirectionalDerivative(ders, [k], [1.0]) for k in known]).T
-        for i, d in enumerate(md.derivatives):
+        known = f.states + f.forces
+        J = np.array([f.fmu.getDirectionalDerivative(f.ders, [k], [1.0]) for k in known]).T
+        for i, d in enumerate(f.md.derivatives):
             declared = {dep.valueReference for dep in d.dependencies}
             nonzero = {known[j] for j in np.flatnonzero(J[i])}
             assert declared == nonzero, d.variable.name
     finally:
-        f.terminate()
-        f.freeInstance()
-        shutil.rmtree(unzip, ignore_errors=True)
+        f.close()
 
 
 def test_a_state_of_the_other_interface_is_refused_and_changes_nothing(native_fmu):
@@ -239,28 +187,21 @@ def test_a_state_of_the_other_interface_is_refused_and_changes_nothing(native_fm
     state-basis states z beside the full x, which a co-simulation step does not advance.
     The refused instance's outputs and states are bit-identical afterwards; a state of the
     same interface (another instance) is still accepted."""
-    from fmpy.fmi1 import FMICallException
-
-    pair = _Pair(native_fmu, (6e4, 1e4, 6e4, 1e4))
+    me, cs = _Instance(native_fmu, "me"), _Instance(native_fmu, "cs")
     try:
-        me, cs = pair.inst["me"], pair.inst["cs"]
-        me.enterContinuousTimeMode()
-        disp = [pair.vr[f"disp_{c}"] for c in CH]
-        n = pair.md.numberOfContinuousStates
-        cs.doStep(0.0, 1e-3)
-        x_before = np.zeros(n)
-        me.getContinuousStates(np.ctypeslib.as_ctypes(x_before), n)
-        y_before = me.getReal(disp)
+        cs.fmu.doStep(0.0, 1e-3)
+        x_before = np.array(me.fmu.getReal(me.states))
+        y_before = me.fmu.getReal(me.disp)
         for target, source in ((me, cs), (cs, me)):
-            state = source.getFMUstate()
+            state = source.fmu.getFMUstate()
             with pytest.raises(FMICallException):
-                target.setFMUstate(state)
-            source.freeFMUstate(state)
-        x_after = np.zeros(n)
-        me.getContinuousStates(np.ctypeslib.as_ctypes(x_after), n)
-        assert np.array_equal(x_after, x_before) and me.getReal(disp) == y_before
-        state = me.getFMUstate()
-        me.setFMUstate(state)
-        me.freeFMUstate(state)
+                target.fmu.setFMUstate(state)
+            source.fmu.freeFMUstate(state)
+        x_after = np.array(me.fmu.getReal(me.states))
+        assert np.array_equal(x_after, x_before) and me.fmu.getReal(me.disp) == y_before
+        state = me.fmu.getFMUstate()
+        me.fmu.setFMUstate(state)
+        me.fmu.freeFMUstate(state)
     finally:
-        pair.close()
+        me.close()
+        cs.close()

@@ -88,7 +88,7 @@ STATE_BASIS_STATIC_TOL = 1e-4
 BASIS_ORTHONORMAL = 1e-9
 
 
-def _transfer(p: np.ndarray, W: np.ndarray, w: np.ndarray) -> np.ndarray:
+def transfer(p: np.ndarray, W: np.ndarray, w: np.ndarray) -> np.ndarray:
     """``H(iω)`` (n_ω, m, m) of ``y = Re Σ W_k x_k``, ``ẋ_k = p_k x_k + u`` (complex poles
     once, real poles with real W), at ω (rad/s)."""
     s = 1j * np.asarray(w, dtype=float)[:, None]
@@ -133,7 +133,7 @@ def state_basis(
     K, m, _ = W.shape
     cplx = p.imag != 0
     w = basis_grid(p)
-    H = _transfer(p, W, w)
+    H = transfer(p, W, w)
     limit = tol * np.abs(H[:, np.arange(m), np.arange(m)]).max()
     static_limit = static_tol * np.abs(H[0]).max()
     rows, order = [], []
@@ -149,7 +149,7 @@ def state_basis(
     keep = np.ones((K, m), dtype=bool)
     for _, k, j in order:
         v = rows[k][j]
-        trial = dropped + _transfer(p[k : k + 1], (W[k] @ np.outer(v.conj(), v))[None], w)
+        trial = dropped + transfer(p[k : k + 1], (W[k] @ np.outer(v.conj(), v))[None], w)
         if np.abs(trial).max() <= limit and np.abs(trial[0]).max() <= static_limit:
             dropped = trial
             keep[k, j] = False
