@@ -2,22 +2,29 @@
 
 Run with ``.venv/bin/python benchmarks/bench_step_changes.py``.
 
-The native CurvedTrack FMUs of the default scenario (stationary: fixed contacts; rolling:
-80 km/h), built through the FMU cache, in the plain C host of the tests
-(``tests/native/host.c`` with ``-O2``: set 4 forces, get 4 displacements, doStep), and the
-same models stepped by the Python runtime (`fmu_src.track_runtime`, what the pythonfmu
-FMUs run). Step patterns around h = 2e-5 s (the host's last argument):
+The CurvedTrack FMUs of the default scenario (stationary: fixed contacts; rolling:
+80 km/h), built through the FMU cache, per step (set 4 forces, get 4 displacements,
+doStep):
+
+- ``native``: the native FMU in the plain C host of the tests (``tests/native/host.c``
+  with ``-O2``; the step sizes computed before the timed loop);
+- ``python``: the same model stepped by the Python runtime alone
+  (`fmu_src.track_runtime`, what the pythonfmu FMUs run);
+- ``pythonfmu``: the pythonfmu FMU through fmpy's ``FMU2Slave`` calls, what a master
+  pays for it (pythonfmu's and fmpy's per-call cost included).
+
+Step patterns around h = 2e-5 s:
 
 - ``fixed``: h at every call (the baseline);
-- ``jitter``: ``(k+1)h − kh``, what fmpy passes: equal to h but in the last bits
-  (target: at most 2× fixed);
-- ``cycle9``: nine sizes in turn (target: at most 2× fixed);
-- ``vary``: ``h (1 + 0.25 sin 0.7k)``, a new size at every call (issue 21 asks for at
-  most 2× fixed; the native runtime derives each new size from the nearest kept one,
-  ``CT_DERIVE_W`` in ``native/curvetrack_model.h``, the Python runtime computes it).
+- ``jitter``: ``(k+1)h − kh``, what fmpy passes: equal to h but in the last bits;
+- ``cycle9``: nine sizes in turn;
+- ``vary``: ``h (1 + 0.25 sin 0.7k)``, a new size at every call.
 
-Each time is the best of ``--repeat`` runs of ``--steps`` steps, the patterns taking
-turns within each repeat.
+Issue 21 asks for at most 2× fixed for each. The native runtime derives a new size from
+the nearest exactly computed one (``CT_ANCHOR_RHO`` in ``native/curvetrack_model.h``,
+the series in ``native/curvetrack_hold.c``); the Python runtime computes every size
+exactly. Each time is the best of ``--repeat`` runs, the patterns taking turns within
+each repeat.
 """
 
 from __future__ import annotations
@@ -25,6 +32,7 @@ from __future__ import annotations
 import argparse
 import math
 import re
+import shutil
 import subprocess
 import tempfile
 import time
@@ -99,35 +107,74 @@ def python_step(model: dict, pattern: str, steps: int) -> float:
     return (time.perf_counter() - t0) / steps
 
 
+def pythonfmu_step(fmu: Path, pattern: str, steps: int) -> float:
+    """Seconds per step (setReal of 4 forces, getReal of 4 displacements, doStep) of the
+    pythonfmu FMU through fmpy, one run."""
+    from fmpy import extract
+    from fmpy.fmi2 import FMU2Slave
+
+    md = read_model_description(str(fmu))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    ins = [vr[f"force_{d}_{i}"] for i in (1, 2) for d in ("vertical", "lateral")]
+    outs = [vr[f"disp_{d}_{i}"] for i in (1, 2) for d in ("vertical", "lateral")]
+    unzipped = extract(str(fmu))
+    try:
+        slave = FMU2Slave(
+            guid=md.guid,
+            unzipDirectory=unzipped,
+            modelIdentifier=md.coSimulation.modelIdentifier,
+            instanceName="bench",
+        )
+        slave.instantiate()
+        slave.setupExperiment(startTime=0.0)
+        slave.enterInitializationMode()
+        slave.exitInitializationMode()
+        hs = steps_of(pattern, steps)
+        u = 5e4 + 1e3 * np.sin(np.arange(steps) * 0.01)
+        t = 0.0
+        t0 = time.perf_counter()
+        for k in range(steps):
+            slave.setReal(ins, [float(u[k]), 0.0, float(u[k]), 0.0])
+            slave.getReal(outs)
+            slave.doStep(t, hs[k])
+            t += hs[k]
+        dt = (time.perf_counter() - t0) / steps
+        slave.terminate()
+        slave.freeInstance()
+    finally:
+        shutil.rmtree(unzipped, ignore_errors=True)
+    return dt
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--steps", type=int, default=20000, help="steps per native run")
     ap.add_argument("--python-steps", type=int, default=400, help="steps per Python run")
+    ap.add_argument("--fmu-steps", type=int, default=1500, help="steps per pythonfmu run")
     ap.add_argument("--repeat", type=int, default=5)
     args = ap.parse_args()
     sc = load(builtin("default"))
-    fmus = {
-        "stationary": track_fmu_for(
-            from_mapping(dict(sc.source, contact="fixed")), DEFAULT_CACHE, "native"
-        ),
-        "rolling": track_fmu_for(sc, DEFAULT_CACHE, "native"),
-    }
+    scenarios = {"stationary": from_mapping(dict(sc.source, contact="fixed")), "rolling": sc}
     with tempfile.TemporaryDirectory(prefix="curvetrack_bench_") as tmp:
-        for name, fmu in fmus.items():
+        for name, scenario in scenarios.items():
+            fmu = track_fmu_for(scenario, DEFAULT_CACHE, "native")
+            py_fmu = track_fmu_for(scenario, DEFAULT_CACHE, "pythonfmu")
             model = read_fmu_model(fmu)
             # The patterns take turns within each repeat: a slow spell of this machine
             # (±30 % between runs) then costs every pattern alike rather than one ratio.
             c = dict.fromkeys(PATTERNS, math.inf)
             py = dict.fromkeys(PATTERNS, math.inf)
+            pf = dict.fromkeys(PATTERNS, math.inf)
             for _ in range(args.repeat):
                 for p in PATTERNS:
                     c[p] = min(c[p], c_host_step(fmu, Path(tmp), p, args.steps))
                     py[p] = min(py[p], python_step(model, p, args.python_steps))
+                    pf[p] = min(pf[p], pythonfmu_step(py_fmu, p, args.fmu_steps))
             for p in PATTERNS:
                 print(
-                    f"{name:10s} {p:7s} native {1e6 * c[p]:8.2f} µs/step "
-                    f"({c[p] / c['fixed']:5.2f}x fixed)   python {1e6 * py[p]:9.1f} µs/step "
-                    f"({py[p] / py['fixed']:5.2f}x fixed)"
+                    f"{name:10s} {p:7s} native {1e6 * c[p]:7.2f} µs ({c[p] / c['fixed']:4.2f}x)"
+                    f"   python {1e6 * py[p]:6.1f} µs ({py[p] / py['fixed']:4.2f}x)"
+                    f"   pythonfmu {1e6 * pf[p]:6.1f} µs ({pf[p] / pf['fixed']:4.2f}x)"
                 )
 
 

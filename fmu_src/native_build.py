@@ -3,8 +3,9 @@
 `build_native_fmu` writes an FMI 2.0 FMU holding
 
 * ``sources/`` — the C runtime (``native/``: ``curvetrack_model.c`` the equations,
-  ``curvetrack_fmi.c`` the model's variables, ``fmi2_plumbing.c`` the FMI plumbing shared
-  with the vehicle demo's native FMU, ``sealed_file.c`` the checksummed resource reader)
+  ``curvetrack_hold.c`` the first-order hold's coefficients, ``curvetrack_fmi.c`` the
+  model's variables, ``fmi2_plumbing.c`` the FMI plumbing shared with the vehicle demo's
+  native FMU, ``sealed_file.c`` the checksummed resource reader)
   and the FMI 2.0 headers, listed in ``<SourceFiles>`` so that an importing tool can
   compile it for its own platform;
 * ``binaries/<platform>/CurvedTrack.<so|dll|dylib>`` — compiled on the build machine with
@@ -66,8 +67,8 @@ class NativeRuntime:
 
 TRACK_RUNTIME = NativeRuntime(
     "CurvedTrack",
-    (NATIVE / "curvetrack_model.c", NATIVE / "curvetrack_fmi.c"),
-    (NATIVE / "curvetrack_model.h", NATIVE / "curvetrack_vr.h"),
+    (NATIVE / "curvetrack_hold.c", NATIVE / "curvetrack_model.c", NATIVE / "curvetrack_fmi.c"),
+    (NATIVE / "curvetrack_hold.h", NATIVE / "curvetrack_model.h", NATIVE / "curvetrack_vr.h"),
 )
 MODEL_IDENTIFIER = TRACK_RUNTIME.model_identifier
 

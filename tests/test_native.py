@@ -169,19 +169,37 @@ def _exact_reference(fmu, steps: int, every: int, step_of) -> np.ndarray:
     return np.array(rows)
 
 
-@pytest.mark.parametrize("which", ["native_fmu", "rolling_native_fmu"])
-def test_a_new_step_size_at_every_call_is_the_exact_discretisation(which, request, tmp_path):
-    """A host asking for a new step size at every call, h (1 + 0.25 sin 0.7k): the native
-    runtime derives each new size from the nearest kept one (CT_DERIVE_W: a Taylor series
-    of e^{p (h - h0)}, truncated below 2^-56 of its smallest term, at most CT_DERIVE_GEN
-    generations from an exact size) instead of five transcendental functions per pole.
-    Its displacements over 4000 such steps equal those of the Python runtime, which
-    computes every size exactly, within 1e-13 of their scale, stationary and rolling
-    (8e-15 measured; a formula error such as a dropped term of the series shows as 4e-6):
-    the derived coefficients are exact to a few ulp, and the two runtimes' output sums
-    differ in order only (the bound of `test_plain_c_host_equals_python_runtime`)."""
+def _step_factor(pattern: str, k: int) -> float:
+    """``step_factor`` of tests/native/host.c (the same libm, the same operations)."""
     import math
 
+    if pattern == "near":
+        sign = 1.0 if (k // 28) % 2 == 0 else -1.0
+        return 1.0 + sign * (3e-7, 3e-6, 1e-4, 3e-3)[k % 4] * float((k // 4) % 7 + 1) / 7.0
+    if pattern == "wide":
+        return math.exp(2.0 * math.sin(0.003 * k) + 0.5 * math.sin(0.7 * k))
+    return 1.0 + 0.25 * math.sin(0.7 * k)
+
+
+@pytest.mark.parametrize("pattern", ["vary", "near", "wide"])
+@pytest.mark.parametrize("which", ["native_fmu", "rolling_native_fmu"])
+def test_a_new_step_size_at_every_call_is_the_exact_discretisation(which, pattern, request,
+                                                                   tmp_path):  # fmt: skip
+    """A host asking for a new step size at every call: vary, h (1 + 0.25 sin 0.7k); near,
+    sizes within 4e-8 to 3e-3 of h (the series of a derived size from its first term only
+    to its sixth), none within CT_STEP_RTOL = 1e-8 of another (such a step is taken as the
+    kept size, and which sizes are kept differs between the runtimes: 1e-10 of the
+    displacements where sizes coincide so); wide, sizes over a factor 150 (more exactly
+    computed sizes than the runtime keeps: the least recently used go). The native runtime
+    derives each new size within CT_ANCHOR_RHO of an exactly computed one from it (a
+    Taylor series truncated below 2^-56 of the coefficients, ``native/curvetrack_hold.c``,
+    checked against exact arithmetic in tests/test_hold.py) instead of five transcendental
+    functions per pole and a feedthrough sum per output entry. Its displacements over 4000
+    such steps equal those of the Python runtime, which computes every size exactly,
+    within 1e-13 of their scale, stationary and rolling (4e-15 to 7e-15 measured; a
+    formula error such as a dropped term of the series shows as 4e-6): the coefficients
+    agree to a few ulp, and the two runtimes' output sums differ in order only (the bound
+    of `test_plain_c_host_equals_python_runtime`)."""
     fmu = request.getfixturevalue(which)
     d = tmp_path / "unzipped"
     with zipfile.ZipFile(fmu) as zf:
@@ -190,12 +208,10 @@ def test_a_new_step_size_at_every_call_is_the_exact_discretisation(which, reques
     plat, ext = native_build.platform_dir()
     lib = d / "binaries" / plat / f"CurvedTrack{ext}"
     steps, every = 4000, 40
-    res = run_host(exe, lib, d, _guid(fmu), steps, every, "run", 1, "vary")
+    res = run_host(exe, lib, d, _guid(fmu), steps, every, "run", 1, pattern)
     assert res.returncode == 0, res.stderr
     got = np.loadtxt(res.stdout.splitlines())
-    ref = _exact_reference(
-        fmu, steps, every, lambda k: TRACK_STEP * (1.0 + 0.25 * math.sin(0.7 * k))
-    )
+    ref = _exact_reference(fmu, steps, every, lambda k: TRACK_STEP * _step_factor(pattern, k))
     assert got.shape == ref.shape == (steps // every, 5)
     scale = np.max(np.abs(ref[:, 1:]), axis=0)
     assert np.max(np.abs(got[:, 1:] - ref[:, 1:]) / scale) < 1e-13
@@ -206,8 +222,9 @@ def test_host_under_address_and_undefined_sanitizers(native_fmu, unzipped, tmp_p
     round trips, a second instance and a model-exchange instance (200 Euler steps through
     the continuous-state calls with the state basis, directional derivatives, an FMU state
     round trip, a co-simulation state refused) run with no sanitizer report; so do 3000
-    steps of a new size at every call (each derived from a kept size, the cache's slots
-    reused once all 32 are full)."""
+    steps of a new size at every call, close to kept sizes and over a factor 150 (derived
+    sizes, each stiff pole's own series, exactly computed sizes evicted least recently
+    used first once all CT_CACHE slots are full)."""
     from fmpy import read_model_description
 
     exe = compile_host(tmp_path, SANITIZE)
@@ -215,7 +232,7 @@ def test_host_under_address_and_undefined_sanitizers(native_fmu, unzipped, tmp_p
     env = sanitizer_env()
     guid = _guid(native_fmu)
     nx = read_model_description(str(native_fmu)).numberOfContinuousStates
-    for args in (("exercise", 1, "fixed", nx), ("run", 1, "vary")):
+    for args in (("exercise", 1, "fixed", nx), *(("run", 1, p) for p in ("vary", "near", "wide"))):
         res = run_host(exe, lib, unzipped, guid, 2000 if args[0] == "exercise" else 3000, 500,
                        *args, env=env)  # fmt: skip
         assert res.returncode == 0, res.stderr[-3000:]

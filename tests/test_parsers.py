@@ -46,7 +46,7 @@ def _compile_harness(folder, which: str):
     """The fuzz harness ``fuzz_<which>.c`` compiled with the sanitizers into ``folder``."""
     exe = folder / f"fuzz_{which}"
     if which == "model":
-        src = [NATIVE / "curvetrack_model.c", NATIVE / "sealed_file.c"]
+        src = [NATIVE / f for f in ("curvetrack_hold.c", "curvetrack_model.c", "sealed_file.c")]
     else:
         src = [VEHICLE_NATIVE / "vehicle_model.c", NATIVE / "sealed_file.c"]
     cmd = [CC, "-std=c99", "-O1", *SANITIZE, f"-I{NATIVE}", f"-I{VEHICLE_NATIVE}"]

@@ -158,12 +158,19 @@ def test_hold_coefficients_of_a_new_size_are_the_whole_array_formula_bit_for_bit
     the 1e-2 threshold, any phase) and array lengths from 1 to 500."""
     from fmu_src.track_runtime import stepper
 
+    def horner(coefficients, z):
+        a, b = z.real, z.imag
+        r, i = np.full(z.shape, coefficients[0]), np.zeros(z.shape)
+        for c in coefficients[1:]:
+            r, i = r * a - i * b + c, r * b + i * a
+        return r + 1j * i
+
     def whole_array(z):
         small = np.abs(z) < 1e-2
         zs = np.where(small, 1.0, z)
         em1 = np.expm1(zs)
-        phi1 = np.where(small, 1 + z / 2 + z**2 / 6 + z**3 / 24, em1 / zs)
-        phi2 = np.where(small, 0.5 + z / 6 + z**2 / 24 + z**3 / 120, (em1 - zs) / zs**2)
+        phi1 = np.where(small, horner(stepper._PHI1_SERIES, z), em1 / zs)
+        phi2 = np.where(small, horner(stepper._PHI2_SERIES, z), (em1 - zs) / zs**2)
         return phi1, phi2
 
     rng = np.random.default_rng(11)
@@ -186,7 +193,7 @@ def test_feedthrough_of_a_step_is_the_per_row_sum_bit_for_bit():
 
     rng = np.random.default_rng(5)
     K, m = 72, 4
-    p = -10 ** rng.uniform(1, 4, K) + 1j * 10 ** rng.uniform(1, 5, K)
+    p = -(10 ** rng.uniform(1, 4, K)) + 1j * 10 ** rng.uniform(1, 5, K)
     W = rng.standard_normal((K, m, m)) + 1j * rng.standard_normal((K, m, m))
     D = rng.standard_normal((m, m)) * 1e-10
     st = Stepper({"poles": p, "weights": W, "D": D})

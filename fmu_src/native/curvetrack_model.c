@@ -652,16 +652,6 @@ static void row_weight(const ct_model *md, int r, int k, int j, double *a, doubl
     }
 }
 
-/* Inverse factorials 1/n!, n = 0..CT_TAYLOR_MAX + 1, for derive(). */
-static const double inv_fact[CT_TAYLOR_MAX + 2] = {
-    1.0, 1.0, 1.0 / 2, 1.0 / 6, 1.0 / 24, 1.0 / 120, 1.0 / 720, 1.0 / 5040, 1.0 / 40320,
-    1.0 / 362880, 1.0 / 3628800, 1.0 / 39916800, 1.0 / 479001600, 1.0 / 6227020800.0,
-    1.0 / 87178291200.0, 1.0 / 1307674368000.0, 1.0 / 20922789888000.0,
-    1.0 / 355687428096000.0, 1.0 / 6402373705728000.0, 1.0 / 121645100408832000.0,
-    1.0 / 2432902008176640000.0, 1.0 / 51090942171709440000.0,
-    1.0 / 1124000727777607680000.0, 1.0 / 25852016738884976640000.0,
-    1.0 / 620448401733239439360000.0, 1.0 / 15511210043330985984000000.0};
-
 int ct_stepper_init(ct_stepper *s, const ct_model *md, int complex_output)
 {
     const int m = md->m, K = md->K, R = complex_output ? 2 * m : m;
@@ -687,15 +677,18 @@ int ct_stepper_init(ct_stepper *s, const ct_model *md, int complex_output)
     s->bprev = zeros((size_t)2 * K);
     s->pbeta = zeros((size_t)2 * K);
     s->pabs = zeros((size_t)K);
-    for (k = 2; k <= CT_TAYLOR_MAX; k++) { /* 2 w^(k-1)/(k+1)! = 2^-56 (derive) */
-        s->wlast[k] = pow(0x1p-57 / inv_fact[k + 1], 1.0 / (k - 1));
-    }
+    s->work = zeros((size_t)2 * K + 2 * (size_t)R * m);
+    s->qc = zeros(2 * (size_t)(CT_TAYLOR_MAX + 1) * K);
+    s->series_ok = malloc(K > 0 ? (size_t)K : 1);
     for (k = 0; s->pabs != NULL && k < K; k++) {
         s->pabs[k] = hypot(md->pr[k], md->pi[k]);
-        s->pmax = s->pabs[k] > s->pmax ? s->pabs[k] : s->pmax;
+    }
+    if (s->qc != NULL && s->series_ok != NULL) {
+        ct_hold_series_table(md->pr, md->pi, K, s->qc, s->series_ok);
     }
     if (!s->xr || !s->u || !s->u_prev || !s->Ay || !s->Av || !s->F0 || !s->Wsum ||
-        !s->Wsum_me || !s->bprev || !s->pbeta || !s->pabs || (md->rank != NULL && !s->zr)) {
+        !s->Wsum_me || !s->bprev || !s->pbeta || !s->pabs || !s->work || !s->qc ||
+        !s->series_ok || (md->rank != NULL && !s->zr)) {
         ct_stepper_free(s);
         return -1;
     }
@@ -746,12 +739,7 @@ int ct_stepper_init(ct_stepper *s, const ct_model *md, int complex_output)
     return 0;
 }
 
-static void disc_free(ct_disc *d)
-{
-    free(d->Er);
-    free(d->F);
-    d->Er = d->F = NULL;
-}
+static void disc_free(ct_disc *d);
 
 void ct_stepper_free(ct_stepper *s)
 {
@@ -768,8 +756,14 @@ void ct_stepper_free(ct_stepper *s)
     free(s->bprev);
     free(s->pbeta);
     free(s->pabs);
-    for (c = 0; c < s->n_cache; c++) {
-        disc_free(&s->cache[c]);
+    free(s->work);
+    free(s->qc);
+    free(s->series_ok);
+    for (c = 0; c < s->n_derived; c++) {
+        disc_free(&s->derived[c]);
+    }
+    for (c = 0; c < s->n_anchors; c++) {
+        disc_free(&s->anchors[c]);
     }
     memset(s, 0, sizeof *s);
 }
@@ -801,32 +795,6 @@ void ct_stepper_reset(ct_stepper *s, const double *u0)
 void ct_stepper_set_input(ct_stepper *s, const double *u)
 {
     memcpy(s->u, u, sizeof(double) * (size_t)s->model->m);
-}
-
-/* (e^z - 1)/z and (e^z - 1 - z)/z^2 for complex z = a + ib, as fmu_src/stepper.py. */
-static void phi12(double a, double b, double *p1r, double *p1i, double *p2r, double *p2i)
-{
-    if (hypot(a, b) < 1e-2) {
-        /* Series: 1 + z/2 + z^2/6 + z^3/24 and 1/2 + z/6 + z^2/24 + z^3/120. */
-        const double z2r = a * a - b * b, z2i = 2 * a * b;
-        const double z3r = z2r * a - z2i * b, z3i = z2r * b + z2i * a;
-        *p1r = 1 + a / 2 + z2r / 6 + z3r / 24;
-        *p1i = b / 2 + z2i / 6 + z3i / 24;
-        *p2r = 0.5 + a / 6 + z2r / 24 + z3r / 120;
-        *p2i = b / 6 + z2i / 24 + z3i / 120;
-    } else {
-        /* e^z - 1 without cancellation: expm1(a) cos b - 2 sin^2(b/2) + i e^a sin b. */
-        const double sh = sin(b / 2);
-        const double er = expm1(a) * cos(b) - 2 * sh * sh, ei = exp(a) * sin(b);
-        const double den = a * a + b * b;
-        const double q1r = (er * a + ei * b) / den, q1i = (ei * a - er * b) / den;
-        const double nr = er - a, ni = ei - b; /* e^z - 1 - z */
-        const double z2r = a * a - b * b, z2i = 2 * a * b, d2 = z2r * z2r + z2i * z2i;
-        *p1r = q1r;
-        *p1i = q1i;
-        *p2r = (nr * z2r + ni * z2i) / d2;
-        *p2i = (ni * z2r - nr * z2i) / d2;
-    }
 }
 
 /* Feedthrough of the input at the end of a step h with the poles' beta in d: per output
@@ -911,124 +879,210 @@ static void disc_feedthrough(const ct_stepper *s, ct_disc *d, double h)
     }
 }
 
-/* The exact coefficients of the first-order hold for step h (module docstring of
-   fmu_src/track_runtime/stepper.py) for K poles pr + i pi: E = e^{ph}, alpha, beta and,
-   when a1r is not NULL, alpha + beta = (e^{ph} - 1)/p. */
-static void hold_coefficients(const double *pr, const double *pi, int K, double h, double *Er,
-                              double *Ei, double *ar, double *ai, double *br, double *bi,
-                              double *a1r, double *a1i)
-{
-    int k;
-    for (k = 0; k < K; k++) {
-        const double a = pr[k] * h, b = pi[k] * h, ea = exp(a);
-        double p1r, p1i, p2r, p2i;
-        phi12(a, b, &p1r, &p1i, &p2r, &p2i);
-        Er[k] = ea * cos(b);
-        Ei[k] = ea * sin(b);
-        br[k] = h * p2r;
-        bi[k] = h * p2i;
-        ar[k] = h * p1r - br[k];
-        ai[k] = h * p1i - bi[k];
-        if (a1r != NULL) {
-            a1r[k] = h * p1r;
-            a1i[k] = h * p1i;
-        }
-    }
-}
-
 static void exact_coefficients(const ct_model *md, ct_disc *d, double h)
 {
-    hold_coefficients(md->pr, md->pi, md->K, h, d->Er, d->Ei, d->ar, d->ai, d->br, d->bi,
+    ct_hold_exact(md->pr, md->pi, md->K, h, d->Er, d->Ei, d->ar, d->ai, d->br, d->bi,
                       d->a1r, d->a1i);
-    d->gen = 0;
 }
 
-/* The coefficients for step h from those of a kept step h0 = r->h, with w = p (h - h0):
-   E = E0 (1 + M1), M1 = e^w - 1 = w + w^2 q, q = sum_{n >= 2} w^{n-2}/n!;
-   (E - 1)/p = A1_0 + E0 M1/p with M1/p = d (1 + w q);
-   beta h = (E - 1 - p h)/p^2 = beta0 h0 + A1_0 M1/p + d^2 q (d = h - h0). No division by
-   p: stiff and slow poles alike. Each pole's series ends at the first power n whose
-   remainder bound 2 |w|^(n-1)/(n+1)!, relative to the smallest term w^2/2, is below
-   2^-56, i.e. |w| <= wlast[n] (ct_stepper_init); CT_DERIVE_W keeps n small. */
-static void derive(const ct_stepper *s, const ct_disc *r, ct_disc *d, double h)
+/* The anchor a's feedthrough moments (ct_disc.mom) up to index n (exclusive), over its
+   derived poles, each sum taken over k in order. */
+static int anchor_moments(const ct_stepper *s, ct_disc *a, int n)
 {
     const ct_model *md = s->model;
-    const double dl = h - r->h;
-    int k, n;
-    for (k = 0; k < md->K; k++) {
-        const double wr = md->pr[k] * dl, wi = md->pi[k] * dl, wa = s->pabs[k] * fabs(dl);
-        double qr, qi = 0.0;
-        int last = 2;
-        while (last < CT_TAYLOR_MAX && wa > s->wlast[last]) {
-            last++;
-        }
-        qr = inv_fact[last];
-        for (n = last - 1; n >= 2; n--) { /* Horner: q = q w + 1/n! */
-            const double tr = qr * wr - qi * wi + inv_fact[n];
-            qi = qr * wi + qi * wr;
-            qr = tr;
-        }
-        {
-            const double wqr = wr * qr - wi * qi, wqi = wr * qi + wi * qr; /* w q */
-            const double m1r = wr + (wr * wqr - wi * wqi), m1i = wi + (wr * wqi + wi * wqr);
-            const double e0r = r->Er[k], e0i = r->Ei[k];
-            const double s1r = dl * (1.0 + wqr), s1i = dl * wqi; /* M1/p */
-            const double a0r = r->a1r[k], a0i = r->a1i[k];
-            const double bhr = r->br[k] * r->h + (a0r * s1r - a0i * s1i) + dl * dl * qr;
-            const double bhi = r->bi[k] * r->h + (a0r * s1i + a0i * s1r) + dl * dl * qi;
-            d->Er[k] = e0r + (e0r * m1r - e0i * m1i);
-            d->Ei[k] = e0i + (e0r * m1i + e0i * m1r);
-            d->a1r[k] = a0r + (e0r * s1r - e0i * s1i);
-            d->a1i[k] = a0i + (e0r * s1i + e0i * s1r);
-            d->br[k] = bhr / h;
-            d->bi[k] = bhi / h;
-            d->ar[k] = d->a1r[k] - d->br[k];
-            d->ai[k] = d->a1i[k] - d->bi[k];
+    const int m = md->m, K = md->K, R = s->R, Rm = R * m;
+    const size_t Km = (size_t)K * m;
+    int e, k, i, j, c;
+    if (a->mom == NULL) {
+        a->mom = calloc((size_t)(CT_TAYLOR_MAX + 4) * Rm, sizeof(double));
+        if (a->mom == NULL) {
+            return -1;
         }
     }
-    d->gen = r->gen + 1;
+    for (c = a->n_mom; c < n; c++) {
+        double *restrict out = a->mom + (size_t)c * Rm;
+        for (e = 0, k = 0; k < K; k++) {
+            const double pr = md->pr[k] * a->h, pi = md->pi[k] * a->h;
+            double cr, ci;
+            if (e < a->n_exact && a->exact[e] == k) { /* computed exactly: not in the sums */
+                e++;
+                continue;
+            }
+            if (c == 0 || c == 2) { /* B0 = beta h, then p B0 */
+                cr = a->bhr[k];
+                ci = a->bhi[k];
+            } else if (c == 1 || c == 3) { /* A0 = (e^{p h} - 1)/p, then p A0 */
+                cr = a->a1r[k];
+                ci = a->a1i[k];
+            } else { /* E0 (p h)^(c - 4) */
+                cr = a->Er[k];
+                ci = a->Ei[k];
+                for (j = 4; j < c; j++) {
+                    const double tr = cr * pr - ci * pi;
+                    ci = cr * pi + ci * pr;
+                    cr = tr;
+                }
+            }
+            if (c == 2 || c == 3) { /* times p (not p h) */
+                const double tr = cr * md->pr[k] - ci * md->pi[k];
+                ci = cr * md->pi[k] + ci * md->pr[k];
+                cr = tr;
+            }
+            for (i = 0; i < R; i++) {
+                const double *ay = s->Ay + (size_t)i * 2 * Km + (size_t)k * m;
+                for (j = 0; j < m; j++) { /* Re W c: the rows hold Re W and -Im W */
+                    out[i * m + j] += ay[j] * cr + ay[Km + j] * ci;
+                }
+            }
+        }
+    }
+    if (n > a->n_mom) {
+        a->n_mom = n;
+    }
+    return 0;
 }
 
-static ct_disc *discretise(ct_stepper *s, double h)
+/* The feedthrough of size h derived from the anchor a with the series ending at w^last
+   (derive): per output entry, beta h = B0 + A0 d + sum_{n=2}^{last} E0 p^(n-2) d^n / n!
+   (d = h - h0) summed over the poles through the moments, and p beta h alike; then the
+   exactly computed poles' terms. */
+static int derived_feedthrough(ct_stepper *s, ct_disc *a, ct_disc *d, double h, int last)
 {
     const ct_model *md = s->model;
-    const int m = md->m, K = md->K;
-    ct_disc *d;
-    const ct_disc *ref = NULL;
-    int c, k, slot;
+    const int m = md->m, K = md->K, R = s->R, Rm = R * m;
+    const size_t Km = (size_t)K * m;
+    const double dl = h - a->h, r = dl / a->h, ih = 1.0 / h;
+    double cy[CT_TAYLOR_MAX + 1], cv[CT_TAYLOR_MAX + 1], rn = 1.0;
+    double *restrict gy = s->work + 2 * K, *restrict gv = gy + Rm;
+    int n, i, j, e, o;
+    if (anchor_moments(s, a, last + 4) != 0) {
+        return -1;
+    }
+    for (n = 2; n <= last; n++) { /* r^(n-2) d^2 / n! and r^(n-1) d / n! */
+        rn = n == 2 ? 1.0 : rn * r;
+        cy[n] = rn * (dl * dl) * ct_inv_fact[n];
+        cv[n] = rn * (r * dl) * ct_inv_fact[n];
+    }
+    ct_hold_moment_sums(last, cy, cv, a->mom, Rm, dl, ih, gy, gv);
+    for (e = 0; e < a->n_exact; e++) {
+        const int k = a->exact[e];
+        const double br = d->br[k], bi = d->bi[k];
+        const double pbr = md->pr[k] * br - md->pi[k] * bi;
+        const double pbi = md->pr[k] * bi + md->pi[k] * br;
+        for (i = 0; i < R; i++) {
+            const double *ay = s->Ay + (size_t)i * 2 * Km + (size_t)k * m;
+            for (j = 0; j < m; j++) {
+                gy[i * m + j] += ay[j] * br + ay[Km + j] * bi;
+                gv[i * m + j] += ay[j] * pbr + ay[Km + j] * pbi;
+            }
+        }
+    }
+    for (o = 0; o < Rm; o++) { /* as store_feedthrough_row, with D/h as D (1/h) */
+        const double D = o < m * m ? md->D[o] : 0.0;
+        d->F[o] = gy[o] + D;
+        d->F[Rm + o] = (gv[o] + s->Wsum[o]) + D * ih;
+    }
+    return 0;
+}
 
-    for (c = 0; c < s->n_cache; c++) {
-        if (s->cache[c].h == h) {
-            return &s->cache[c];
+/* The last power of the series of the anchor's e-th stiff pole k = a->exact[e] (outside the
+   common series' reach) for a size at d = h - h0, r = |d| / min(h, h0), or 0 when it is
+   to be computed exactly. As ct_hold_series_last, with the pole's own |phi1(ph)| and |phi2(ph)|
+   bounded below by their values at the anchor (a->xphi) less |w|/2 and |w|/6: for
+   Re z <= 0, phi1(z) = int_0^1 e^{zt} dt and phi2(z) = int_0^1 (1 - t) e^{zt} dt, so
+   |phi1'| <= 1/2 and |phi2'| <= 1/6. Unstable poles and |w| > 1 are computed exactly. */
+static int stiff_last(const ct_stepper *s, const ct_disc *a, int e, double dl, double r)
+{
+    const int k = a->exact[e];
+    const double wa = s->pabs[k] * fabs(dl);
+    const double f1 = a->xphi[2 * e] - wa / 2, f2 = a->xphi[2 * e + 1] - wa / 6;
+    double scale = wa * wa, wn = 2.0 * wa; /* 2 wa^(last-1) */
+    int last = 2;
+    if (!(s->model->pr[k] < 0.0) || !s->series_ok[k] || !(wa <= 1.0) || !(f1 > 0.0) ||
+        !(f2 > 0.0)) {
+        return 0;
+    }
+    scale = wa * r / f1 > scale ? wa * r / f1 : scale;
+    scale = r * r / f2 > scale ? r * r / f2 : scale;
+    while (last < CT_TAYLOR_MAX && wn * ct_inv_fact[last + 1] * scale > 0x1p-56) {
+        wn *= wa;
+        last++;
+    }
+    return wn * ct_inv_fact[last + 1] * scale <= 0x1p-56 ? last : 0;
+}
+
+/* The coefficients for step h from those of the anchor a (h0 = a->h), with
+   w = p (h - h0) (ct_hold_derived), the series ending at ct_hold_series_last for all derived
+   poles alike. The anchor's stiff poles (a->exact) are computed exactly. Returns the last
+   power. */
+static int derive(ct_stepper *s, const ct_disc *a, ct_disc *d, double h,
+                  const ct_disc *pending)
+{
+    const ct_model *md = s->model;
+    const int K = md->K;
+    const double dl = h - a->h, wa = a->pser * fabs(dl / a->h);
+    const int last = ct_hold_series_last(wa, fabs(dl) / (h < a->h ? h : a->h));
+    double *w = s->work;
+    int k, e;
+    ct_hold_series_q(K, last, dl, s->qc, w, w + K);
+    double *gr = pending != NULL ? s->bprev : NULL, *gi = gr != NULL ? gr + K : NULL;
+    ct_hold_derived(K, dl, h, md->pr, md->pi, w, w + K, a->Er, a->Ei, a->a1r, a->a1i, a->bhr,
+                    a->bhi, d->Er, d->Ei, d->br, d->bi, d->ar, d->ai,
+                    pending != NULL ? pending->br : NULL, pending != NULL ? pending->bi : NULL,
+                    gr, gi);
+    for (e = 0; e < a->n_exact; e++) {
+        const int own = stiff_last(s, a, e, dl, fabs(dl) / (h < a->h ? h : a->h));
+        double q[2];
+        k = a->exact[e];
+        if (own > 0) { /* its own series: Horner in dl on the table's coefficients, to q' */
+            int n;
+            q[0] = own > 2 ? s->qc[2 * (size_t)own * K + k] : 0.0;
+            q[1] = own > 2 ? s->qc[(2 * (size_t)own + 1) * K + k] : 0.0;
+            for (n = own - 1; n >= 3; n--) {
+                q[0] = q[0] * dl + s->qc[2 * (size_t)n * K + k];
+                q[1] = q[1] * dl + s->qc[(2 * (size_t)n + 1) * K + k];
+            }
+            ct_hold_derived(1, dl, h, md->pr + k, md->pi + k, q, q + 1, a->Er + k, a->Ei + k,
+                            a->a1r + k, a->a1i + k, a->bhr + k, a->bhi + k, d->Er + k,
+                            d->Ei + k, d->br + k, d->bi + k, d->ar + k, d->ai + k,
+                            gr != NULL ? pending->br + k : NULL,
+                            gr != NULL ? pending->bi + k : NULL, gr != NULL ? gr + k : NULL,
+                            gr != NULL ? gi + k : NULL);
+            continue;
+        }
+        ct_hold_exact(md->pr + k, md->pi + k, 1, h, d->Er + k, d->Ei + k, d->ar + k, d->ai + k,
+                      d->br + k, d->bi + k, d->a1r + k, d->a1i + k);
+        if (gr != NULL) {
+            ct_hold_gamma(1, d->Er + k, d->Ei + k, d->ar + k, d->ai + k, pending->br + k,
+                          pending->bi + k, gr + k, gi + k);
         }
     }
-    for (c = 0; c < s->n_cache; c++) { /* the nearest kept size that may be derived from */
-        const ct_disc *e = &s->cache[c];
-        if (e->h > 0.0 && e->gen < CT_DERIVE_GEN &&
-            (ref == NULL || fabs(e->h - h) < fabs(ref->h - h))) {
-            ref = e;
-        }
+    return last;
+}
+
+static void disc_free(ct_disc *d)
+{
+    free(d->Er);
+    free(d->F);
+    free(d->exact);
+    free(d->xphi);
+    free(d->mom);
+    memset(d, 0, sizeof *d);
+}
+
+/* Buffers of a discretisation (an anchor: with its list of exact poles). */
+static int disc_alloc(const ct_stepper *s, ct_disc *d, int anchor)
+{
+    const int K = s->model->K;
+    memset(d, 0, sizeof *d);
+    d->Er = malloc(sizeof(double) * (anchor ? 12 : 10) * (size_t)K);
+    d->F = malloc(sizeof(double) * 2 * (size_t)s->R * s->model->m);
+    d->exact = anchor ? malloc(sizeof(int) * (size_t)K) : NULL;
+    d->xphi = anchor ? malloc(sizeof(double) * 2 * (size_t)K) : NULL;
+    if (d->Er == NULL || d->F == NULL || (anchor && (d->exact == NULL || d->xphi == NULL))) {
+        disc_free(d);
+        return -1;
     }
-    if (s->n_cache < CT_CACHE) {
-        d = &s->cache[s->n_cache];
-        d->Er = malloc(sizeof(double) * 10 * (size_t)K);
-        d->F = malloc(sizeof(double) * 2 * (size_t)s->R * m);
-        if (d->Er == NULL || d->F == NULL) {
-            disc_free(d);
-            return NULL;
-        }
-        s->n_cache++;
-    } else {
-        /* The oldest slot, its buffers reused (the sizes are the stepper's): a host that
-           changes the step at every call allocates nothing. Not the one derived from. */
-        slot = s->next_slot;
-        if (&s->cache[slot] == ref) {
-            slot = (slot + 1) % CT_CACHE;
-        }
-        d = &s->cache[slot];
-        s->next_slot = (slot + 1) % CT_CACHE;
-    }
-    d->h = h;
     d->Ei = d->Er + K;
     d->ar = d->Er + 2 * K;
     d->ai = d->Er + 3 * K;
@@ -1038,20 +1092,210 @@ static ct_disc *discretise(ct_stepper *s, double h)
     d->gi = d->Er + 7 * K;
     d->a1r = d->Er + 8 * K;
     d->a1i = d->Er + 9 * K;
-    /* |h - h0| <= h0/2 as well: beta h ~ h^2/2 is then summed from terms at most four
-       times larger, so the derivation loses no more than two bits to cancellation. */
-    if (ref != NULL && fabs(h - ref->h) * s->pmax <= CT_DERIVE_W &&
-        fabs(h - ref->h) <= 0.5 * ref->h) {
-        derive(s, ref, d, h);
-    } else {
-        exact_coefficients(md, d, h);
+    d->bhr = anchor ? d->Er + 10 * K : NULL;
+    d->bhi = anchor ? d->Er + 11 * K : NULL;
+    return 0;
+}
+
+/* A slot for a new anchor: a free one, else the least recently used (its buffers kept). */
+static ct_disc *anchor_slot(ct_stepper *s)
+{
+    ct_disc *d;
+    int c, old = 0;
+    if (s->n_anchors < CT_CACHE) {
+        d = &s->anchors[s->n_anchors];
+        if (disc_alloc(s, d, 1) != 0) {
+            return NULL;
+        }
+        s->n_anchors++;
+        return d;
     }
-    for (k = 0; k < K; k++) {
-        d->gr[k] = d->ar[k] + (d->Er[k] * d->br[k] - d->Ei[k] * d->bi[k]);
-        d->gi[k] = d->ai[k] + (d->Er[k] * d->bi[k] + d->Ei[k] * d->br[k]);
+    if (&s->anchors[old] == s->pend) {
+        old = 1;
     }
-    disc_feedthrough(s, d, h);
+    for (c = 0; c < CT_CACHE; c++) { /* least recently used, not the pending interval's */
+        if (s->anchors[c].used < s->anchors[old].used && &s->anchors[c] != s->pend) {
+            old = c;
+        }
+    }
+    d = &s->anchors[old];
+    d->n_mom = 0;
+    if (d->mom != NULL) {
+        memset(d->mom, 0, sizeof(double) * (size_t)(CT_TAYLOR_MAX + 4) * s->R * s->model->m);
+    }
     return d;
+}
+
+/* A slot for a derived size: a free one, else the oldest (its buffers reused, so that a
+   host that changes the step at every call allocates nothing). */
+static ct_disc *derived_slot(ct_stepper *s)
+{
+    ct_disc *d;
+    if (s->n_derived < CT_DERIVED) {
+        d = &s->derived[s->n_derived];
+        if (disc_alloc(s, d, 0) != 0) {
+            return NULL;
+        }
+        s->n_derived++;
+        return d;
+    }
+    if (&s->derived[s->next_slot] == s->pend) { /* not the pending interval's */
+        s->next_slot = (s->next_slot + 1) % CT_DERIVED;
+    }
+    d = &s->derived[s->next_slot];
+    s->next_slot = (s->next_slot + 1) % CT_DERIVED;
+    return d;
+}
+
+/* d->h = h, and its copy in the stepper's list of kept sizes (searched at every step). */
+static void set_size(ct_stepper *s, ct_disc *d, double h)
+{
+    d->h = h;
+    if (d >= s->anchors && d < s->anchors + CT_CACHE) {
+        const int slot = (int)(d - s->anchors);
+        int i, j = 0;
+        s->anchor_h[slot] = h;
+        for (i = 0; i < s->n_ordered; i++) { /* out of the order at its old size */
+            if (s->order[i] != slot) {
+                s->order[j++] = s->order[i];
+            }
+        }
+        s->n_ordered = j;
+        if (h > 0.0) { /* in at its new one */
+            for (i = s->n_ordered; i > 0 && s->anchor_h[s->order[i - 1]] > h; i--) {
+                s->order[i] = s->order[i - 1];
+            }
+            s->order[i] = slot;
+            s->n_ordered++;
+        }
+    } else {
+        s->derived_h[d - s->derived] = h;
+    }
+}
+
+/* The kept discretisation nearest to h within tol h (tol 0: of h itself), or NULL; and
+   in *near the anchor nearest to h within its reach (CT_ANCHOR_RHO), or NULL. */
+static ct_disc *nearest_kept(ct_stepper *s, double h, double tol, ct_disc **near)
+{
+    ct_disc *best = NULL;
+    double dist = tol * h, reach = 0.0;
+    int c, lo = 0, hi = s->n_ordered;
+    *near = NULL;
+    while (lo < hi) { /* the first anchor in the order of sizes at or above h */
+        const int mid = (lo + hi) / 2;
+        if (s->anchor_h[s->order[mid]] < h) {
+            lo = mid + 1;
+        } else {
+            hi = mid;
+        }
+    }
+    /* Of the anchors, the nearest to h and the nearest within reach are among the two
+       around it: one farther on the same side is farther by more than its reach grows. */
+    for (c = lo - 1; c <= lo; c++) {
+        const int slot = c >= 0 && c < s->n_ordered ? s->order[c] : -1;
+        const double e = slot >= 0 ? fabs(s->anchor_h[slot] - h) : 0.0;
+        if (slot < 0) {
+            continue;
+        }
+        if (e <= dist) {
+            best = &s->anchors[slot];
+            dist = e;
+        }
+        if (e <= CT_ANCHOR_RHO * s->anchor_h[slot] && (*near == NULL || e < reach)) {
+            *near = &s->anchors[slot];
+            reach = e;
+        }
+    }
+    for (c = 0; c < s->n_derived; c++) {
+        const double e = fabs(s->derived_h[c] - h);
+        if (e <= dist) {
+            best = &s->derived[c];
+            dist = e;
+        }
+    }
+    if (best != NULL) {
+        best->used = ++s->clock;
+    }
+    return best;
+}
+
+/* A new discretisation of h (no kept one): derived from a, the nearest anchor within its
+   reach, else (a NULL) computed exactly as a new anchor. Derived after the pending
+   interval pending (not NULL), it also leaves gamma of the step in s->bprev and sets
+   *fused. NULL on no memory. */
+static ct_disc *new_discretisation(ct_stepper *s, double h, ct_disc *a,
+                                   const ct_disc *pending, int *fused)
+{
+    const ct_model *md = s->model;
+    const int K = md->K;
+    ct_disc *d;
+    int k;
+
+    s->clock++;
+    if (a != NULL) {
+        int last;
+        d = derived_slot(s);
+        if (d == NULL) {
+            return NULL;
+        }
+        set_size(s, d, h);
+        a->used = s->clock;
+        last = derive(s, a, d, h, pending);
+        *fused = pending != NULL;
+        if (derived_feedthrough(s, a, d, h, last) != 0) {
+            set_size(s, d, 0.0);
+            return NULL;
+        }
+    } else {
+        d = anchor_slot(s);
+        if (d == NULL) {
+            return NULL;
+        }
+        set_size(s, d, h);
+        d->used = s->clock;
+        d->n_exact = 0;
+        d->pser = 0.0;
+        for (k = 0; k < K; k++) {
+            const double ph = s->pabs[k] * h;
+            if (ph * CT_ANCHOR_RHO > CT_DERIVE_W || !s->series_ok[k]) {
+                d->exact[d->n_exact++] = k;
+            } else if (ph > d->pser) {
+                d->pser = ph;
+            }
+        }
+        exact_coefficients(md, d, h);
+        for (k = 0; k < K; k++) {
+            d->bhr[k] = d->br[k] * h;
+            d->bhi[k] = d->bi[k] * h;
+        }
+        for (k = 0; k < d->n_exact; k++) { /* |phi1(ph)|, |phi2(ph)| (stiff_last) */
+            const int j = d->exact[k];
+            d->xphi[2 * k] = hypot(d->a1r[j], d->a1i[j]) / h;
+            d->xphi[2 * k + 1] = hypot(d->bhr[j], d->bhi[j]) / (h * h);
+        }
+    }
+    d->g_ok = 0;
+    if (a == NULL) {
+        disc_feedthrough(s, d, h);
+    }
+    return d;
+}
+
+/* The discretisation of a step h within tol h of a kept size (that size's), else of h
+   (new; see new_discretisation for pending and *fused, which may be NULL): the pending
+   interval's without a search (it is looked up two or three times a step). NULL on no
+   memory. */
+static ct_disc *lookup(ct_stepper *s, double h, double tol, const ct_disc *pending,
+                       int *fused)
+{
+    ct_disc *d = s->pend, *a;
+    int unused = 0;
+    if (d != NULL && d->h == h) {
+        d->used = ++s->clock;
+        return d;
+    }
+    d = nearest_kept(s, h, tol, &a);
+    return d != NULL ? d : new_discretisation(s, h, a, pending, fused ? fused : &unused);
 }
 
 static const double *feedthrough(ct_stepper *s)
@@ -1060,7 +1304,7 @@ static const double *feedthrough(ct_stepper *s)
     if (s->h <= 0.0) {
         return s->F0;
     }
-    d = discretise(s, s->h);
+    d = lookup(s, s->h, 0.0, NULL, NULL);
     return d ? d->F : s->F0;
 }
 
@@ -1165,55 +1409,40 @@ static void advance4(double *restrict xr, double *restrict xi, const double *res
     }
 }
 
-/* The kept step size nearest to h within CT_STEP_RTOL, or h (stepper.Stepper._kept_step). */
-static double kept_step(const ct_stepper *s, double h)
-{
-    double best = h, dist = CT_STEP_RTOL * h;
-    int c;
-    for (c = 0; c < s->n_cache; c++) {
-        const double d = fabs(s->cache[c].h - h);
-        if (d <= dist && s->cache[c].h > 0.0) {
-            best = s->cache[c].h;
-            dist = d;
-        }
-    }
-    return best;
-}
-
 int ct_stepper_step(ct_stepper *s, double h)
 {
     const ct_model *md = s->model;
     const int m = md->m, K = md->K;
     const double *gr, *gi; /* gamma = alpha(h) + E(h) beta(pending), K each */
-    ct_disc *d;
-    int k, j;
+    ct_disc *dp = NULL, *d;
+    int k, j, fused = 0;
 
-    h = kept_step(s, h);
-    if (s->h > 0.0 && s->h != h) {
-        const ct_disc *dp = discretise(s, s->h);
+    if (s->h > 0.0) { /* the pending interval's, kept as s->pend: no new slot takes it */
+        dp = lookup(s, s->h, 0.0, NULL, NULL);
         if (dp == NULL) {
             return -1;
         }
-        /* Into the workspace: discretising h below may reuse the pending interval's slot. */
-        memcpy(s->bprev, dp->br, sizeof(double) * (size_t)K);
-        memcpy(s->bprev + K, dp->bi, sizeof(double) * (size_t)K);
+        s->pend = dp;
     }
-    d = discretise(s, h);
+    /* A step within CT_STEP_RTOL of a kept size is that size (stepper.Stepper._kept_step). */
+    d = lookup(s, h, CT_STEP_RTOL, dp, &fused);
     if (d == NULL) {
         return -1;
     }
+    h = d->h;
     if (s->h == h) {
+        if (!d->g_ok) {
+            ct_hold_gamma(K, d->Er, d->Ei, d->ar, d->ai, d->br, d->bi, d->gr, d->gi);
+            d->g_ok = 1;
+        }
         gr = d->gr;
         gi = d->gi;
-    } else if (s->h > 0.0) {
-        double *g = s->bprev;
-        for (k = 0; k < K; k++) {
-            const double bpr = g[k], bpi = g[K + k];
-            g[k] = d->ar[k] + (d->Er[k] * bpr - d->Ei[k] * bpi);
-            g[K + k] = d->ai[k] + (d->Er[k] * bpi + d->Ei[k] * bpr);
+    } else if (dp != NULL) { /* after a pending interval of another size */
+        if (!fused) { /* else derived with this step's gamma */
+            ct_hold_gamma(K, d->Er, d->Ei, d->ar, d->ai, dp->br, dp->bi, s->bprev, s->bprev + K);
         }
-        gr = g;
-        gi = g + K;
+        gr = s->bprev;
+        gi = s->bprev + K;
     } else {
         gr = d->ar;
         gi = d->ai;
@@ -1235,6 +1464,7 @@ int ct_stepper_step(ct_stepper *s, double h)
     }
     memcpy(s->u_prev, s->u, sizeof(double) * (size_t)m);
     s->h = h;
+    s->pend = d;
     state_changed(s);
     return 0;
 }
@@ -1579,7 +1809,8 @@ static int solve_in_place(double *A, double *B, int n, int c)
     return 0;
 }
 
-/* R_k and its x slope at the contacts' positions at time t (local.SupportedRollingStepper._window). */
+/* R_k and its x slope at the contacts' positions at time t
+   (local.SupportedRollingStepper._window). */
 static void sup_residues(ct_sup_run *q, const ct_model *md, double t)
 {
     const ct_supports *sp = q->sp;
@@ -1777,7 +2008,7 @@ static void sup_modal_coefficients(ct_sup_run *q, double h)
 {
     const ct_supports *sp = q->sp;
     if (h != q->disc_h) {
-        hold_coefficients(sp->pr, sp->pi, sp->K, h, q->cEr, q->cEi, q->calr, q->cali, q->cbr,
+        ct_hold_exact(sp->pr, sp->pi, sp->K, h, q->cEr, q->cEi, q->calr, q->cali, q->cbr,
                           q->cbi, NULL, NULL);
         q->disc_h = h;
     }

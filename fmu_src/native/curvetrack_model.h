@@ -19,26 +19,38 @@
 
 #include <stddef.h>
 
+#include "curvetrack_hold.h"
+
 #define CT_MAX_CHANNELS 64
 #define CT_MAX_TRACK 64 /* numeric "track" records (the build's Track fields) */
-#define CT_CACHE 32 /* discretisations kept (step sizes); as CACHE_SIZE in stepper.py */
+/* Exactly computed step sizes kept (anchors, least recently used out), each derived from;
+   as CACHE_SIZE in stepper.py. */
+#define CT_CACHE 32
+/* Derived step sizes kept (oldest out): the pending interval's and the step's. A derived
+   size costs a pass over the poles, less than searching and holding many; four keep their
+   coefficients in the CPU's first-level cache. */
+#define CT_DERIVED 4
 /* A step within this relative distance of a kept step size is taken as that size (the
    model's time scale then differs from the host's by at most 1e-8 for that step): hosts
    pass steps that differ in the last bits (fmpy's (n+1)dt - n dt, up to ~2e-16 n
    relative), which would otherwise be discretised afresh at every call. As
    STEP_RTOL in stepper.py. */
 #define CT_STEP_RTOL 1e-8
-/* A new step size h is derived from the nearest kept one h0 when every pole has
-   |p (h - h0)| <= CT_DERIVE_W and |h - h0| <= h0/2: e^{p h} = e^{p h0} e^{p (h - h0)},
-   the second factor (and the hold's phi functions) by a Taylor series truncated below
-   2^-56 of its smallest term, instead of five transcendental functions per pole. A
-   derived size is derived from again only up to CT_DERIVE_GEN generations from an
-   exact one, so the rounding of a chain stays within a few ulp. The first size is
-   always computed exactly, so a fixed-step run is unchanged; with a new size at every
-   call, the last bits depend on which sizes were kept. */
-#define CT_DERIVE_W 1.0
-#define CT_DERIVE_GEN 4
-#define CT_TAYLOR_MAX 24 /* the series' last power at most (|w| <= 1 needs 19) */
+/* A new step size h is derived from the nearest exactly computed one (an anchor) h0 when
+   |h - h0| <= CT_ANCHOR_RHO h0, else computed exactly and kept as a new anchor. Derived:
+   e^{p h} = e^{p h0} e^{p (h - h0)}, the second factor (and the hold's phi functions) by
+   a Taylor series in w = p (h - h0) truncated below 2^-56 of the coefficients
+   (ct_hold_series_last), one series for the poles with |p| CT_ANCHOR_RHO h0 <=
+   CT_DERIVE_W (so |w| <= CT_DERIVE_W and |p h| <= CT_SERIES_PH), a series of its own for
+   each stiffer stable pole (its truncation bounded with its own phi values), the others
+   computed exactly. The feedthrough of a derived size is the same series summed over the
+   poles once per anchor (its moments, Re sum_k W_k e^{p_k h0} (p_k h0)^n), so a new size
+   costs a pass over the poles, not over the poles times the output rows and channels.
+   A derived size is never derived from, so every size is within one series of an exact
+   one. The first size is always computed exactly, so a fixed-step run is unchanged; with
+   a new size at every call, the last bits depend on which sizes were computed exactly. */
+#define CT_ANCHOR_RHO (1.0 / 64)
+#define CT_DERIVE_W (CT_SERIES_PH * CT_ANCHOR_RHO / (1.0 + CT_ANCHOR_RHO))
 
 /* Changed supports under rolling contacts (fmu_src/track_runtime/local.py, the
    changed_supports block of fmu_src/track_runtime/model_file.py): n internal channels at
@@ -100,10 +112,25 @@ typedef struct {
     double *Er, *Ei;     /* exp(p h), K */
     double *ar, *ai;     /* alpha(h), K */
     double *br, *bi;     /* beta(h), K */
-    double *gr, *gi;     /* gamma after a pending step of the same h: alpha + E beta, K */
+    double *gr, *gi;     /* gamma after a pending step of the same h: alpha + E beta, K
+                            (computed when first needed: g_ok) */
+    int g_ok;
     double *a1r, *a1i;   /* alpha + beta = (e^{ph} - 1)/p, K: what a derived size starts from */
-    int gen;             /* 0: computed exactly; n: derived n times from an exact size */
+    double *bhr, *bhi;   /* an anchor's beta h, K (NULL for a derived size) */
     double *F;           /* 2R x m: feedthrough of the displacement and velocity */
+    /* An anchor (an exactly computed size) only: */
+    unsigned long used;  /* when last looked up or derived from (least recently used out) */
+    int n_exact;         /* poles with |p| CT_ANCHOR_RHO h > CT_DERIVE_W (or whose series
+                            coefficients overflow): when a size is derived from this one,
+                            each by its own series (stiff_last) or exactly */
+    int *exact;          /* their indices */
+    double *xphi;        /* their |phi1(ph)|, |phi2(ph)| (2 n_exact): each one's own series */
+    double pser;         /* max |p| h over the other poles */
+    int n_mom;           /* feedthrough moments computed so far (0: none), CT_TAYLOR_MAX + 4
+                            at most */
+    double *mom;         /* [n][R x m]: n = 0..3 Re sum W B0, W A0, W p B0, W p A0 (B0 =
+                            beta h, A0 = alpha + beta), n >= 4 Re sum W E0 (p h)^(n-4),
+                            over the derived poles */
 } ct_disc;
 
 typedef struct {
@@ -125,16 +152,26 @@ typedef struct {
                             feedthrough (= Wsum without a state basis) */
     double *bprev;       /* workspace: gamma after a pending interval of another h, 2K */
     double *pbeta;       /* workspace: p beta of a discretisation, 2K */
+    double *work;        /* workspace of a derivation: the series q (2K), the feedthrough
+                            sums (2R m) */
+    double *qc;          /* the series' coefficients p^(n-2)/n! (ct_hold_series_table) */
+    char *series_ok;     /* per pole: its coefficients are finite */
     double *pabs;        /* |p_k| (1/s), K */
-    double pmax;         /* max |p_k| (1/s): how far a kept step size can be derived from */
-    double wlast[CT_TAYLOR_MAX + 1]; /* |w| up to which the series may end at w^n, n >= 2 */
     /* Output terms that do not depend on the current input (Ay.x, Av.x - D/h u_prev),
        computed when first asked for after x changes: a master may read the outputs
        several times per step while it iterates on the forces. */
     double by[2 * CT_MAX_CHANNELS], bv[2 * CT_MAX_CHANNELS];
     int by_ok, bv_ok;
-    ct_disc cache[CT_CACHE];
-    int n_cache, next_slot;
+    ct_disc derived[CT_DERIVED]; /* derived sizes */
+    int n_derived, next_slot;
+    ct_disc anchors[CT_CACHE];   /* exactly computed sizes */
+    int n_anchors;
+    double derived_h[CT_DERIVED], anchor_h[CT_CACHE]; /* their h, side by side: the search */
+    int order[CT_CACHE];         /* the anchors' slots by increasing h (binary search) */
+    int n_ordered;
+    unsigned long clock;         /* lookups so far: the anchors' use stamps */
+    ct_disc *pend;               /* the pending interval's discretisation (when its h is
+                                    s->h; a slot is reused for another h) */
 } ct_stepper;
 
 /* complex_output: R = 2m rows, the real and imaginary parts of sum W x + D u. */

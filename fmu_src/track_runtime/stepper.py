@@ -44,17 +44,26 @@ STEP_RTOL = 1e-8
 _SERIES_Z = 1e-2
 
 
+#: The series' coefficients 1/(n+1)! (φ₁) and 1/(n+2)! (φ₂), highest power first: eight
+#: terms leave at most |z|⁸/9! < 3e-22 of either below ``_SERIES_Z`` (four terms left up
+#: to 1e-10, the error of the derived sizes' comparison). As ``phi12`` in the native
+#: runtime.
+_PHI1_SERIES = tuple(1 / math.factorial(n + 1) for n in range(7, -1, -1))
+_PHI2_SERIES = tuple(1 / math.factorial(n + 2) for n in range(7, -1, -1))
+
+
 def _series(w: complex) -> tuple[complex, complex]:
-    """``1 + w/2 + w²/6 + w³/24`` and ``1/2 + w/6 + w²/24 + w³/120`` in Python's complex
-    arithmetic, with numpy's operations on complex arrays (a quotient by a real ``c`` is a
-    product with ``1/c``, ``w³ = w · w²``), so that the sums equal numpy's to the bit
-    (`tests/test_step_sizes.py` checks it)."""
-    w2 = w * w
-    w3 = w * w2
-    return (
-        1 + w * 0.5 + w2 * (1 / 6) + w3 * (1 / 24),
-        0.5 + w * (1 / 6) + w2 * (1 / 24) + w3 * (1 / 120),
-    )
+    """φ₁ and φ₂ by their series (Horner, `_PHI1_SERIES`, `_PHI2_SERIES`) in real
+    arithmetic on the real and imaginary parts, the operations of ``phi12`` in the native
+    runtime. Real operations, not complex ones: numpy's complex product may be fused
+    (differ in the last bit from Python's), its real products and sums are not, so these
+    sums equal numpy's on arrays to the bit (`tests/test_step_sizes.py` checks it)."""
+    a, b = w.real, w.imag
+    r1, i1, r2, i2 = _PHI1_SERIES[0], 0.0, _PHI2_SERIES[0], 0.0
+    for c1, c2 in zip(_PHI1_SERIES[1:], _PHI2_SERIES[1:], strict=True):
+        r1, i1 = r1 * a - i1 * b + c1, r1 * b + i1 * a
+        r2, i2 = r2 * a - i2 * b + c2, r2 * b + i2 * a
+    return complex(r1, i1), complex(r2, i2)
 
 
 def _phi(z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

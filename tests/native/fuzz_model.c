@@ -1,7 +1,8 @@
 /* Fuzz harness of the CurvedTrack model-file reader: for every file named on the command
  * line, load it (ct_model_load) and, when it is accepted, build the track on it and take a
- * few steps, then use it as model exchange does (the state basis: project, states in
- * and out, derivatives, outputs), then free everything. Built with AddressSanitizer and UBSan by
+ * few steps of changing size (exact and derived discretisations), then use it as model
+ * exchange does (the state basis: project, states in and out, derivatives, outputs), then
+ * free everything. Built with AddressSanitizer and UBSan by
  * tests/test_parsers.py, which feeds it mutated model files with valid checksums: any
  * crash or sanitizer report fails the test. Prints one line per file: "ok" or the
  * reader's message. */
@@ -32,10 +33,13 @@ int main(int argc, char **argv)
             u[k] = 1e4 * (k + 1);
         }
         ct_track_reset(&tr, u);
-        for (k = 0; k < 5; k++) {
+        for (k = 0; k < 6; k++) {
+            /* A fixed size, then sizes derived from it (one just beyond CT_STEP_RTOL: the
+               series' first term only), a new exact size and one derived from that. */
+            static const double scale[6] = {1.0, 1.0, 1.01, 1.0 + 3e-8, 1.3, 1.29};
             ct_track_set_input(&tr, u);
             ct_track_outputs(&tr, y, v);
-            if (ct_track_step(&tr, 2e-5) != 0) {
+            if (ct_track_step(&tr, 2e-5 * scale[k]) != 0) {
                 break;
             }
         }

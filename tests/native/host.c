@@ -1,7 +1,7 @@
 /* A plain C host for the native FMUs: nothing but libc, libm and libdl.
  *
  * usage: host <binary.so> <resources URI> <GUID> <steps> <every> [run|exercise|time] [scale]
- *             [fixed|jitter|cycle9|vary] [nx]
+ *             [fixed|jitter|cycle9|vary|near|wide] [nx]
  * Both native models have four inputs at value references 0..3 and four outputs at 4..7
  * (CurvedTrack: forces in, displacements out; TwoAxleVehicle: rail displacements in,
  * contact forces out). Steps the co-simulation at h = 2e-5 s with inputs
@@ -12,14 +12,18 @@
  * each refusal returns the documented status and changes nothing. With "time" it prints
  * the mean wall time of fmi2Instantiate (+ fmi2FreeInstance) over 50 instances and of one
  * step of the loop (set 4 forces, get 4 displacements, doStep; the sin/cos of the input
- * signal included). The last argument is the pattern of step sizes (default fixed, h):
+ * signal included, the step sizes computed before). The last argument is the pattern of
+ * step sizes (default fixed, h):
  * jitter, the steps (k+1)h - kh that fmpy passes (equal to h but in the last bits); cycle9,
  * nine sizes h (1 + 0.1 (k mod 9)) in turn; vary, h (1 + 0.25 sin(0.7 k)), a new size at
- * every call as a variable-step host asks. With "exercise" and nx (the number of
- * continuous states of the modelDescription) it also runs a model-exchange instance: 200
- * explicit Euler steps of 1e-7 s through the continuous-state calls, directional
- * derivatives, nominals, an FMU state round trip, and a co-simulation instance's state
- * refused. Exit status 0 on success.
+ * every call as a variable-step host asks; near, h (1 +- s m/7) with s 3e-7, 3e-6, 1e-4,
+ * 3e-3 in turn and m = 1..7, sizes close to h but none within 1e-8 of another; wide,
+ * h exp(2 sin(0.003 k) + 0.5 sin(0.7 k)), new sizes over a factor 150, more than the
+ * runtime keeps exactly. With "exercise" and nx (the number of continuous states of the
+ * modelDescription) it also runs a model-exchange instance: 200 explicit Euler steps of
+ * 1e-7 s through the continuous-state calls, directional derivatives, nominals, an FMU
+ * state round trip, and a co-simulation instance's state refused. Exit status 0 on
+ * success.
  */
 #define _POSIX_C_SOURCE 199309L /* clock_gettime */
 #include <dlfcn.h>
@@ -143,6 +147,24 @@ static int exercise_model_exchange(void *lib, const fmi2CallbackFunctions *cb, c
     return 0;
 }
 
+/* The step of call k relative to h for the patterns with sizes that change. */
+static double step_factor(const char *pattern, long k)
+{
+    static const double near[4] = {3e-7, 3e-6, 1e-4, 3e-3};
+    if (strcmp(pattern, "cycle9") == 0) {
+        return 1.0 + 0.1 * (double)(k % 9);
+    }
+    if (strcmp(pattern, "near") == 0) { /* sizes at least 4e-8 apart: none within
+                                             CT_STEP_RTOL (1e-8) of another */
+        const double sign = (k / 28) % 2 == 0 ? 1.0 : -1.0;
+        return 1.0 + sign * near[k % 4] * (double)((k / 4) % 7 + 1) / 7.0;
+    }
+    if (strcmp(pattern, "wide") == 0) {
+        return exp(2.0 * sin(0.003 * (double)k) + 0.5 * sin(0.7 * (double)k));
+    }
+    return 1.0 + 0.25 * sin(0.7 * (double)k); /* vary */
+}
+
 int main(int argc, char **argv)
 {
     void *lib;
@@ -152,7 +174,7 @@ int main(int argc, char **argv)
     fmi2Real u[4], y[4], y2[4];
     long k, steps, every;
     int exercise, timing;
-    double t_start = 0.0, scale, t = 0.0;
+    double t_start = 0.0, scale, t = 0.0, *ts = NULL, *hs = NULL;
     const double h = 2e-5;
     const char *pattern;
 
@@ -215,6 +237,24 @@ int main(int argc, char **argv)
         u[1] = u[3] = (1e4 + 1e3) * scale;
         CHECK(fmi2SetReal(c, in, 4, u) == fmi2OK);
         CHECK(fmi2ExitInitializationMode(c) == fmi2OK);
+        /* The steps' start times and sizes, computed before the timed loop (a host's own
+           arithmetic is not the FMU's cost). */
+        ts = malloc(sizeof(double) * (size_t)steps);
+        hs = malloc(sizeof(double) * (size_t)steps);
+        CHECK(ts != NULL && hs != NULL);
+        for (k = 0; k < steps; k++) {
+            if (strcmp(pattern, "fixed") == 0) {
+                ts[k] = (double)k * h;
+                hs[k] = h;
+            } else if (strcmp(pattern, "jitter") == 0) {
+                ts[k] = (double)k * h;
+                hs[k] = (double)(k + 1) * h - (double)k * h;
+            } else {
+                ts[k] = t;
+                hs[k] = h * step_factor(pattern, k);
+                t += hs[k];
+            }
+        }
         t_start = now();
         for (k = 0; k < steps; k++) {
             int i;
@@ -284,22 +324,13 @@ int main(int argc, char **argv)
                     fmi2FreeFMUstate(c, &s);
                 }
             }
-            if (strcmp(pattern, "fixed") == 0) {
-                CHECK(fmi2DoStep(c, (double)k * h, h, fmi2True) == fmi2OK);
-            } else if (strcmp(pattern, "jitter") == 0) {
-                const double t0 = (double)k * h, t1 = (double)(k + 1) * h;
-                CHECK(fmi2DoStep(c, t0, t1 - t0, fmi2True) == fmi2OK);
-            } else {
-                const double hk = strcmp(pattern, "cycle9") == 0
-                                      ? h * (1.0 + 0.1 * (double)(k % 9))
-                                      : h * (1.0 + 0.25 * sin(0.7 * (double)k));
-                CHECK(fmi2DoStep(c, t, hk, fmi2True) == fmi2OK);
-                t += hk;
-            }
+            CHECK(fmi2DoStep(c, ts[k], hs[k], fmi2True) == fmi2OK);
         }
         if (timing) {
             printf("step_s %.6g\n", (now() - t_start) / (double)steps);
         }
+        free(ts);
+        free(hs);
         CHECK(fmi2Terminate(c) == fmi2OK);
         fmi2FreeInstance(c);
     }
