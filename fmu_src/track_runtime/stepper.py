@@ -46,8 +46,8 @@ _SERIES_Z = 1e-2
 
 #: The series' coefficients 1/(n+1)! (φ₁) and 1/(n+2)! (φ₂), highest power first: eight
 #: terms leave at most |z|⁸/9! < 3e-22 of either below ``_SERIES_Z`` (four terms left up
-#: to 1e-10, the error of the derived sizes' comparison). As ``phi12`` in the native
-#: runtime.
+#: to 8e-11 at |z| = 1e-2; `tests/test_hold.py` checks against exact arithmetic). As
+#: ``phi12`` in the native runtime.
 _PHI1_SERIES = tuple(1 / math.factorial(n + 1) for n in range(7, -1, -1))
 _PHI2_SERIES = tuple(1 / math.factorial(n + 2) for n in range(7, -1, -1))
 
