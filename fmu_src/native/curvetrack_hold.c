@@ -135,11 +135,12 @@ void ct_hold_series_table(const double *pr, const double *pi, int K, double *c, 
     }
 }
 
-void ct_hold_series_q(int K, int last, double dl, const double *restrict c,
+void ct_hold_series_q(int K, int stride, int last, double dl, const double *restrict c,
                       double *restrict qr, double *restrict qi)
 {
-    const double *restrict lr = c + 2 * (size_t)last * K, *restrict li = lr + K;
-    const double *restrict nr = lr - 2 * (size_t)K, *restrict ni = nr + K;
+    const size_t S = (size_t)stride;
+    const double *restrict lr = c + 2 * (size_t)last * S, *restrict li = lr + S;
+    const double *restrict nr = lr - 2 * S, *restrict ni = nr + S;
     int k, n;
     if (last < 4) { /* q' = 0 (last 2) or c_3 */
         for (k = 0; k < K; k++) {
@@ -156,7 +157,7 @@ void ct_hold_series_q(int K, int last, double dl, const double *restrict c,
         first_horner_pole(k, dl, lr, li, nr, ni, qr, qi);
     }
     for (n = last - 2; n >= 3; n--) { /* Horner in dl, power by power over the poles */
-        const double *restrict cr = c + 2 * (size_t)n * K, *restrict ci = cr + K;
+        const double *restrict cr = c + 2 * (size_t)n * S, *restrict ci = cr + S;
         for (k = 0; k + 1 < K; k += 2) {
             horner_pole(k, dl, cr, ci, qr, qi);
             horner_pole(k + 1, dl, cr, ci, qr, qi);

@@ -45,11 +45,12 @@ void ct_hold_series_table(const double *pr, const double *pi, int K, double *c, 
    a quarter of its last bit of the exact value, before rounding. */
 int ct_hold_series_last(double wa, double r);
 
-/* q' = sum_{n=3}^{last} w^(n-3) p/n! (0 for last = 2) with w = p dl for the K poles, as a
+/* q' = sum_{n=3}^{last} w^(n-3) p/n! (0 for last = 2) with w = p dl for K poles, as a
    polynomial in the real dl with the coefficients of ct_hold_series_table
    (2 <= last <= CT_TAYLOR_MAX): the series q = sum_{n=2}^{last} w^(n-2)/n! = q' dl + 1/2
-   but its last Horner step, which ct_hold_derived takes. */
-void ct_hold_series_q(int K, int last, double dl, const double *restrict c,
+   but its last Horner step, which ct_hold_derived takes. c is the table of stride poles
+   (stride >= K), from the first of the K (c + k for poles k .. k + K - 1). */
+void ct_hold_series_q(int K, int stride, int last, double dl, const double *restrict c,
                       double *restrict qr, double *restrict qi);
 
 /* E, beta and alpha of step h = h0 + dl (s) from those of h0 (E0, A0 = alpha0 + beta0,

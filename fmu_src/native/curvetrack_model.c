@@ -1013,48 +1013,43 @@ static int stiff_last(const ct_stepper *s, const ct_disc *a, int e, double dl, d
 
 /* The coefficients for step h from those of the anchor a (h0 = a->h), with
    w = p (h - h0) (ct_hold_derived), the series ending at ct_hold_series_last for all derived
-   poles alike. The anchor's stiff poles (a->exact) are computed exactly. Returns the last
-   power. */
+   poles alike. Each of the anchor's stiff poles (a->exact) takes a series of its own
+   (stiff_last) or is computed exactly. With pending, also the step's gamma into s->bprev.
+   Returns the last power. */
 static int derive(ct_stepper *s, const ct_disc *a, ct_disc *d, double h,
                   const ct_disc *pending)
 {
     const ct_model *md = s->model;
     const int K = md->K;
     const double dl = h - a->h, wa = a->pser * fabs(dl / a->h);
-    const int last = ct_hold_series_last(wa, fabs(dl) / (h < a->h ? h : a->h));
-    double *w = s->work;
+    const double r = fabs(dl) / (h < a->h ? h : a->h);
+    const int last = ct_hold_series_last(wa, r);
+    const double *pbr = pending != NULL ? pending->br : NULL;
+    const double *pbi = pending != NULL ? pending->bi : NULL;
+    double *w = s->work, *gr = pending != NULL ? s->bprev : NULL;
+    double *gi = gr != NULL ? gr + K : NULL;
     int k, e;
-    ct_hold_series_q(K, last, dl, s->qc, w, w + K);
-    double *gr = pending != NULL ? s->bprev : NULL, *gi = gr != NULL ? gr + K : NULL;
+    ct_hold_series_q(K, K, last, dl, s->qc, w, w + K);
     ct_hold_derived(K, dl, h, md->pr, md->pi, w, w + K, a->Er, a->Ei, a->a1r, a->a1i, a->bhr,
-                    a->bhi, d->Er, d->Ei, d->br, d->bi, d->ar, d->ai,
-                    pending != NULL ? pending->br : NULL, pending != NULL ? pending->bi : NULL,
-                    gr, gi);
+                    a->bhi, d->Er, d->Ei, d->br, d->bi, d->ar, d->ai, pbr, pbi, gr, gi);
     for (e = 0; e < a->n_exact; e++) {
-        const int own = stiff_last(s, a, e, dl, fabs(dl) / (h < a->h ? h : a->h));
-        double q[2];
+        const int own = stiff_last(s, a, e, dl, r);
         k = a->exact[e];
-        if (own > 0) { /* its own series: Horner in dl on the table's coefficients, to q' */
-            int n;
-            q[0] = own > 2 ? s->qc[2 * (size_t)own * K + k] : 0.0;
-            q[1] = own > 2 ? s->qc[(2 * (size_t)own + 1) * K + k] : 0.0;
-            for (n = own - 1; n >= 3; n--) {
-                q[0] = q[0] * dl + s->qc[2 * (size_t)n * K + k];
-                q[1] = q[1] * dl + s->qc[(2 * (size_t)n + 1) * K + k];
-            }
+        if (own > 0) { /* its own series, the same functions for this one pole */
+            double q[2];
+            ct_hold_series_q(1, K, own, dl, s->qc + k, q, q + 1);
             ct_hold_derived(1, dl, h, md->pr + k, md->pi + k, q, q + 1, a->Er + k, a->Ei + k,
                             a->a1r + k, a->a1i + k, a->bhr + k, a->bhi + k, d->Er + k,
                             d->Ei + k, d->br + k, d->bi + k, d->ar + k, d->ai + k,
-                            gr != NULL ? pending->br + k : NULL,
-                            gr != NULL ? pending->bi + k : NULL, gr != NULL ? gr + k : NULL,
-                            gr != NULL ? gi + k : NULL);
+                            pbr != NULL ? pbr + k : NULL, pbi != NULL ? pbi + k : NULL,
+                            gr != NULL ? gr + k : NULL, gi != NULL ? gi + k : NULL);
             continue;
         }
         ct_hold_exact(md->pr + k, md->pi + k, 1, h, d->Er + k, d->Ei + k, d->ar + k, d->ai + k,
                       d->br + k, d->bi + k, d->a1r + k, d->a1i + k);
         if (gr != NULL) {
-            ct_hold_gamma(1, d->Er + k, d->Ei + k, d->ar + k, d->ai + k, pending->br + k,
-                          pending->bi + k, gr + k, gi + k);
+            ct_hold_gamma(1, d->Er + k, d->Ei + k, d->ar + k, d->ai + k, pbr + k, pbi + k, gr + k,
+                          gi + k);
         }
     }
     return last;

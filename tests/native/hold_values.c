@@ -41,7 +41,7 @@ static int derive(int K, double h0, double h)
     }
     ct_hold_series_table(pr, pi, K, c, ok);
     last = ct_hold_series_last(wa, fabs(dl) / fmin(h, h0));
-    ct_hold_series_q(K, last, dl, c, q, q + K);
+    ct_hold_series_q(K, K, last, dl, c, q, q + K);
     ct_hold_derived(K, dl, h, pr, pi, q, q + K, v + 2 * K, v + 3 * K, v + 4 * K, v + 5 * K,
                     v + 6 * K, v + 7 * K, out, out + K, out + 4 * K, out + 5 * K, out + 2 * K,
                     out + 3 * K, NULL, NULL, NULL, NULL);
