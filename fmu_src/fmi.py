@@ -179,7 +179,7 @@ class RealPort:
     functions (fmpy's `getReal`/`setReal` build new arrays and go through its call logger
     each time, which is most of the cost of a communication-loop call on a native FMU).
 
-    ``values`` is a numpy view of the C array: `get` fills it, `set` copies into it. A
+    ``values`` is a numpy view of the C array: `read` fills it, `set` copies into it. A
     status above fmi2Warning raises fmpy's `FMICallException`, as fmpy's calls do.
     """
 
@@ -192,23 +192,33 @@ class RealPort:
         if missing:
             raise ValueError(f"{inst.name}: no variables {missing}")
         n = len(names)
-        self._n = n
         self._vr = (ctypes.c_uint * n)(*(inst.vr[name] for name in names))
         self._buf = (ctypes.c_double * n)()
         self.values = np.ctypeslib.as_array(self._buf)
-        self._component = inst.slave.component
-        self._get = _function(inst, "fmi2GetReal", ctypes.POINTER(ctypes.c_double))
-        self._set = _function(inst, "fmi2SetReal", ctypes.POINTER(ctypes.c_double))
+        self._args = (ctypes.c_void_p(inst.slave.component), self._vr, ctypes.c_size_t(n))
+        self._get = _raw_function(inst, "fmi2GetReal")
+        self._set = _raw_function(inst, "fmi2SetReal")
+
+    def read(self):
+        """Fill ``values`` with the current values and return it: the port's own array,
+        overwritten by the next `read` (copy what must outlive it)."""
+        c, vr, n = self._args
+        status = self._get(c, vr, n, self._buf)
+        if status > 1:  # above fmi2Warning; tested here, not in a call, as it runs per step
+            _raise("fmi2GetReal", status)
+        return self.values
 
     def get(self):
         """The current values (a new numpy array)."""
-        _check("fmi2GetReal", self._get(self._component, self._vr, self._n, self._buf))
-        return self.values.copy()
+        return self.read().copy()
 
     def set(self, values) -> None:
         """Set ``values`` (one per variable)."""
         self.values[:] = values
-        _check("fmi2SetReal", self._set(self._component, self._vr, self._n, self._buf))
+        c, vr, n = self._args
+        status = self._set(c, vr, n, self._buf)
+        if status > 1:
+            _raise("fmi2SetReal", status)
 
 
 def do_step_function(inst: FmuInstance):
@@ -216,28 +226,35 @@ def do_step_function(inst: FmuInstance):
     `FMICallException` on a status above fmi2Warning."""
     import ctypes
 
-    fn = inst.slave.dll.fmi2DoStep
-    fn.argtypes = [ctypes.c_void_p, ctypes.c_double, ctypes.c_double, ctypes.c_int]
-    fn.restype = ctypes.c_int
-    component = inst.slave.component
+    fn = _raw_function(inst, "fmi2DoStep")
+    component, no_set_state = ctypes.c_void_p(inst.slave.component), ctypes.c_int(1)
+    t_c, h_c = ctypes.c_double(), ctypes.c_double()
 
     def step(t: float, h: float) -> None:
-        _check("fmi2DoStep", fn(component, t, h, 1))
+        t_c.value = t
+        h_c.value = h
+        status = fn(component, t_c, h_c, no_set_state)
+        if status > 1:
+            _raise("fmi2DoStep", status)
 
     return step
 
 
-def _function(inst: FmuInstance, name: str, values_type):
+def _raw_function(inst: FmuInstance, name: str):
+    """A new ctypes handle on the FMI function ``name`` of ``inst``'s binary, returning
+    fmi2Status, with no argument types: its callers pass ctypes objects only, which ctypes
+    hands over without the per-argument conversion that declared argument types cost
+    (0.3-0.6 µs of a 1-2 µs call, measured on a native FMU). A handle of its own, so that
+    fmpy's declarations on the binary's shared attributes stay as fmpy set them."""
     import ctypes
 
-    fn = getattr(inst.slave.dll, name)
-    fn.argtypes = [ctypes.c_void_p, ctypes.POINTER(ctypes.c_uint), ctypes.c_size_t, values_type]
+    fn = inst.slave.dll[name]
     fn.restype = ctypes.c_int
     return fn
 
 
-def _check(function: str, status: int) -> None:
-    if status > 1:  # above fmi2Warning
-        from fmpy.fmi1 import FMICallException
+def _raise(function: str, status: int) -> None:
+    """Raise fmpy's `FMICallException` for ``function``'s ``status`` (above fmi2Warning)."""
+    from fmpy.fmi1 import FMICallException
 
-        raise FMICallException(function=function, status=status)
+    raise FMICallException(function=function, status=status)

@@ -169,8 +169,10 @@ def _loop(sc, track, vehicle, out: dict, u: np.ndarray, bar, interrupt, state) -
     Written for the per-step cost of a master that drives native FMUs (a few µs of work per
     FMU and step): the participants' methods and the output rows are bound once, the
     Newton Jacobian is inverted by LAPACK's ``dgesv`` called directly (what numpy's ``inv``
-    does, at a third of its cost for a 4 × 4 matrix) and the track's displacements
-    and compliance come in one call (`participants.TrackParticipant.point`).
+    does, at a third of its cost for a 4 × 4 matrix), the matrix-vector products are
+    ``ndarray.dot`` (the same BLAS ``dgemv`` as ``@``, bit for bit, at half of ``@``'s
+    dispatch cost for 4 × 4), and the track's displacements and compliance come in one
+    call (`participants.TrackParticipant.point`).
     """
     h, n, m = sc.step, out["time_s"].size, u.size
     tol, max_iterations = sc.tolerance, sc.max_iterations
@@ -191,14 +193,14 @@ def _loop(sc, track, vehicle, out: dict, u: np.ndarray, bar, interrupt, state) -
             raise KeyboardInterrupt
         t = k * h
         y, C = point()  # for the forces of the last point
-        b = y - C @ u
+        b = y - C.dot(u)
         # Predictor: linear extrapolation of the forces of the last two points.
         guess = 2 * u - u_prev if k > 1 else u.copy()
         u_prev = u
         u = guess
         Jinv = None
         for it in range(1, max_iterations + 1):
-            F, dF, wheel = evaluate(b + C @ u)
+            F, dF, wheel = evaluate(b + C.dot(u))
             if Jinv is None or it > 2:
                 # Newton with the Jacobian I − diag(∂F/∂y) C (fresh each step; refreshed
                 # again if the iteration is slow).
@@ -208,7 +210,7 @@ def _loop(sc, track, vehicle, out: dict, u: np.ndarray, bar, interrupt, state) -
                 # LAPACK returns it column-major; numpy's product with a row-major copy
                 # rounds as with numpy's own inverse, so the forces stay bit for bit.
                 Jinv = np.ascontiguousarray(Jinv)
-            du = Jinv @ (F - u)
+            du = Jinv.dot(F - u)
             u = u + du
             if max(map(abs, du.tolist())) <= tol:
                 break
@@ -217,7 +219,7 @@ def _loop(sc, track, vehicle, out: dict, u: np.ndarray, bar, interrupt, state) -
                 f"contact loop did not converge at t = {t:.6g} s "
                 f"(last correction {np.max(np.abs(du)):.3g} N)"
             )
-        y = b + C @ u
+        y = b + C.dot(u)
         set_rail(y)  # the vehicle steps from the converged rail state
         set_forces(u)  # the track is linear at the point: y = b + C u
         forces[k] = u

@@ -42,7 +42,8 @@ class TrackParticipant(Protocol):
     def point(self) -> tuple[np.ndarray, np.ndarray]:
         """The displacements for the forces set last (m) and the one-step compliance
         ∂y/∂u (m/N, square in the channels) at the current communication point, read
-        together (one call of an FMU)."""
+        together (one call of an FMU). The arrays may be the participant's own buffers,
+        valid until its next `point` or `displacement`: copy what must outlive that."""
 
     @property
     def time_varying(self) -> bool:
@@ -65,7 +66,8 @@ class VehicleParticipant(Protocol):
 
     def evaluate(self, rail) -> tuple[np.ndarray, np.ndarray, list[float]]:
         """Set ``rail``; return the forces, ∂F/∂rail (diagonal, N/m) and the vertical
-        wheel displacements."""
+        wheel displacements. The arrays may be the participant's own buffers, valid until
+        its next `evaluate`: copy what must outlive that."""
 
     def set_rail(self, rail) -> None: ...
 
@@ -81,13 +83,12 @@ class _FmuParticipant:
         self.fmu = FmuInstance(fmu, name)
         self.slave = self.fmu.slave
         self.vr = self.fmu.vr
-        self._do_step = do_step_function(self.fmu)
+        # `step(t, h)`: the FMU's fmi2DoStep itself, bound once (the master calls it at
+        # every point, and each Python layer in between costs a tenth of a µs).
+        self.step = do_step_function(self.fmu)
 
     def last_message(self) -> str:
         return self.fmu.messages[-1] if self.fmu.messages else ""
-
-    def step(self, t: float, h: float) -> None:
-        self._do_step(t, h)
 
     def close(self) -> None:
         self.fmu.close()
@@ -107,6 +108,9 @@ class FmuTrack(_FmuParticipant):
             + [f"compliance_{a}__{b}" for a in TRACK_CHANNELS for b in TRACK_CHANNELS],
         )
         self.time_varying = "travelled_m" in self.vr  # a rolling-contact build
+        out = self._out.values  # the views `point` returns, made once
+        self._y, self._C = out[:m], out[m:].reshape(m, m)
+        self.set_forces = self._in.set  # bound once, as `step`
 
     def init(self, forces) -> None:
         s = self.slave
@@ -118,14 +122,11 @@ class FmuTrack(_FmuParticipant):
 
     def displacement(self, forces) -> np.ndarray:
         self._in.set(forces)
-        return self._out.get()[: self._m]
-
-    def set_forces(self, forces) -> None:
-        self._in.set(forces)
+        return self._out.read()[: self._m].copy()
 
     def point(self) -> tuple[np.ndarray, np.ndarray]:
-        v, m = self._out.get(), self._m
-        return v[:m], v[m:].reshape(m, m)
+        self._out.read()
+        return self._y, self._C
 
 
 class FmuVehicle(_FmuParticipant):
@@ -147,6 +148,9 @@ class FmuVehicle(_FmuParticipant):
             + [f"dforce_{c}_ddisp" for c in chans]
             + [f"wheel_disp_{c}" for c in chans if "vertical" in c],
         )
+        n, out = self._n, self._out.values  # the views `evaluate` returns, made once
+        self._views = out[:n], out[n : 2 * n], out[2 * n :]
+        self.set_rail = self._in.set  # bound once, as `step`
 
     def init(self, rail) -> None:
         s = self.slave
@@ -157,12 +161,8 @@ class FmuVehicle(_FmuParticipant):
 
     def evaluate(self, rail):
         self._in.set(rail)
-        v = self._out.get()
-        n = self._n
-        return v[:n], v[n : 2 * n], v[2 * n :]
-
-    def set_rail(self, rail) -> None:
-        self._in.set(rail)
+        self._out.read()
+        return self._views
 
 
 class _LocalParticipant:
