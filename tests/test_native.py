@@ -149,13 +149,13 @@ def test_steps_differing_in_the_last_bits_are_the_fixed_step(native_fmu, unzippe
 
 def _exact_reference(fmu, steps: int, every: int, step_of) -> np.ndarray:
     """The host's force sequence (tests/native/host.c) on the Python runtime of the same
-    model file, which discretises every step size afresh with the exact hold formulas;
-    the displacements every ``every`` steps."""
+    model file, discretising every step size afresh with the exact hold formulas
+    (``derive=False``); the displacements every ``every`` steps."""
     import math
 
     from fmu_src.track_runtime.local import track_stepper
 
-    st = track_stepper(read_fmu_model(fmu))
+    st = track_stepper(read_fmu_model(fmu), derive=False)
     st.reset(np.array([6e4, 1.1e4, 6e4, 1.1e4]))
     rows = []
     for k in range(steps):
@@ -195,8 +195,8 @@ def test_a_new_step_size_at_every_call_is_the_exact_discretisation(which, patter
     Taylor series truncated below 2^-56 of the coefficients, ``native/curvetrack_hold.c``,
     checked against exact arithmetic in tests/test_hold.py) instead of five transcendental
     functions per pole and a feedthrough sum per output entry. Its displacements over 4000
-    such steps equal those of the Python runtime, which computes every size exactly,
-    within 1e-13 of their scale, stationary and rolling (4e-15 to 7e-15 measured; a
+    such steps equal those of the Python runtime computing every size exactly (its own
+    derivation off), within 1e-13 of their scale, stationary and rolling (4e-15 to 7e-15 measured; a
     formula error such as a dropped term of the series shows as 4e-6): the coefficients
     agree to a few ulp, and the two runtimes' output sums differ in order only (the bound
     of `test_plain_c_host_equals_python_runtime`)."""

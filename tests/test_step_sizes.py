@@ -4,6 +4,8 @@ rolling track, pythonfmu and native, and the vehicle."""
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 from fmpy import simulate_fmu
@@ -156,7 +158,7 @@ def test_hold_coefficients_of_a_new_size_are_the_whole_array_formula_bit_for_bit
     force moves by about 1e-9 N per 1e-16 of relative displacement, and users keep force
     histories as regression references. Checked over |z| from 1e-9 to 10 (both sides of
     the 1e-2 threshold, any phase) and array lengths from 1 to 500."""
-    from fmu_src.track_runtime import stepper
+    from fmu_src.track_runtime import hold
 
     def horner(coefficients, z):
         a, b = z.real, z.imag
@@ -169,15 +171,15 @@ def test_hold_coefficients_of_a_new_size_are_the_whole_array_formula_bit_for_bit
         small = np.abs(z) < 1e-2
         zs = np.where(small, 1.0, z)
         em1 = np.expm1(zs)
-        phi1 = np.where(small, horner(stepper._PHI1_SERIES, z), em1 / zs)
-        phi2 = np.where(small, horner(stepper._PHI2_SERIES, z), (em1 - zs) / zs**2)
+        phi1 = np.where(small, horner(hold._PHI1_SERIES, z), em1 / zs)
+        phi2 = np.where(small, horner(hold._PHI2_SERIES, z), (em1 - zs) / zs**2)
         return phi1, phi2
 
     rng = np.random.default_rng(11)
     for n in (1, 2, 5, 72, 224, 500):
         for _ in range(40):
             z = 10 ** rng.uniform(-9, 1, n) * np.exp(1j * rng.uniform(0, 2 * np.pi, n))
-            for got, want in zip(stepper._phi(z), whole_array(z), strict=True):
+            for got, want in zip(hold._phi(z), whole_array(z), strict=True):
                 assert np.array_equal(got, want), n
 
 
@@ -189,7 +191,8 @@ def test_feedthrough_of_a_step_is_the_per_row_sum_bit_for_bit():
     ``Re Σ_k W_k p_k β_k + Re Σ_k W_k + D/h``, to the last bit, for the reason of the test
     above (forces of regression references). Random 4-channel model, 72 poles, several
     step sizes."""
-    from fmu_src.track_runtime.stepper import Stepper, hold_coefficients
+    from fmu_src.track_runtime.hold import hold_coefficients
+    from fmu_src.track_runtime.stepper import Stepper
 
     rng = np.random.default_rng(5)
     K, m = 72, 4
@@ -208,3 +211,71 @@ def test_feedthrough_of_a_step_is_the_per_row_sum_bit_for_bit():
             )
         )
         assert np.array_equal(st._coefficients(h)[3], want), h
+
+
+def test_derived_step_sizes_are_exact_to_1e_13_restore_to_the_bit_and_stay_bounded():
+    """A new step size within hold.ANCHOR_RHO (1/64) of an exactly computed one is derived
+    from it (`hold.Anchors`, as the native runtime does): a variable-step host then pays
+    about 2x a fixed step instead of 4x. Checked on a random 4-channel model with 72 poles
+    (|p h| up to about 30 at h = 2e-5 s, so that both the series and the exactly computed
+    stiff poles are used), over 300 steps of h (1 + 0.25 sin 0.7k):
+    - the displacements stay within 1e-13 of the largest one of a run that computes every
+      size exactly (the bound the native derivation is held to; each coefficient is within
+      1.5e-15 of its exact value, `tests/test_hold.py`);
+    - a state saved with a derived size pending names its anchor, so another instance
+      restoring it makes that size from the same anchor and gives the same displacements to
+      the bit (forces of regression references move by 1e-9 N per 1e-16); a state that
+      does not name one (saved by an earlier runtime) is computed exactly; a bad name is
+      refused;
+    - at most hold.ANCHORS anchors and CACHE_SIZE discretisations are kept."""
+    from fmu_src.track_runtime import hold
+    from fmu_src.track_runtime.stepper import CACHE_SIZE, Stepper
+
+    rng = np.random.default_rng(9)
+    K, m = 72, 4
+    p = -(10 ** rng.uniform(1, 5.5, K)) + 1j * 10 ** rng.uniform(1, 6.2, K)
+    W = rng.standard_normal((K, m, m)) + 1j * rng.standard_normal((K, m, m))
+    model = {"poles": p, "weights": W, "D": rng.standard_normal((m, m)) * 1e-10}
+    assert np.abs(p * 2e-5).max() > hold.DERIVE_Z  # both kinds of pole are exercised
+    derived, exact = Stepper(model), Stepper(model, derive=False)
+    u0 = np.array([5e4, 1e3, 5e4, 1e3])
+    for st in (derived, exact):
+        st.reset(u0)
+    hs = 2e-5 * (1 + 0.25 * np.sin(0.7 * np.arange(300)))
+    ys, ye, saved = [], [], None
+    for k, h in enumerate(hs):
+        u = u0 + 2e3 * rng.standard_normal(4)
+        for st, out in ((derived, ys), (exact, ye)):
+            st.set_input(u)
+            out.append(st.outputs()[0])
+        if k == 150:
+            saved, u_saved, y_saved = derived.get_state(), u, ys[-1]
+        derived.step(float(h))
+        exact.step(float(h))
+    ys, ye = np.array(ys), np.array(ye)
+    assert np.abs(ys - ye).max() <= 1e-13 * np.abs(ye).max()
+    assert not np.array_equal(ys, ye)  # sizes were derived, not computed exactly
+    assert saved["h_anchor"] is not None
+    other = Stepper(model)
+    other.set_state(saved)
+    other.set_input(u_saved)
+    assert np.array_equal(other.outputs()[0], y_saved)
+    old = Stepper(model)
+    old.set_state({k: v for k, v in saved.items() if k != "h_anchor"})  # exact pending
+    old.set_input(u_saved)
+    assert np.abs(old.outputs()[0] - y_saved).max() <= 1e-13 * np.abs(ye).max()
+    for bad in ("2e-5", -1.0, float("nan"), True):
+        with pytest.raises(ValueError, match="does not match"):
+            Stepper(model).set_state(dict(saved, h_anchor=bad))
+    for h in 2e-5 * 10 ** rng.uniform(-1, 1, 300):
+        derived.set_input(u0)
+        derived.step(float(h))
+    assert len(derived._anchors._anchors) <= hold.ANCHORS
+    assert derived.cached_discretisations <= CACHE_SIZE
+    # The same reach and number of anchors as the native runtime's.
+    from fmu_src.native_build import NATIVE
+
+    header = (NATIVE / "curvetrack_model.h").read_text()
+    rho = re.search(r"#define CT_ANCHOR_RHO \(1\.0 / (\d+)\)", header).group(1)
+    assert 1.0 / int(rho) == hold.ANCHOR_RHO
+    assert int(re.search(r"#define CT_CACHE (\d+)", header).group(1)) == hold.ANCHORS

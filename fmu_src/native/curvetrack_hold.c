@@ -14,12 +14,12 @@ const double ct_inv_fact[CT_TAYLOR_MAX + 2] = {
     1.0 / 1124000727777607680000.0, 1.0 / 25852016738884976640000.0,
     1.0 / 620448401733239439360000.0, 1.0 / 15511210043330985984000000.0};
 
-/* (e^z - 1)/z and (e^z - 1 - z)/z^2 for complex z = a + ib, as fmu_src/stepper.py. */
+/* (e^z - 1)/z and (e^z - 1 - z)/z^2 for complex z = a + ib, as fmu_src/track_runtime/hold.py. */
 static void phi12(double a, double b, double *p1r, double *p1i, double *p2r, double *p2i)
 {
     if (hypot(a, b) < 1e-2) {
         /* Series: sum_{n=0}^{7} z^n/(n+1)! and z^n/(n+2)! (Horner), below |z|^8/9! < 3e-22
-           of either; as _series in fmu_src/track_runtime/stepper.py. */
+           of either; as _series in fmu_src/track_runtime/hold.py. */
         double r1 = ct_inv_fact[8], i1 = 0.0, r2 = ct_inv_fact[9], i2 = 0.0;
         int n;
         for (n = 6; n >= 0; n--) {

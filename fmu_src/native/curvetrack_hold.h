@@ -4,7 +4,7 @@
  * varying linearly from u(t) to u(t + h), is
  *     x(t + h) = E x(t) + alpha u(t) + beta u(t + h),
  *     E = e^{ph},  alpha + beta = (e^{ph} - 1)/p,  beta h = (e^{ph} - 1 - ph)/p^2
- * (module docstring of fmu_src/track_runtime/stepper.py). These functions compute them,
+ * (module docstring of fmu_src/track_runtime/hold.py). These functions compute them,
  * exactly or derived from those of a nearby step h0, for arrays of K poles p = pr + i pi
  * (1/s). They work on arrays only (no model, no stepper), in a file of their own so that
  * the derivation's loops, which the compiler runs two poles at a time, keep the promise

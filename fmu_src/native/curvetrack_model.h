@@ -48,7 +48,8 @@
    costs a pass over the poles, not over the poles times the output rows and channels.
    A derived size is never derived from, so every size is within one series of an exact
    one. The first size is always computed exactly, so a fixed-step run is unchanged; with
-   a new size at every call, the last bits depend on which sizes were computed exactly. */
+   a new size at every call, the last bits depend on which sizes were computed exactly.
+   As ANCHOR_RHO (and CT_CACHE as ANCHORS) in fmu_src/track_runtime/hold.py. */
 #define CT_ANCHOR_RHO (1.0 / 64)
 #define CT_DERIVE_W (CT_SERIES_PH * CT_ANCHOR_RHO / (1.0 + CT_ANCHOR_RHO))
 

@@ -28,8 +28,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from .hold import hold_coefficients
 from .rolling import RollingStepper
-from .stepper import DiscretisationCache, Stepper, hold_coefficients
+from .stepper import DiscretisationCache, Stepper
 
 #: The public sign of each supported DOF's force of the rail on the support: vertical
 #: downward and lateral outward are positive (the centroid's ``u_x`` points towards the
@@ -486,13 +487,14 @@ def _optional(poles: np.ndarray, W: np.ndarray, n: int) -> Stepper | None:
     return Stepper({"poles": poles, "weights": W, "D": np.zeros((n, n))})
 
 
-def track_stepper(model: dict):
+def track_stepper(model: dict, *, derive: bool = True):
     """The stepper of a model file (`model_file.read_model`): fixed contacts
     (`stepper.Stepper`), rolling (`rolling.RollingStepper`) or rolling over changed
-    supports (`SupportedRollingStepper`)."""
+    supports (`SupportedRollingStepper`). ``derive`` False: every step size of the track
+    computed exactly (`hold.Anchors`), a reference to compare with."""
     if "speed_m_per_s" not in model:
-        return Stepper(model)
-    rolling = RollingStepper.from_model(model)
+        return Stepper(model, derive=derive)
+    rolling = RollingStepper.from_model(model, derive=derive)
     if model.get("changed_supports"):
         return SupportedRollingStepper(rolling, model)
     return rolling

@@ -28,7 +28,8 @@ import math
 
 import numpy as np
 
-from .stepper import DiscretisationCache, feedthrough_weights, hold_coefficients
+from .hold import Anchors
+from .stepper import DiscretisationCache, feedthrough_weights, pending_anchor
 
 
 class RollingStepper:
@@ -36,8 +37,9 @@ class RollingStepper:
 
     ``parts``: ``(n, poles (K,), residues (K, m, m))`` for n = 0 and each kept n ≥ 1;
     ``Omega``: the fastener-passing circular frequency 2πv/L (rad/s); ``corrections``:
-    ``[(n, C_n (m, m)), ...]`` for n >= 0 (module docstring). Protocol as
-    `stepper.Stepper`: reset, then at each point set the forces, read the outputs, step.
+    ``[(n, C_n (m, m)), ...]`` for n >= 0 (module docstring); ``derive`` as for
+    `stepper.Stepper`. Protocol as `stepper.Stepper`: reset, then at each point set the
+    forces, read the outputs, step.
     """
 
     def __init__(
@@ -45,6 +47,8 @@ class RollingStepper:
         parts: list[tuple[int, np.ndarray, np.ndarray]],
         Omega: float,
         corrections: list | None = None,
+        *,
+        derive: bool = True,
     ) -> None:
         orders = [int(n) for n, _, _ in parts]
         if 0 not in orders or len(set(orders)) != len(orders) or min(orders) < 0:
@@ -78,6 +82,7 @@ class RollingStepper:
             self._CC.append(np.vstack([C, Cp]))  # displacement and velocity, y = CC x
         self._CCk = [feedthrough_weights(CC, m) for CC in self._CC]  # (2m, m, K_n)
         self._Wsum = [W.sum(axis=0) for W in weights]  # Σ_k W_k: the u term of a velocity
+        self._Wsum_stack = np.array(self._Wsum)  # (parts, m, m), added to all parts at once
         self._F0 = np.array([np.vstack([np.zeros((m, m)), Ws]) for Ws in self._Wsum])
         n_parts = np.array(orders, dtype=float)
         n_corr = np.array([n for n, _ in corrections], dtype=float)
@@ -95,34 +100,38 @@ class RollingStepper:
         self._base = np.empty((P, 2 * m), dtype=complex)
         self._yv = np.empty((P, 2 * m), dtype=complex)
         self._cache = DiscretisationCache()
+        parts_hold = [(q, CCk) for q, CCk in zip(poles, self._CCk, strict=True)]
+        self._anchors = Anchors(parts_hold, derive=derive)
         self.reset()
 
     # ----------------------------------------------------------------- discretisation
-    def _coefficients(self, h: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """``(F, β, E, α)`` of a step ``h`` (s): each harmonic's feedthrough of the input at
-        the step's end, ``[Σ W β; Σ W p β + Σ W]`` (parts, 2m, m), and the poles'
-        coefficients (K,) of `stepper.hold_coefficients`, computed once per size."""
+    def _coefficients(self, h: float):
+        """``(F, β, E, α, h0)`` of a step ``h`` (s): each harmonic's feedthrough of the
+        input at the step's end, ``[Σ W β; Σ W p β + Σ W]`` (parts, 2m, m), the poles'
+        coefficients (K,) of `hold.hold_coefficients` and the anchor they were derived
+        from (None: exact), each harmonic as `stepper.Stepper` makes it (`hold.Anchors`);
+        made once per size."""
         c = self._cache.get(h)
         if c is None:
-            E, alpha, beta = hold_coefficients(self._p, h)
-            m = self.m
-            F = np.empty((len(self._CCk), 2 * m, m), dtype=complex)
-            for Fn, CCk, Ws, sl in zip(F, self._CCk, self._Wsum, self._slices, strict=True):
-                np.einsum("ijk,k->ij", CCk, beta[sl], out=Fn)  # Σ W β; Σ W p β
-                Fn[m:] += Ws
-            c = (F, beta, E, alpha)
+            c = self._discretisation(*self._anchors.coefficients(h))
             self._cache.remember(h, c)
         return c
 
-    def _transition(self, h: float) -> tuple[np.ndarray, np.ndarray]:
-        """``(E, Γ)`` (K, 1) for a step ``h`` after the pending interval: ``x ← E x + Γ u``
-        with ``Γ = α(h) + E β(pending)``, as `stepper.Stepper`."""
+    def _discretisation(self, E, alpha, beta, F, h0):
+        F[:, self.m :] += self._Wsum_stack
+        return (F, beta, E, alpha, h0)
+
+    def _transition(self, h: float):
+        """``(E, Γ, new)``: (K, 1) for a step ``h`` after the pending interval,
+        ``x ← E x + Γ u`` with ``Γ = α(h) + E β(pending)``, as `stepper.Stepper`, and the
+        discretisation of ``h`` (`_coefficients`)."""
         key = (self._h, h)
         c = self._cache.get(key)
         if c is None:
-            _, _, E, alpha = self._coefficients(h)
-            gamma = alpha + (E * self._coefficients(self._h)[1] if self._h > 0 else 0.0)
-            c = (E[:, None], gamma[:, None])
+            new = self._coefficients(h)
+            _, _, E, alpha, _ = new
+            gamma = alpha + (E * self._pending[1] if self._h > 0 else 0.0)
+            c = (E[:, None], gamma[:, None], new)
             self._cache.remember(key, c)
         return c
 
@@ -137,7 +146,7 @@ class RollingStepper:
         ``CC x`` (parts, 2m), its feedthrough and the modulation factors."""
         for CC, xn, out in zip(self._CC, self._xn, self._base, strict=True):
             np.matmul(CC, xn, out=out)
-        self._F = self._coefficients(self._h)[0] if self._h > 0 else self._F0
+        self._F = self._pending[0] if self._h > 0 else self._F0
         c = (self._double * np.exp(self._phase * self.t))[:, None]
         P = len(self._sizes)
         self._cp = c[:P]
@@ -169,6 +178,7 @@ class RollingStepper:
         self._u = u
         self._u_prev = u.copy()
         self._h = 0.0  # no pending interval: the state is at the current time
+        self._pending = None  # its discretisation (`_coefficients`)
         self._set_reference(u.copy())
         self.t = 0.0
         self._update_point()
@@ -203,22 +213,23 @@ class RollingStepper:
         if not (h > 0 and math.isfinite(h)):
             raise ValueError(f"step size must be finite and > 0 s, got {h!r}")
         kept = self._cache.kept_step(float(h))
-        E, gamma = self._transition(kept)
+        E, gamma, new = self._transition(kept)
         self._x *= E
         self._x += gamma * self._u
         self._u_prev = self._u
-        self._h = kept
+        self._h, self._pending = kept, new
         self.t += h  # the host's time: the contacts' positions follow it exactly
         self._update_point()
 
     # ------------------------------------------------------------------ model file, state
     @classmethod
-    def from_model(cls, model: dict) -> RollingStepper:
-        """The stepper of a rolling model file (`model_file.read_model`, schema 2)."""
+    def from_model(cls, model: dict, *, derive: bool = True) -> RollingStepper:
+        """The stepper of a rolling model file (`model_file.read_model`, schema 2);
+        ``derive`` as for `stepper.Stepper`."""
         parts = [(0, model["poles"], model["weights"])]
         parts += [(h["n"], h["poles"], h["weights"]) for h in model.get("harmonics", [])]
         Omega = 2 * np.pi * model["speed_m_per_s"] / model["fastener_spacing_m"]
-        return cls(parts, Omega, model.get("corrections", []))
+        return cls(parts, Omega, model.get("corrections", []), derive=derive)
 
     def get_state(self) -> dict:
         """Complete state, JSON-compatible (for FMU get/set state): per harmonic its
@@ -229,7 +240,8 @@ class RollingStepper:
             {"x_re": x.real.tolist(), "x_im": x.imag.tolist(), **common}
             for x in np.split(self._x, cuts)
         ]
-        return {"t": self.t, "u_ref": self.u_ref.tolist(), "parts": parts}
+        h0 = self._pending[-1] if self._h > 0 else None  # `stepper.pending_anchor`
+        return {"t": self.t, "u_ref": self.u_ref.tolist(), "parts": parts, "h_anchor": h0}
 
     def set_state(self, state: dict) -> None:
         """Restore a state from `get_state` exactly; one that does not fit this model
@@ -244,7 +256,7 @@ class RollingStepper:
             ]
             u = np.asarray(parts[0]["u"], dtype=float)
             u_prev = np.asarray(parts[0]["u_prev"], dtype=float)
-            h = float(parts[0]["h"])
+            h, h0 = float(parts[0]["h"]), pending_anchor(state)
             u_ref = np.asarray(state["u_ref"], dtype=float)
             t = float(state["t"])
             same = all(
@@ -258,5 +270,9 @@ class RollingStepper:
             raise ValueError("state does not match this model") from None
         self._set_states(np.concatenate(xs))
         self._u, self._u_prev, self._h, self.t = u, u_prev, h, t
+        made = self._cache.restored(
+            h, h0, lambda: self._discretisation(*self._anchors.coefficients_from(h, h0))
+        )
+        self._pending = made if h > 0 else None
         self._set_reference(u_ref)
         self._update_point()

@@ -16,7 +16,7 @@ taken to vary linearly (first-order hold), for which the update is exact:
 Protocol (see `Stepper`): the output at a communication point uses the input set at that
 point (direct feedthrough ``∂y/∂u = 2 Re Σ R_p β_p + Σ r_q β_q + D``, the one-step
 compliance), so there is no half-step lag. A new step size is discretised once; the last
-few sizes are kept.
+few sizes are kept. A size near an exactly computed one is derived from it (`hold`).
 """
 
 from __future__ import annotations
@@ -25,6 +25,8 @@ import bisect
 import math
 
 import numpy as np
+
+from .hold import Anchors
 
 #: Discretisations kept (step sizes and step-size pairs): a fixed-step master needs two; a
 #: host cycling through up to 16 step sizes (each size and each pair) recomputes none.
@@ -37,63 +39,6 @@ CACHE_SIZE = 32
 #: scale then differs from the host's by at most 1e-8 over such a step, far below the fit's
 #: accuracy. As ``CT_STEP_RTOL`` in the native runtime.
 STEP_RTOL = 1e-8
-
-
-#: |z| below which `_phi` sums its series. The native runtime's `phi12` uses the same
-#: threshold and series, so both runtimes give the same coefficients.
-_SERIES_Z = 1e-2
-
-
-#: The series' coefficients 1/(n+1)! (φ₁) and 1/(n+2)! (φ₂), highest power first: eight
-#: terms leave at most |z|⁸/9! < 3e-22 of either below ``_SERIES_Z`` (four terms left up
-#: to 8e-11 at |z| = 1e-2; `tests/test_hold.py` checks against exact arithmetic). As
-#: ``phi12`` in the native runtime.
-_PHI1_SERIES = tuple(1 / math.factorial(n + 1) for n in range(7, -1, -1))
-_PHI2_SERIES = tuple(1 / math.factorial(n + 2) for n in range(7, -1, -1))
-
-
-def _series(w: complex) -> tuple[complex, complex]:
-    """φ₁ and φ₂ by their series (Horner, `_PHI1_SERIES`, `_PHI2_SERIES`) in real
-    arithmetic on the real and imaginary parts, the operations of ``phi12`` in the native
-    runtime. Real operations, not complex ones: numpy's complex product may be fused
-    (differ in the last bit from Python's), its real products and sums are not, so these
-    sums equal numpy's on arrays to the bit (`tests/test_step_sizes.py` checks it)."""
-    a, b = w.real, w.imag
-    r1, i1, r2, i2 = _PHI1_SERIES[0], 0.0, _PHI2_SERIES[0], 0.0
-    for c1, c2 in zip(_PHI1_SERIES[1:], _PHI2_SERIES[1:], strict=True):
-        r1, i1 = r1 * a - i1 * b + c1, r1 * b + i1 * a
-        r2, i2 = r2 * a - i2 * b + c2, r2 * b + i2 * a
-    return complex(r1, i1), complex(r2, i2)
-
-
-def _phi(z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``(e^z − 1)/z`` and ``(e^z − 1 − z)/z²`` without cancellation for small |z|.
-
-    A new step size costs one call of this. The series is summed only at the poles that
-    need it (at h = 2e-5 s, one of the default track's 72) and as Python numbers, cheaper
-    than array operations on a few elements; the result is that of evaluating both
-    branches on the whole array and choosing, to the last bit, so that the forces of a
-    run do not depend on which path computed its coefficients."""
-    small = (np.abs(z) < _SERIES_Z).nonzero()[0]
-    if small.size:
-        series = [_series(w) for w in z[small].tolist()]
-        z = z.copy()
-        z[small] = 1.0  # no division by a tiny z; these entries are the series'
-    em1 = np.expm1(z)
-    phi1 = em1 / z
-    phi2 = (em1 - z) / z**2
-    if small.size:
-        phi1[small], phi2[small] = zip(*series, strict=True)
-    return phi1, phi2
-
-
-def hold_coefficients(p: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``(E, α, β)`` (each like ``p``) of the first-order-hold step ``h`` (s) for poles
-    ``p`` (1/s): ``x(t + h) = E x(t) + α u(t) + β u(t + h)`` (module docstring)."""
-    z = p * h
-    phi1, phi2 = _phi(z)
-    beta = h * phi2
-    return np.exp(z), h * phi1 - beta, beta
 
 
 def feedthrough_weights(CC: np.ndarray, m: int) -> np.ndarray:
@@ -124,6 +69,22 @@ class DiscretisationCache(dict):
         if isinstance(key, float):
             bisect.insort(self._steps, key)
 
+    def restored(self, h: float, h0: float | None, make):
+        """The discretisation of a restored state's pending step ``h`` (s), as the state's
+        run made it: from the anchor ``h0`` (s), or exactly (None), the last item of a
+        discretisation. One of ``h`` made otherwise is replaced by ``make()`` (and every
+        step-size pair with ``h`` dropped), so that the run goes on to the bit as it
+        would have. Nothing for ``h`` = 0 (no pending step)."""
+        c = self.get(h)
+        if h > 0 and (c is None or c[-1] != h0):
+            for key in [k for k in self if k == h or (isinstance(k, tuple) and h in k)]:
+                del self[key]
+                if key == h:
+                    self._steps.remove(h)
+            c = make()
+            self.remember(h, c)
+        return c
+
     def kept_step(self, h: float) -> float:
         """The kept step size nearest to ``h`` within `STEP_RTOL`, or ``h``."""
         steps = self._steps
@@ -135,6 +96,17 @@ class DiscretisationCache(dict):
         return best
 
 
+def pending_anchor(state: dict) -> float | None:
+    """The anchor a state's pending step was derived from (`hold.Anchors`), or None
+    (exact; also for a state saved before derived sizes existed): ValueError if it is
+    neither None nor a finite positive number."""
+    h0 = state.get("h_anchor")
+    ok = isinstance(h0, (int, float)) and not isinstance(h0, bool) and math.isfinite(h0)
+    if h0 is not None and not (ok and h0 > 0):
+        raise ValueError("state does not match this model")
+    return None if h0 is None else float(h0)
+
+
 class Stepper:
     """State and stepping of the time-domain receptance model for ``m`` force channels.
 
@@ -143,11 +115,13 @@ class Stepper:
     `compliance`, then call `step` with the step to the next point.
     """
 
-    def __init__(self, model: dict, *, complex_output: bool = False) -> None:
+    def __init__(self, model: dict, *, complex_output: bool = False, derive: bool = True) -> None:
         """``model``: ``poles`` (K,), ``weights`` (K, m, m), ``D`` (m, m) as read by
         ``model_file.read_model``. ``complex_output``: return ``Σ_k W_k x_k + D u`` itself
         (complex) instead of its real part; the model of one moving-load harmonic is a
-        complex transfer function (`fmu_src.track_runtime.rolling`)."""
+        complex transfer function (`fmu_src.track_runtime.rolling`). ``derive``: derive a
+        new step size near an exactly computed one from it (`hold.Anchors`); False computes
+        every size exactly."""
         p = np.asarray(model["poles"], dtype=complex).reshape(-1)
         W = np.asarray(model["weights"], dtype=complex)
         D = np.asarray(model["D"], dtype=float)
@@ -170,22 +144,28 @@ class Stepper:
         self._D = D
         self._D0 = np.concatenate((np.zeros((m, m)), D))  # a velocity's D/h term is [0; D]/h
         self._cache = DiscretisationCache()
+        self._anchors = Anchors([(p, self._CCk)], derive=derive)
         self.reset()
 
     # ----------------------------------------------------------------- discretisation
     def _coefficients(self, h: float):
+        """The discretisation of the step ``h`` (s), kept: ``(E, α, β)`` (K, 1), the
+        feedthrough ``F`` and ``Dv`` of its end point, and the anchor it was derived from
+        (`hold.Anchors`; None: exact)."""
         c = self._cache.get(h)
         if c is None:
-            m = self.m
-            E, alpha, beta = hold_coefficients(self._p, h)
-            # Feedthrough of the input at the end of the step, for y and for v.
-            # [Σ W β + D; Σ W p β + Σ W + D/h], added in that order.
-            F = self._part(np.einsum("ijk,k->ij", self._CCk, beta)) + self._F0
-            Dv = self._D0 / h  # [0; D/h]
-            F[m:] += Dv[m:]
-            c = (E[:, None], alpha[:, None], beta[:, None], F, Dv)
+            c = self._discretisation(h, *self._anchors.coefficients(h))
             self._cache.remember(h, c)
         return c
+
+    def _discretisation(self, h: float, E, alpha, beta, F_parts, h0):
+        m = self.m
+        # Feedthrough of the input at the end of the step, for y and for v.
+        # [Σ W β + D; Σ W p β + Σ W + D/h], added in that order.
+        F = self._part(F_parts[0]) + self._F0
+        Dv = self._D0 / h  # [0; D/h]
+        F[m:] += Dv[m:]
+        return (E[:, None], alpha[:, None], beta[:, None], F, Dv, h0)
 
     @property
     def cached_discretisations(self) -> int:
@@ -198,7 +178,7 @@ class Stepper:
         m = self.m
         base = self._part(self._CC @ self._x.ravel())
         if self._h > 0:
-            _, _, _, F, Dv = self._coefficients(self._h)
+            _, _, _, F, Dv, _ = self._pending
             base[m:] -= Dv[m:] @ self._u_prev
         else:
             F = self._F0
@@ -212,6 +192,7 @@ class Stepper:
         self._u = u
         self._u_prev = u.copy()
         self._h = 0.0  # no pending interval: the state is at the current time
+        self._pending = None  # its discretisation (`_coefficients`)
         self._update_base()
 
     def set_input(self, u: np.ndarray) -> None:
@@ -254,9 +235,10 @@ class Stepper:
         key = (self._h, h)
         c = self._cache.get(key)
         if c is None:
-            E, alpha, _, F, Dv = self._coefficients(h)
-            gamma = alpha + (E * self._coefficients(self._h)[2] if self._h > 0 else 0.0)
-            c = (E, gamma, Dv, F)
+            new = self._coefficients(h)
+            E, alpha, _, F, Dv, _ = new
+            gamma = alpha + (E * self._pending[2] if self._h > 0 else 0.0)
+            c = (E, gamma, Dv, F, new)
             self._cache.remember(key, c)
         return c
 
@@ -266,13 +248,13 @@ class Stepper:
         if not (h > 0 and math.isfinite(h)):
             raise ValueError(f"step size must be finite and > 0 s, got {h!r}")
         h = self._cache.kept_step(float(h))
-        E, gamma, Dv, F = self._transition(h)
+        E, gamma, Dv, F, new = self._transition(h)
         u = self._u
         x = self._x
         x *= E
         x += gamma * u
         self._u_prev = u
-        self._h = h
+        self._h, self._pending = h, new
         self._base = self._part(self._CC @ x.ravel()) - Dv @ u
         self._F = F
 
@@ -285,6 +267,7 @@ class Stepper:
             "u": self._u.tolist(),
             "u_prev": self._u_prev.tolist(),
             "h": self._h,
+            "h_anchor": self._pending[-1] if self._h > 0 else None,
         }
 
     def set_state(self, state: dict) -> None:
@@ -292,8 +275,13 @@ class Stepper:
         x = np.asarray(state["x_re"], dtype=float) + 1j * np.asarray(state["x_im"], dtype=float)
         if x.shape != self._x.shape:
             raise ValueError("state does not match this model")
+        h, h0 = float(state["h"]), pending_anchor(state)
         self._x = x
         self._u = np.asarray(state["u"], dtype=float)
         self._u_prev = np.asarray(state["u_prev"], dtype=float)
-        self._h = float(state["h"])
+        self._h = h
+        made = self._cache.restored(
+            h, h0, lambda: self._discretisation(h, *self._anchors.coefficients_from(h, h0))
+        )
+        self._pending = made if h > 0 else None
         self._update_base()
