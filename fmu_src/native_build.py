@@ -115,23 +115,54 @@ def compile_runtime(
 GUID_GUARD_SOURCE = NATIVE / "pythonfmu_guid.c"
 
 
+#: The C compiler of each FMI platform the GUID check is built for, and how it is chosen:
+#: linux64 the machine's own (`c_compiler`, on Linux), win64 the MinGW-w64 cross compiler
+#: (``$CC_WIN64``, else ``x86_64-w64-mingw32-gcc``; Debian ``gcc-mingw-w64-x86-64``).
+GUARD_PLATFORMS = ("linux64", "win64")
+
+
+def guid_guard_compiler(platform: str) -> str:
+    """The C compiler that builds the GUID check for the FMI platform folder ``platform``
+    (`GUARD_PLATFORMS`); RuntimeError naming it if it is not on PATH (or, for linux64, if
+    this machine is not Linux: its own compiler would build for another platform)."""
+    if platform == "linux64":
+        if platform_dir()[0] != "linux64":
+            raise RuntimeError(f"the linux64 GUID check is built on Linux, not {platform_dir()[0]}")
+        return c_compiler("the GUID check")
+    if platform == "win64":
+        cc = os.environ.get("CC_WIN64", "x86_64-w64-mingw32-gcc")
+        if shutil.which(cc) is None:
+            raise RuntimeError(f"the win64 GUID check needs {cc!r} on PATH (set CC_WIN64)")
+        return cc
+    raise ValueError(f"platform must be one of {GUARD_PLATFORMS}, got {platform!r}")
+
+
 def compile_guid_guard(
-    out: Path, *, guid: str, target_file: str, extra_flags: list[str] | None = None
+    out: Path,
+    *,
+    guid: str,
+    target_file: str,
+    platform: str = "linux64",
+    extra_flags: list[str] | None = None,
 ) -> Path:
-    """Compile `GUID_GUARD_SOURCE` into ``out`` for the FMU of GUID ``guid`` whose
-    pythonfmu binary is the file ``target_file`` beside it (``extra_flags`` added, as
-    `compile_runtime`'s); RuntimeError as `compile_runtime`'s (no compiler, failed
-    compilation)."""
-    cc = c_compiler("the GUID check")
+    """Compile `GUID_GUARD_SOURCE` into ``out`` for the FMI platform ``platform``
+    (`GUARD_PLATFORMS`) and the FMU of GUID ``guid`` whose pythonfmu binary is the file
+    ``target_file`` beside it (``extra_flags`` added, as `compile_runtime`'s);
+    RuntimeError as `compile_runtime`'s (no compiler, failed compilation)."""
+    cc = guid_guard_compiler(platform)
     for name, value in (("guid", guid), ("target_file", target_file)):
-        if not value or any(ch in value for ch in '"\\\n'):
+        if not value or any(ch in value for ch in '"\\\n') or not value.isascii():
             raise ValueError(f"{name} {value!r} cannot be compiled into the GUID check")
-    cmd = [cc, *CFLAGS, *(extra_flags or []), f"-I{fmi_headers_dir()}"]
+    if platform == "win64":  # a DLL: no -fPIC (all Windows code is), exports by FMI2_Export
+        flags, libs = ["-std=c99", "-O2", "-shared", "-s", "-Wall", "-Wextra", "-pedantic"], []
+    else:
+        flags, libs = CFLAGS, ["-ldl", "-lpthread"]
+    cmd = [cc, *flags, *(extra_flags or []), f"-I{fmi_headers_dir()}"]
     cmd += [f'-DCT_EXPECTED_GUID="{guid}"']
     cmd += [f'-DCT_TARGET_FILE="{target_file}"', str(GUID_GUARD_SOURCE), "-o", str(out)]
-    res = subprocess.run(cmd + ["-ldl", "-lpthread"], capture_output=True, text=True)
+    res = subprocess.run(cmd + libs, capture_output=True, text=True)
     if res.returncode != 0:
-        raise RuntimeError(f"compiling the GUID check failed:\n{res.stderr}")
+        raise RuntimeError(f"compiling the {platform} GUID check failed:\n{res.stderr}")
     return out
 
 

@@ -87,8 +87,9 @@ def runtime_modules(folder: Path) -> list[Path]:
 
 def _complete_description(src: Path, dst: Path, *, step_size: float, stop_time: float) -> None:
     """Copy the FMU ``src`` to ``dst`` with its modelDescription.xml completed, pythonfmu's
-    binaries taken from the installed distribution (`pythonfmu_binaries`) and, on Linux,
-    the GUID check in front of pythonfmu's binary (`guid_guard`)."""
+    binaries taken from the installed distribution (`pythonfmu_binaries`) and the GUID
+    check in front of each pythonfmu binary this machine can compile it for
+    (`guid_guards`)."""
     import xml.etree.ElementTree as ET
 
     with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dst, "w", zipfile.ZIP_DEFLATED) as zout:
@@ -101,12 +102,14 @@ def _complete_description(src: Path, dst: Path, *, step_size: float, stop_time: 
                 continue  # taken from the installed pythonfmu below
             data = description if item.filename == "modelDescription.xml" else zin.read(item)
             zout.writestr(item, data)
-        guarded = guid_guard(root.get("guid"), ident)
-        for name, data in pythonfmu_binaries(ident).items():
-            if guarded is not None and name == guarded[0]:
+        binaries = pythonfmu_binaries(ident)
+        guarded = guid_guards(root.get("guid"), ident, list(binaries))
+        for name, data in binaries.items():
+            if name in guarded:
                 # pythonfmu's binary moves beside the check that takes its name.
-                zout.writestr(guarded[1], data)
-                data = guarded[2]
+                moved, data_guard = guarded[name]
+                zout.writestr(moved, data)
+                data = data_guard
             zout.writestr(name, data)
 
 
@@ -133,33 +136,31 @@ def pythonfmu_binaries(ident: str) -> dict[str, bytes]:
     return out
 
 
-#: FMI platform folder on which the GUID check is built (it uses dlopen and dladdr).
-GUARDED_PLATFORM = "linux64"
-
-
-def guid_guard(guid: str, ident: str) -> tuple[str, str, bytes] | None:
-    """The GUID check of the pythonfmu FMU of GUID ``guid`` and model identifier ``ident``:
-    ``(binary, moved, library)``: pythonfmu's binary ``binaries/linux64/<id>.so`` is stored
-    as ``moved`` (``<id>_pythonfmu.so``) and ``library`` (``native/pythonfmu_guid.c``
-    compiled for this GUID) takes its place, so that fmi2Instantiate refuses another
-    build's GUID as FMI 2.0 asks (pythonfmu 0.7 ignores it). None on a machine other
-    than Linux, and (with a message on stderr) on one without a C compiler: the FMU then
-    runs pythonfmu's binary directly and does not check the GUID."""
+def guid_guards(guid: str, ident: str, binaries: list[str]) -> dict[str, tuple[str, bytes]]:
+    """The GUID checks of the pythonfmu FMU of GUID ``guid`` and model identifier
+    ``ident``, for those of pythonfmu's ``binaries`` (``binaries/<platform>/<id>.<ext>``)
+    whose platform has a compiler here (`native_build.GUARD_PLATFORMS`): ``{binary:
+    (moved, library)}``. pythonfmu's binary is stored as ``moved``
+    (``<id>_pythonfmu.<ext>``) and ``library`` (``native/pythonfmu_guid.c`` compiled for
+    this GUID) takes its place, so that fmi2Instantiate refuses another build's GUID as
+    FMI 2.0 asks (pythonfmu 0.7 ignores it). A platform without its compiler is named on
+    stderr: its binary stays pythonfmu's own and does not check the GUID."""
     import sys
 
-    from .native_build import c_compiler, compile_guid_guard, platform_dir
+    from .native_build import compile_guid_guard, guid_guard_compiler
 
-    plat, ext = platform_dir()
-    if plat != GUARDED_PLATFORM:
-        return None  # pythonfmu's binaries only, as before: the check is built for Linux
-    binary = f"binaries/{plat}/{ident}{ext}"
-    moved = f"binaries/{plat}/{ident}_pythonfmu{ext}"
-    try:
-        c_compiler("the GUID check")
-    except RuntimeError as exc:
-        print(f"curvetrack: {ident}: built without its GUID check ({exc})", file=sys.stderr)
-        return None
-    with tempfile.TemporaryDirectory(prefix="curvetrack_guid_") as tmp:
-        lib = Path(tmp) / f"{ident}{ext}"
-        compile_guid_guard(lib, guid=guid, target_file=Path(moved).name)
-        return binary, moved, lib.read_bytes()
+    out = {}
+    for binary in binaries:
+        plat, name = Path(binary).parent.name, Path(binary)
+        try:
+            guid_guard_compiler(plat)
+        except (RuntimeError, ValueError) as exc:
+            print(f"curvetrack: {ident}: {plat} binary without its GUID check ({exc})",
+                  file=sys.stderr)  # fmt: skip
+            continue
+        moved = f"binaries/{plat}/{ident}_pythonfmu{name.suffix}"
+        with tempfile.TemporaryDirectory(prefix="curvetrack_guid_") as tmp:
+            lib = Path(tmp) / name.name
+            compile_guid_guard(lib, guid=guid, target_file=Path(moved).name, platform=plat)
+            out[binary] = (moved, lib.read_bytes())
+    return out

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import os
 import shutil
 import subprocess
 import sys
@@ -658,6 +659,86 @@ def test_pythonfmu_fmus_refuse_another_builds_guid(track_fmu, vehicle_fmu, tmp_p
     assert exported(guard) == [n for n in exported(pythonfmu) if n.startswith("fmi2")]
     assert len(exported(guard)) == 34 and all(n.startswith("fmi2") for n in exported(guard))
     assert guard.read_bytes() != pythonfmu.read_bytes()
+
+
+def _wine() -> str | None:
+    """Wine's 64-bit loader: ``wine64`` or ``wine`` on PATH, or where Debian's ``wine64``
+    package puts it without a link on PATH."""
+    found = shutil.which("wine64") or shutil.which("wine")
+    if found is None and Path("/usr/lib/wine/wine64").exists():
+        found = "/usr/lib/wine/wine64"
+    return found
+
+
+@pytest.fixture(scope="module")
+def windows_host(tmp_path_factory):
+    """``tests/native/guid_host_win.c`` cross-compiled for win64 (-Wall -Wextra -pedantic
+    -Werror) and a function running it under Wine (a private Wine prefix): ``run(dll,
+    guid)`` → its stdout. Needs Debian's ``gcc-mingw-w64-x86-64`` and ``wine64``, which
+    `.ci/run` installs; skipped, naming them, where they are missing."""
+    from fmu_src.native_build import fmi_headers_dir, guid_guard_compiler
+
+    try:
+        cc = guid_guard_compiler("win64")
+    except RuntimeError as exc:
+        pytest.skip(f"{exc} (Debian gcc-mingw-w64-x86-64; .ci/run installs it)")
+    wine = _wine()
+    if wine is None:
+        pytest.skip("no Wine to run a win64 host (Debian wine64; .ci/run installs it)")
+    d = tmp_path_factory.mktemp("win")
+    exe = d / "guid_host_win.exe"
+    src = Path(__file__).parent / "native" / "guid_host_win.c"
+    cmd = [cc, "-std=c99", "-O2", "-Wall", "-Wextra", "-pedantic", "-Werror"]
+    subprocess.run(cmd + [f"-I{fmi_headers_dir()}", str(src), "-o", str(exe)], check=True,
+                   capture_output=True, text=True)  # fmt: skip
+    env = dict(os.environ, WINEPREFIX=str(d / "prefix"), WINEDEBUG="-all")
+
+    def run(dll: Path, guid: str | None) -> str:
+        res = subprocess.run([wine, str(exe), str(dll), "NULL" if guid is None else guid],
+                             capture_output=True, text=True, env=env, timeout=300)  # fmt: skip
+        assert res.returncode == 0, (res.stdout, res.stderr[-2000:])
+        return res.stdout
+
+    return run
+
+
+@pytest.mark.parametrize("which", ["track", "vehicle"])
+def test_pythonfmu_fmus_check_the_guid_on_windows(track_fmu, vehicle_fmu, windows_host, tmp_path,
+                                                  which):  # fmt: skip
+    """The Windows binary of each pythonfmu FMU is the GUID check too
+    (``native/pythonfmu_guid.c`` cross-compiled with MinGW-w64, `packaging.guid_guards`),
+    with pythonfmu's binary beside it as ``<id>_pythonfmu.dll``: a plain win64 host under
+    Wine gets NULL and the message naming both GUIDs for another GUID or a NULL one; for
+    the FMU's own GUID the check passes the call on and loads pythonfmu's binary, which
+    under Wine (no Windows Python) fails with the loader's error, named. The DLL exports
+    exactly the 34 fmi2 functions and needs only KERNEL32 and msvcrt."""
+    fmu = track_fmu if which == "track" else vehicle_fmu
+    md = read_model_description(str(fmu))
+    ident = md.coSimulation.modelIdentifier
+    with zipfile.ZipFile(fmu) as zf:
+        zf.extractall(tmp_path / "u")
+    win = tmp_path / "u" / "binaries" / "win64"
+    guard, pythonfmu = win / f"{ident}.dll", win / f"{ident}_pythonfmu.dll"
+    assert guard.exists() and pythonfmu.exists()
+    other = "{00000000-0000-0000-0000-000000000000}"
+    out = windows_host(guard, other)
+    assert "version: 2.0" in out and "instance: NULL" in out
+    assert f"{other} is not this FMU's ({md.guid})" in out
+    out = windows_host(guard, None)
+    assert "GUID NULL is not this FMU's" in out and "instance: NULL" in out
+    out = windows_host(guard, md.guid)
+    assert "is not this FMU's" not in out and "instance: NULL" in out
+    assert f"cannot load {ident}_pythonfmu.dll (Windows error" in out
+    from fmu_src.native_build import guid_guard_compiler
+
+    objdump = guid_guard_compiler("win64").replace("gcc", "objdump")
+    dump = subprocess.run([objdump, "-p", str(guard)], capture_output=True, text=True,
+                          check=True).stdout  # fmt: skip
+    table = dump.split("[Ordinal/Name Pointer] Table")[1].split("\n\n")[0]
+    names = [line.split()[-1] for line in table.strip().splitlines()]
+    assert len(names) == 34 and all(n.startswith("fmi2") for n in names), names
+    dlls = sorted(line.split()[-1].lower() for line in dump.splitlines() if "DLL Name" in line)
+    assert dlls == ["kernel32.dll", "msvcrt.dll"]
 
 
 def test_a_build_after_loading_a_pythonfmu_fmu_still_has_its_binaries(vehicle_fmu, tmp_path):

@@ -12,11 +12,18 @@
      CT_EXPECTED_GUID  the build's GUID (a string literal; without it every instance is
                        refused), and
      CT_TARGET_FILE    the file name of pythonfmu's binary (a string literal).
-   POSIX (dlopen, dladdr, pthread_once): built for Linux hosts. C99. */
+   C99, for Linux (dlopen, dladdr, pthread_once) and 64-bit Windows (LoadLibraryExW,
+   GetModuleHandleExW, InitOnceExecuteOnce; cross-compiled with MinGW-w64), the two
+   platforms pythonfmu ships binaries for. */
 
+#ifdef _WIN32
+#define _WIN32_WINNT 0x0600 /* InitOnceExecuteOnce: Windows Vista and later */
+#include <windows.h>
+#else
 #define _GNU_SOURCE /* dladdr */
 #include <dlfcn.h>
 #include <pthread.h>
+#endif
 #include <stdio.h>
 #include <string.h>
 
@@ -75,8 +82,82 @@ static struct {
     char problem[4096 + 256]; /* why not, when not */
 } target;
 
-static pthread_once_t target_once = PTHREAD_ONCE_INIT;
-static const char here = 0; /* an object of this library, for dladdr */
+static const char here = 0; /* an object of this library, to find its file */
+
+#ifdef _WIN32
+/* Windows: paths in UTF-16 (a folder name outside the ANSI code page must still work). */
+
+/* The path of pythonfmu's binary: this library's own path with CT_TARGET_FILE as its
+   file name. 0 on success, else the reason is in target.problem. */
+static int target_path(wchar_t *path, size_t size)
+{
+    HMODULE self;
+    DWORD n;
+    size_t dir, i;
+    const char *name = CT_TARGET_FILE;
+    if (!GetModuleHandleExW(GET_MODULE_HANDLE_EX_FLAG_FROM_ADDRESS |
+                                GET_MODULE_HANDLE_EX_FLAG_UNCHANGED_REFCOUNT,
+                            (LPCWSTR)(const void *)&here, &self)) {
+        snprintf(target.problem, sizeof target.problem, "cannot find the FMU's binary folder");
+        return 1;
+    }
+    n = GetModuleFileNameW(self, path, (DWORD)size);
+    if (n == 0 || n >= size) {
+        snprintf(target.problem, sizeof target.problem, "the FMU's binary folder path is too long");
+        return 1;
+    }
+    for (dir = n; dir > 0 && path[dir - 1] != L'\\' && path[dir - 1] != L'/'; --dir) {
+    }
+    if (dir + strlen(name) + 1 > size) {
+        snprintf(target.problem, sizeof target.problem, "the FMU's binary folder path is too long");
+        return 1;
+    }
+    for (i = 0; name[i] != '\0'; ++i) { /* the file name is ASCII (the build checks it) */
+        path[dir + i] = (wchar_t)(unsigned char)name[i];
+    }
+    path[dir + i] = L'\0';
+    return 0;
+}
+
+static BOOL CALLBACK load_target(PINIT_ONCE once, PVOID parameter, PVOID *context)
+{
+    wchar_t path[4096];
+    HMODULE handle;
+    FARPROC symbol;
+    (void)once;
+    (void)parameter;
+    (void)context;
+    if (target_path(path, sizeof path / sizeof path[0]) != 0) {
+        return TRUE;
+    }
+    /* The altered search path: pythonfmu's binary's own dependencies are looked for in its
+       folder first, as when a host loads it directly. */
+    handle = LoadLibraryExW(path, NULL, LOAD_WITH_ALTERED_SEARCH_PATH);
+    if (handle == NULL) {
+        snprintf(target.problem, sizeof target.problem,
+                 "cannot load %s (Windows error %lu: the binary or a DLL it needs, such as "
+                 "the Python runtime's python3.dll, is missing)",
+                 CT_TARGET_FILE, (unsigned long)GetLastError());
+        return TRUE;
+    }
+#define CT_LOAD(name)                                                                        \
+    symbol = GetProcAddress(handle, #name);                                                  \
+    if (symbol == NULL) {                                                                    \
+        snprintf(target.problem, sizeof target.problem, "%s has no %s", CT_TARGET_FILE, #name); \
+        return TRUE;                                                                         \
+    }                                                                                        \
+    memcpy(&target.name, &symbol, sizeof target.name);
+    CT_FORWARDED(CT_LOAD)
+#undef CT_LOAD
+    target.loaded = 1;
+    return TRUE;
+}
+
+static INIT_ONCE target_once = INIT_ONCE_STATIC_INIT;
+
+static void load_target_once(void) { InitOnceExecuteOnce(&target_once, load_target, NULL, NULL); }
+
+#else /* POSIX */
 
 /* The path of pythonfmu's binary: this library's own path with CT_TARGET_FILE as its
    file name. 0 on success, else the reason is in target.problem. */
@@ -126,6 +207,12 @@ static void load_target(void)
     target.loaded = 1;
 }
 
+static pthread_once_t target_once = PTHREAD_ONCE_INIT;
+
+static void load_target_once(void) { pthread_once(&target_once, load_target); }
+
+#endif
+
 const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
 
 const char *fmi2GetVersion(void) { return fmi2Version; }
@@ -153,7 +240,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
         }
         return NULL;
     }
-    pthread_once(&target_once, load_target);
+    load_target_once();
     if (!target.loaded) {
         if (logs) {
             functions->logger(functions->componentEnvironment, instanceName, fmi2Error, "error",
