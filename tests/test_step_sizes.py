@@ -225,8 +225,8 @@ def test_derived_step_sizes_are_exact_to_1e_13_restore_to_the_bit_and_stay_bound
     - a state saved with a derived size pending names its anchor, so another instance
       restoring it makes that size from the same anchor and gives the same displacements to
       the bit (forces of regression references move by 1e-9 N per 1e-16); a state that
-      does not name one (saved by an earlier runtime) is computed exactly; a bad name is
-      refused;
+      does not name one (saved by an earlier runtime) is computed exactly; a bad name (not
+      a number, or farther than ANCHOR_RHO from the pending size) is refused;
     - at most hold.ANCHORS anchors and CACHE_SIZE discretisations are kept."""
     from fmu_src.track_runtime import hold
     from fmu_src.track_runtime.stepper import CACHE_SIZE, Stepper
@@ -264,7 +264,7 @@ def test_derived_step_sizes_are_exact_to_1e_13_restore_to_the_bit_and_stay_bound
     old.set_state({k: v for k, v in saved.items() if k != "h_anchor"})  # exact pending
     old.set_input(u_saved)
     assert np.abs(old.outputs()[0] - y_saved).max() <= 1e-13 * np.abs(ye).max()
-    for bad in ("2e-5", -1.0, float("nan"), True):
+    for bad in ("2e-5", -1.0, float("nan"), True, 1.0, saved["h"] * 1.1):  # 1.0: beyond reach
         with pytest.raises(ValueError, match="does not match"):
             Stepper(model).set_state(dict(saved, h_anchor=bad))
     for h in 2e-5 * 10 ** rng.uniform(-1, 1, 300):

@@ -256,7 +256,8 @@ class RollingStepper:
             ]
             u = np.asarray(parts[0]["u"], dtype=float)
             u_prev = np.asarray(parts[0]["u_prev"], dtype=float)
-            h, h0 = float(parts[0]["h"]), pending_anchor(state)
+            h = float(parts[0]["h"])
+            h0 = pending_anchor(state, h)
             u_ref = np.asarray(state["u_ref"], dtype=float)
             t = float(state["t"])
             same = all(

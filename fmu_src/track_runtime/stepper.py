@@ -26,7 +26,7 @@ import math
 
 import numpy as np
 
-from .hold import Anchors
+from .hold import ANCHOR_RHO, Anchors
 
 #: Discretisations kept (step sizes and step-size pairs): a fixed-step master needs two; a
 #: host cycling through up to 16 step sizes (each size and each pair) recomputes none.
@@ -96,15 +96,18 @@ class DiscretisationCache(dict):
         return best
 
 
-def pending_anchor(state: dict) -> float | None:
-    """The anchor a state's pending step was derived from (`hold.Anchors`), or None
-    (exact; also for a state saved before derived sizes existed): ValueError if it is
-    neither None nor a finite positive number."""
+def pending_anchor(state: dict, h: float) -> float | None:
+    """The anchor (s) a state's pending step ``h`` (s) was derived from (`hold.Anchors`),
+    or None (exact; also for a state saved before derived sizes existed): ValueError if it
+    is neither None nor a finite number within `hold.ANCHOR_RHO` of a pending ``h`` > 0
+    (from which no series could have reached ``h``)."""
     h0 = state.get("h_anchor")
+    if h0 is None:
+        return None
     ok = isinstance(h0, (int, float)) and not isinstance(h0, bool) and math.isfinite(h0)
-    if h0 is not None and not (ok and h0 > 0):
+    if not (ok and h0 > 0 and h > 0 and abs(h - h0) <= ANCHOR_RHO * h0):
         raise ValueError("state does not match this model")
-    return None if h0 is None else float(h0)
+    return float(h0)
 
 
 class Stepper:
@@ -275,7 +278,8 @@ class Stepper:
         x = np.asarray(state["x_re"], dtype=float) + 1j * np.asarray(state["x_im"], dtype=float)
         if x.shape != self._x.shape:
             raise ValueError("state does not match this model")
-        h, h0 = float(state["h"]), pending_anchor(state)
+        h = float(state["h"])
+        h0 = pending_anchor(state, h)
         self._x = x
         self._u = np.asarray(state["u"], dtype=float)
         self._u_prev = np.asarray(state["u_prev"], dtype=float)
