@@ -270,7 +270,9 @@ def test_derived_step_sizes_are_exact_to_1e_13_restore_to_the_bit_and_stay_bound
     for h in 2e-5 * 10 ** rng.uniform(-1, 1, 300):
         derived.set_input(u0)
         derived.step(float(h))
-    assert len(derived._anchors._anchors) <= hold.ANCHORS
+    kept = derived._anchors
+    assert len(kept._anchors) <= hold.ANCHORS
+    assert kept._steps == sorted(kept._anchors)  # each anchor once, in order
     assert derived.cached_discretisations <= CACHE_SIZE
     # The same reach and number of anchors as the native runtime's.
     from fmu_src.native_build import NATIVE

@@ -239,7 +239,7 @@ class Anchors:
             F = np.empty(self._F_shape, dtype=complex)
             for Fn, (_, CCk), sl in zip(F, self._parts, self._slices, strict=True):
                 np.einsum("ijk,k->ij", CCk, beta[sl], out=Fn)  # Σ W β; Σ W p β
-            self._add(h, (E, alpha, beta))
+            self._add(h, self._anchors.get(h, (E, alpha, beta)))  # a built table kept
             return E, alpha, beta, F, None
         return (*self._anchor(h0).at(h), h0)
 
@@ -257,7 +257,7 @@ class Anchors:
 
     def _anchor(self, h0: float) -> _Anchor:
         """The anchor ``h0`` with its tables, now the most recently used."""
-        anchor = self._anchors.pop(h0, None)
+        anchor = self._anchors.get(h0)
         if anchor is None:  # not kept (a restored state's): computed exactly again
             anchor = hold_coefficients(self._p, h0)
         if not isinstance(anchor, _Anchor):
@@ -266,12 +266,14 @@ class Anchors:
         return anchor
 
     def _add(self, h: float, anchor) -> None:
+        """Keep ``anchor`` (its exact coefficients or its `_Anchor`) as the anchor ``h``,
+        the most recently used, in place of any other of ``h``."""
         if h in self._anchors:
-            self._anchors[h] = self._anchors.pop(h)
-            return
-        if len(self._anchors) >= ANCHORS:
-            oldest = next(iter(self._anchors))
-            del self._anchors[oldest]
-            self._steps.remove(oldest)
+            del self._anchors[h]  # put back below, last: the most recently used
+        else:
+            if len(self._anchors) >= ANCHORS:
+                oldest = next(iter(self._anchors))
+                del self._anchors[oldest]
+                self._steps.remove(oldest)
+            bisect.insort(self._steps, h)
         self._anchors[h] = anchor
-        bisect.insort(self._steps, h)
