@@ -127,13 +127,13 @@ class RollingStepper:
         discretisation of ``h`` (`_coefficients`)."""
         key = (self._h, h)
         c = self._cache.get(key)
-        if c is None:
+        if c is None or c[-1] is not self._pending:  # Γ of this very pending step
             new = self._coefficients(h)
             _, _, E, alpha, _ = new
             gamma = alpha + (E * self._pending[1] if self._h > 0 else 0.0)
-            c = (E[:, None], gamma[:, None], new)
+            c = (E[:, None], gamma[:, None], new, self._pending)
             self._cache.remember(key, c)
-        return c
+        return c[:3]
 
     @property
     def cached_discretisations(self) -> int:

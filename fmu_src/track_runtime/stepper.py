@@ -232,18 +232,21 @@ class Stepper:
         return self._F[: self.m].copy()
 
     def _transition(self, h: float):
-        """``(E, Γ, Dv, F)`` for a step h after a pending interval of ``self._h``:
+        """``(E, Γ, Dv, F, new)`` for a step h after a pending interval of ``self._h``:
         ``x ← E x + Γ u`` with ``Γ = E β_pending + α``; ``Dv = [0; D/h]`` acts on
-        ``u_prev``; ``F`` is the feedthrough of the new interval."""
+        ``u_prev``; ``F`` is the feedthrough of the new interval, ``new`` its whole
+        discretisation (`_coefficients`). A kept Γ is used only with the very pending
+        discretisation it was made with (a pending size made again, from another anchor,
+        gets its own)."""
         key = (self._h, h)
         c = self._cache.get(key)
-        if c is None:
+        if c is None or c[-1] is not self._pending:  # Γ of this very pending step
             new = self._coefficients(h)
             E, alpha, _, F, Dv, _ = new
             gamma = alpha + (E * self._pending[2] if self._h > 0 else 0.0)
-            c = (E, gamma, Dv, F, new)
+            c = (E, gamma, Dv, F, new, self._pending)
             self._cache.remember(key, c)
-        return c
+        return c[:5]
 
     def step(self, h: float) -> None:
         """Advance from the current point by ``h`` (s, > 0), or by a kept step size within
