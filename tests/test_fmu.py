@@ -675,16 +675,23 @@ def windows_host(tmp_path_factory):
     """``tests/native/guid_host_win.c`` cross-compiled for win64 (-Wall -Wextra -pedantic
     -Werror) and a function running it under Wine (a private Wine prefix): ``run(dll,
     guid)`` → its stdout. Needs Debian's ``gcc-mingw-w64-x86-64`` and ``wine64``, which
-    `.ci/run` installs; skipped, naming them, where they are missing."""
+    `.ci/run` installs; fails (never skips), naming them, where they are missing, as the
+    decimal-comma locale test does: a Windows GUID check that no test ran would be
+    shipped untested."""
     from fmu_src.native_build import fmi_headers_dir, guid_guard_compiler
 
     try:
         cc = guid_guard_compiler("win64")
     except RuntimeError as exc:
-        pytest.skip(f"{exc} (Debian gcc-mingw-w64-x86-64; .ci/run installs it)")
+        raise AssertionError(
+            f"{exc} (Debian package gcc-mingw-w64-x86-64: apt-get install gcc-mingw-w64-x86-64)"
+        ) from None
     wine = _wine()
     if wine is None:
-        pytest.skip("no Wine to run a win64 host (Debian wine64; .ci/run installs it)")
+        raise AssertionError(
+            "the win64 GUID check is tested in Wine: no wine64 or wine (Debian package "
+            "wine64: apt-get install wine64)"
+        )
     d = tmp_path_factory.mktemp("win")
     exe = d / "guid_host_win.exe"
     src = Path(__file__).parent / "native" / "guid_host_win.c"
