@@ -122,9 +122,9 @@ class RollingStepper:
         return (F, beta, E, alpha, h0)
 
     def _transition(self, h: float):
-        """``(E, Γ, new)``: (K, 1) for a step ``h`` after the pending interval,
-        ``x ← E x + Γ u`` with ``Γ = α(h) + E β(pending)``, as `stepper.Stepper`, and the
-        discretisation of ``h`` (`_coefficients`)."""
+        """``(E, Γ, new, pending)``: (K, 1) for a step ``h`` after the pending interval,
+        ``x ← E x + Γ u`` with ``Γ = α(h) + E β(pending)``, as `stepper.Stepper`, the
+        discretisation of ``h`` (`_coefficients`) and the pending one Γ was made with."""
         key = (self._h, h)
         c = self._cache.get(key)
         if c is None or c[-1] is not self._pending:  # Γ of this very pending step
@@ -133,7 +133,7 @@ class RollingStepper:
             gamma = alpha + (E * self._pending[1] if self._h > 0 else 0.0)
             c = (E[:, None], gamma[:, None], new, self._pending)
             self._cache.remember(key, c)
-        return c[:3]
+        return c
 
     @property
     def cached_discretisations(self) -> int:
@@ -213,7 +213,7 @@ class RollingStepper:
         if not (h > 0 and math.isfinite(h)):
             raise ValueError(f"step size must be finite and > 0 s, got {h!r}")
         kept = self._cache.kept_step(float(h))
-        E, gamma, new = self._transition(kept)
+        E, gamma, new, _ = self._transition(kept)
         self._x *= E
         self._x += gamma * self._u
         self._u_prev = self._u

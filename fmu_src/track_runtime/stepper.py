@@ -232,12 +232,12 @@ class Stepper:
         return self._F[: self.m].copy()
 
     def _transition(self, h: float):
-        """``(E, Γ, Dv, F, new)`` for a step h after a pending interval of ``self._h``:
-        ``x ← E x + Γ u`` with ``Γ = E β_pending + α``; ``Dv = [0; D/h]`` acts on
-        ``u_prev``; ``F`` is the feedthrough of the new interval, ``new`` its whole
-        discretisation (`_coefficients`). A kept Γ is used only with the very pending
-        discretisation it was made with (a pending size made again, from another anchor,
-        gets its own)."""
+        """``(E, Γ, Dv, F, new, pending)`` for a step h after the pending interval of
+        ``self._h``: ``x ← E x + Γ u`` with ``Γ = E β_pending + α``; ``Dv = [0; D/h]``
+        acts on ``u_prev``; ``F`` is the feedthrough of the new interval, ``new`` its
+        whole discretisation (`_coefficients`), ``pending`` the one Γ was made with. A kept
+        Γ is used only with that very pending discretisation (a pending size made again,
+        from another anchor, gets its own)."""
         key = (self._h, h)
         c = self._cache.get(key)
         if c is None or c[-1] is not self._pending:  # Γ of this very pending step
@@ -246,7 +246,7 @@ class Stepper:
             gamma = alpha + (E * self._pending[2] if self._h > 0 else 0.0)
             c = (E, gamma, Dv, F, new, self._pending)
             self._cache.remember(key, c)
-        return c[:5]
+        return c
 
     def step(self, h: float) -> None:
         """Advance from the current point by ``h`` (s, > 0), or by a kept step size within
@@ -254,7 +254,7 @@ class Stepper:
         if not (h > 0 and math.isfinite(h)):
             raise ValueError(f"step size must be finite and > 0 s, got {h!r}")
         h = self._cache.kept_step(float(h))
-        E, gamma, Dv, F, new = self._transition(h)
+        E, gamma, Dv, F, new, _ = self._transition(h)
         u = self._u
         x = self._x
         x *= E
