@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import sys
 from pathlib import Path
 
@@ -102,3 +103,11 @@ def main() -> None:
 
 if __name__ == "__main__":
     main()
+    # Every instance is freed and the result written. What is left is the teardown of the
+    # 30-odd copies of pythonfmu's C++ library this process loaded (each FMU instance
+    # loads its own from its own folder), once seen to corrupt the heap at exit after a
+    # complete run (glibc: "corrupted double-linked list"), as in `tests/conftest.py`:
+    # end here, so that the test judges the storm, not that teardown.
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(0)
