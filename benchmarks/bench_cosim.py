@@ -17,12 +17,11 @@ random roughness):
 5. the native CurvedTrack with the pythonfmu vehicle: what the Python vehicle costs;
 6. libcosim (a C++ master, through libcosimpy) running the SSP export of the same two
    native FMUs (`vehicle_demo.ssp`, its explicit coupling) for the same 1 s, against which
-   our implicit master with the native FMUs [4] must stay within 2×.
-
-[1], [2], [4] and [6] are the best of three runs each, [1] and [2] alternating, so that a
-background hiccup does not decide a ratio.
-
-FMUs are built (or taken from results/fmu_cache) before timing.
+   our implicit master with the native FMUs [4] must stay within 2×;
+7. the models' own work: [3] less [7a], the same master on two in-process participants
+   that do no work (two contact iterations a step, as [1]). This is what the Python track
+   and vehicle models cost with no FMU around them at all; against the floor [2] it says
+   how much of [1]'s 3× budget the models' arithmetic alone already takes.
 """
 
 from __future__ import annotations
@@ -31,6 +30,7 @@ import tempfile
 import time
 from pathlib import Path
 
+import numpy as np
 from pythonfmu.builder import FmuBuilder
 
 from fmu_src.build import read_fmu_model
@@ -52,6 +52,60 @@ def _floor_run(sc, track: Path, vehicle: Path, misses: bool = False) -> dict:
     finally:
         t.close()
         v.close()
+
+
+class _IdleTrack:
+    """An in-process track participant that does no work: a constant point."""
+
+    time_varying = True
+
+    def __init__(self, m: int) -> None:
+        self._y, self._C = np.zeros(m), 1e-11 * np.eye(m)
+
+    def init(self, forces) -> None:
+        pass
+
+    def displacement(self, forces):
+        return self._y.copy()
+
+    def set_forces(self, forces) -> None:
+        pass
+
+    def point(self):
+        return self._y, self._C
+
+    def step(self, t: float, h: float) -> None:
+        pass
+
+    def last_message(self) -> str:
+        return ""
+
+
+class _IdleVehicle:
+    """An in-process vehicle participant that does no work; its first force alternates by
+    1 N from step to step, which the master's predictor misses (two iterations a step, as
+    the real pair and [2b])."""
+
+    def __init__(self, loads) -> None:
+        self._F, self._dF = np.array(loads, dtype=float), np.zeros(len(loads))
+        self._wheel, self._steps = [0.0] * (len(loads) // 2), 0
+
+    def init(self, rail) -> None:
+        pass
+
+    def evaluate(self, rail):
+        return self._F, self._dF, self._wheel
+
+    def set_rail(self, rail) -> None:
+        pass
+
+    def step(self, t: float, h: float) -> None:
+        self._steps += 1
+        self._F = self._F.copy()
+        self._F[0] += 1.0 if self._steps % 2 else -1.0
+
+    def last_message(self) -> str:
+        return ""
 
 
 def timed(fn):
@@ -103,10 +157,26 @@ def main() -> None:
         package = ssp.export_ssp(sc, tmp / "default.ssp", cache=cache, runtime="native")
         t_lc = min(_libcosim_seconds(package, sc.duration) for _ in range(3))
         t_mix, res_x = timed(lambda: cosim.run_fmus(sc, n_fmu, v_fmu))
-        t_mono, res_m = timed(
-            lambda: master.run(
-                sc, participants.LocalTrack(model), participants.LocalVehicle(vehicle_config(sc))
-            )
+        t_mono, res_m = min(
+            (
+                timed(
+                    lambda: master.run(
+                        sc,
+                        participants.LocalTrack(model),
+                        participants.LocalVehicle(vehicle_config(sc)),
+                    )
+                )
+                for _ in range(3)
+            ),
+            key=lambda r: r[0],
+        )
+        loads = sc.initial_forces()
+        t_idle, res_i = min(
+            (
+                timed(lambda: master.run(sc, _IdleTrack(len(loads)), _IdleVehicle(loads)))
+                for _ in range(3)
+            ),
+            key=lambda r: r[0],
         )
     per = 1.0 / sc.duration
     print(
@@ -131,6 +201,13 @@ def main() -> None:
     print(
         f"[3] monolithic reference          {t_mono * per:6.2f} s per simulated s -> FMUs cost "
         f"{t_co / t_mono:.2f}x in-process"
+    )
+    work = t_mono - t_idle
+    print(
+        f"[7] the models' own work          {work * per:6.2f} s per simulated s = [3] "
+        f"{t_mono * per:.2f} - [7a] the master alone {t_idle * per:.2f} (mean "
+        f"{res_i['iterations'].mean():.2f} iterations) -> {work / t_floor:.2f}x floor [2] "
+        f"before any FMU cost"
     )
     dev = abs(res_n["force"] - res["force"]).max()
     print(
