@@ -2,36 +2,10 @@
 
 from __future__ import annotations
 
-import atexit
-import os
-import sys
-
 import numpy as np
 import pytest
 
 from curvetrack_core import metro_gb60
-
-
-def pytest_sessionfinish(session, exitstatus):
-    """End the test process with the suite's status, without the interpreter's and the
-    shared libraries' teardown.
-
-    The suite loads third-party C++ libraries into this process (pythonfmu's binary in
-    every pythonfmu FMU, libcosim, Ecos). Twice in the suite's history a run whose tests
-    had all passed was then aborted by glibc at exit ("corrupted double-linked list",
-    exit status 134), in library destructors that ran after Python had begun shutting
-    down (README, Two runtimes; a known class for FMUs on pythonfmu's C++ layer). Nothing
-    of the tests' results is left to write at that point: this exit handler, registered
-    last and so run first, flushes the streams and ends the process with the status
-    pytest reports."""
-    status = int(exitstatus)
-
-    def leave() -> None:
-        sys.stdout.flush()
-        sys.stderr.flush()
-        os._exit(status)
-
-    atexit.register(leave)
 
 
 @pytest.fixture(scope="session")

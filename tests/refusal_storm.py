@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import sys
 from pathlib import Path
 
@@ -102,12 +101,7 @@ def main() -> None:
 
 
 if __name__ == "__main__":
+    # Ends with the interpreter's and the libraries' whole teardown, which the test judges
+    # too (its return code): this process loads 30-odd copies of pythonfmu's C++ library,
+    # whose exit once corrupted the heap (README, Two runtimes: fixed in the GUID check).
     main()
-    # Every instance is freed and the result written. What is left is the teardown of the
-    # 30-odd copies of pythonfmu's C++ library this process loaded (each FMU instance
-    # loads its own from its own folder), once seen to corrupt the heap at exit after a
-    # complete run (glibc: "corrupted double-linked list"), as in `tests/conftest.py`:
-    # end here, so that the test judges the storm, not that teardown.
-    sys.stdout.flush()
-    sys.stderr.flush()
-    os._exit(0)

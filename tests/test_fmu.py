@@ -748,6 +748,74 @@ def test_pythonfmu_fmus_check_the_guid_on_windows(track_fmu, vehicle_fmu, window
     assert dlls == ["kernel32.dll", "msvcrt.dll"]
 
 
+#: What the child under valgrind runs: what a user's fmpy script does with an FMU, then a
+#: normal exit (the interpreter's and the libraries' whole teardown).
+_EXIT_CHILD = """
+import sys
+from fmpy import simulate_fmu
+res = simulate_fmu(sys.argv[1], stop_time=1e-4, output_interval=2e-5)
+print("simulated to", res["time"][-1], flush=True)
+"""
+
+
+def _errors_at_exit(log: str) -> list[str]:
+    """The memory errors valgrind reports in ``log`` that happened during exit (in
+    ``exit``'s handlers or ``_dl_fini``, the libraries' destructors), one string each."""
+    blocks, current = [], None
+    for line in log.splitlines():
+        body = line.split("== ", 1)[-1] if line.startswith("==") else ""
+        if body.startswith("Invalid ") or body.startswith("Mismatched "):
+            current = [body]
+            blocks.append(current)
+        elif current is not None and body.startswith(" "):
+            current.append(body)
+        else:
+            current = None
+    at_exit = ("_dl_fini", "__run_exit_handlers")
+    return ["\n".join(b) for b in blocks if any(f in x for x in b for f in at_exit)]
+
+
+def test_pythonfmu_fmu_leaves_a_host_process_intact_at_exit(vehicle_fmu, tmp_path):
+    """pythonfmu 0.7's binary frees its Python-state object twice at exit (its static
+    ``std::shared_ptr`` destroyed, then reset again by its library destructor), a write
+    into freed memory that glibc caught in this suite's history as "corrupted
+    double-linked list" (the process aborted after its work was done, every instance
+    freed). The GUID check in front of the binary (``native/pythonfmu_guid.c``) releases
+    that object first. valgrind (memcheck) sees the freed access deterministically, at
+    every exit, so it is the test: a Python process simulating the FMU with fmpy and
+    exiting normally has no memory error during exit; the same process on the FMU with
+    pythonfmu's own binary in the check's place (the control) has the freed read in
+    ``finalizePythonInterpreter``, so the test would see the bug if it came back. Needs
+    Debian's ``valgrind`` (`.ci/run` installs it); fails, naming it, where it is missing."""
+    valgrind = shutil.which("valgrind")
+    if valgrind is None:
+        raise AssertionError("no valgrind (Debian package valgrind: apt-get install valgrind)")
+    ident = read_model_description(str(vehicle_fmu)).coSimulation.modelIdentifier
+    control = tmp_path / "control.fmu"
+    with zipfile.ZipFile(vehicle_fmu) as src, zipfile.ZipFile(control, "w") as dst:
+        own = src.read(f"binaries/linux64/{ident}_pythonfmu.so")
+        for item in src.infolist():
+            data = src.read(item)
+            if item.filename == f"binaries/linux64/{ident}.so":
+                data = own  # pythonfmu's binary where the check was
+            dst.writestr(item, data)
+    env = dict(os.environ, PYTHONMALLOC="malloc")  # every Python allocation seen by memcheck
+    runs = {}
+    for name, fmu in (("ours", vehicle_fmu), ("control", control)):
+        log = tmp_path / f"{name}.log"
+        cmd = [valgrind, "--error-limit=no", "--num-callers=40", f"--log-file={log}"]
+        cmd += [sys.executable, "-c", _EXIT_CHILD, str(fmu)]
+        proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env,
+                                text=True)  # fmt: skip
+        runs[name] = (proc, log)
+    for name, (proc, log) in runs.items():
+        out, err = proc.communicate(timeout=600)
+        assert proc.returncode == 0 and "simulated to 0.0001" in out, (name, out, err[-2000:])
+        runs[name] = _errors_at_exit(log.read_text())
+    assert runs["ours"] == [], runs["ours"][0]
+    assert any("finalizePythonInterpreter" in e for e in runs["control"]), runs["control"]
+
+
 def test_a_build_after_loading_a_pythonfmu_fmu_still_has_its_binaries(vehicle_fmu, tmp_path):
     """pythonfmu puts a loaded FMU's resources folder first on ``sys.path``, and that
     folder holds a copy of pythonfmu's Python modules without its binaries; a process that

@@ -6,7 +6,9 @@
    refuses (NULL, with a message) a GUID other than the build's, then loads pythonfmu's
    binary, kept beside it as <modelIdentifier>_pythonfmu.<ext>, and every other function
    passes its arguments straight through to it. It holds no state of its own, so the FMU
-   behaves exactly as pythonfmu's in all else.
+   behaves exactly as pythonfmu's in all else, except at exit on Linux, where it releases
+   pythonfmu's Python state before pythonfmu's own teardown frees it twice (see
+   release_at_exit).
 
    Compiled by fmu_src/packaging.py at each pythonfmu build, with
      CT_EXPECTED_GUID  the build's GUID (a string literal; without it every instance is
@@ -181,6 +183,46 @@ static int target_path(char *path, size_t size)
     return 0;
 }
 
+/* pythonfmu 0.7's binary keeps its Python-state object in a static std::shared_ptr. At
+   exit, its C++ static destructor frees that object first, and then the binary's
+   __attribute__((destructor)) function (run by _dl_fini, later in the same exit) resets
+   the destroyed pointer again, which decrements the freed block's reference count: a
+   write into freed memory that glibc may later catch as heap corruption ("corrupted
+   double-linked list", the host aborted after every instance was freed); valgrind shows
+   it at every exit of a host that made an instance. The binary exports that reset as
+   finalizePythonInterpreter. Called before the static destructor, it releases the
+   object while the pointer is intact and leaves it empty, so that both later steps find
+   nothing to free. exit() runs handlers in the reverse order of their registration, so a
+   handler registered after the binary is loaded (which registers its destructors while it
+   loads) runs before them. This library is pinned (RTLD_NODELETE), so the handler stays
+   in memory after a host unloads the FMU and runs at exit only, never at the host's
+   dlclose: a host that unloads and reloads the FMU keeps pythonfmu's Python state, as
+   without this library. (A reload from the same path gets this library back as it was,
+   as it gets pythonfmu's binary, which this library never unloads, and the slave module
+   Python imported.) */
+static void (*release_python_state)(void);
+
+static void release_python_state_at_exit(void)
+{
+    if (release_python_state != NULL) {
+        release_python_state();
+    }
+}
+
+static void release_at_exit(void *handle)
+{
+    Dl_info info;
+    void *symbol = dlsym(handle, "finalizePythonInterpreter");
+    if (symbol == NULL || dladdr(&here, &info) == 0 || info.dli_fname == NULL) {
+        return; /* another pythonfmu binary, or this library cannot be pinned: as before */
+    }
+    if (dlopen(info.dli_fname, RTLD_NOW | RTLD_NOLOAD | RTLD_NODELETE) == NULL) {
+        return;
+    }
+    memcpy(&release_python_state, &symbol, sizeof release_python_state);
+    atexit(release_python_state_at_exit);
+}
+
 static void load_target(void)
 {
     char path[4096];
@@ -205,6 +247,7 @@ static void load_target(void)
     CT_FORWARDED(CT_LOAD)
 #undef CT_LOAD
     target.loaded = 1;
+    release_at_exit(handle);
 }
 
 static pthread_once_t target_once = PTHREAD_ONCE_INIT;
