@@ -808,12 +808,13 @@ def test_pythonfmu_fmu_leaves_a_host_process_intact_at_exit(vehicle_fmu, tmp_pat
         proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env,
                                 text=True)  # fmt: skip
         runs[name] = (proc, log)
+    errors = {}
     for name, (proc, log) in runs.items():
         out, err = proc.communicate(timeout=600)
         assert proc.returncode == 0 and "simulated to 0.0001" in out, (name, out, err[-2000:])
-        runs[name] = _errors_at_exit(log.read_text())
-    assert runs["ours"] == [], runs["ours"][0]
-    assert any("finalizePythonInterpreter" in e for e in runs["control"]), runs["control"]
+        errors[name] = _errors_at_exit(log.read_text())
+    assert errors["ours"] == [], errors["ours"][0]
+    assert any("finalizePythonInterpreter" in e for e in errors["control"]), errors["control"]
 
 
 def test_a_build_after_loading_a_pythonfmu_fmu_still_has_its_binaries(vehicle_fmu, tmp_path):
