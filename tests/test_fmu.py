@@ -817,6 +817,32 @@ def test_pythonfmu_fmu_leaves_a_host_process_intact_at_exit(vehicle_fmu, tmp_pat
     assert any("finalizePythonInterpreter" in e for e in errors["control"]), errors["control"]
 
 
+def test_pythonfmu_fmu_reloads_from_its_folder_after_each_free(vehicle_fmu, tmp_path):
+    """The GUID check pins itself in memory (for its release at exit, above), so a host
+    that frees an instance and unloads the library (fmpy's ``freeInstance`` does both) and
+    then loads the FMU again from the same folder gets the same library back: every round
+    of load, instantiate, step and free works and gives the same outputs (the same
+    arithmetic on the same state)."""
+    md = read_model_description(str(vehicle_fmu))
+    unzip = extract(str(vehicle_fmu), str(tmp_path / "u"))
+    forces = [v.valueReference for v in md.modelVariables if v.name.startswith("force_")]
+    rounds = []
+    for k in range(3):
+        s = FMU2Slave(guid=md.guid, unzipDirectory=unzip, instanceName=f"reload_{k}",
+                      modelIdentifier=md.coSimulation.modelIdentifier)  # fmt: skip
+        s.instantiate()
+        s.setupExperiment(startTime=0.0)
+        s.enterInitializationMode()
+        s.exitInitializationMode()
+        for i in range(5):
+            s.doStep(i * 2e-5, 2e-5)
+        rounds.append(s.getReal(forces))
+        s.terminate()
+        s.freeInstance()
+    assert len(forces) == 4 and all(math.isfinite(f) and f != 0.0 for f in rounds[0])
+    assert rounds[1] == rounds[0] and rounds[2] == rounds[0]
+
+
 def test_a_build_after_loading_a_pythonfmu_fmu_still_has_its_binaries(vehicle_fmu, tmp_path):
     """pythonfmu puts a loaded FMU's resources folder first on ``sys.path``, and that
     folder holds a copy of pythonfmu's Python modules without its binaries; a process that
