@@ -194,24 +194,16 @@ static int target_path(char *path, size_t size)
    object while the pointer is intact and leaves it empty, so that both later steps find
    nothing to free. exit() runs handlers in the reverse order of their registration, so a
    handler registered after the binary is loaded (which registers its destructors while it
-   loads) runs before them. This library is pinned (RTLD_NODELETE), so the handler stays
-   in memory after a host unloads the FMU and runs at exit only, never at the host's
-   dlclose: a host that unloads and reloads the FMU keeps pythonfmu's Python state, as
+   loads) runs before them. glibc also runs the handlers a library registered when that
+   library is unloaded, so this library pins itself (RTLD_NODELETE): the handler runs at
+   exit only, never at a host's dlclose, and a host that unloads and reloads the FMU keeps pythonfmu's Python state, as
    without this library. (A reload from the same path gets this library back as it was,
    as it gets pythonfmu's binary, which this library never unloads, and the slave module
    Python imported.) */
-static void (*release_python_state)(void);
-
-static void release_python_state_at_exit(void)
-{
-    if (release_python_state != NULL) {
-        release_python_state();
-    }
-}
-
 static void release_at_exit(void *handle)
 {
     Dl_info info;
+    void (*release)(void);
     void *symbol = dlsym(handle, "finalizePythonInterpreter");
     if (symbol == NULL || dladdr(&here, &info) == 0 || info.dli_fname == NULL) {
         return; /* another pythonfmu binary, or this library cannot be pinned: as before */
@@ -219,8 +211,10 @@ static void release_at_exit(void *handle)
     if (dlopen(info.dli_fname, RTLD_NOW | RTLD_NOLOAD | RTLD_NODELETE) == NULL) {
         return;
     }
-    memcpy(&release_python_state, &symbol, sizeof release_python_state);
-    atexit(release_python_state_at_exit);
+    /* pythonfmu's binary is never unloaded (load_target keeps it), so its function is
+       still there at exit. */
+    memcpy(&release, &symbol, sizeof release);
+    atexit(release);
 }
 
 static void load_target(void)
